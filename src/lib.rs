@@ -1,0 +1,2 @@
+//! fbswarm: trajectory planning for free-floating space robots with swarm optimizers.
+pub mod error;
