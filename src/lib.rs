@@ -1,2 +1,21 @@
-//! fbswarm: trajectory planning for free-floating space robots with swarm optimizers.
+//! fbswarm: plan arm motions of a free-floating space robot that disturb its base least,
+//! and search their parameters with swarm optimizers.
+//!
+//! The Rust core holds the physics (`robot`, `kinematics`, `momentum`, `trajectory`,
+//! `rollout`) and the optimizers (`swarm`, `functions`). The Python bindings live in
+//! `python` behind the `python` cargo feature, so `cargo test` and `cargo bench` need no
+//! Python.
 pub mod error;
+pub mod functions;
+pub mod kinematics;
+pub mod momentum;
+pub mod quat;
+pub mod robot;
+pub mod rollout;
+pub mod swarm;
+pub mod trajectory;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use error::{Error, Result};

@@ -1,0 +1,37 @@
+"""fbswarm: plan arm motions of a free-floating space robot that disturb its base least.
+
+The physics and the optimizers run in the Rust extension ``fbswarm._core``; this package
+re-exports them and adds configuration, experiments and plotting.
+"""
+
+from fbswarm._core import (
+    JointTrajectory,
+    Kinematics,
+    PaperTrajectory,
+    Robot,
+    Rollout,
+    __version__,
+    base_twist,
+    generalized_jacobian,
+    kinematics,
+    rollout,
+)
+from fbswarm import functions
+from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize
+
+__all__ = [
+    "JointTrajectory",
+    "Kinematics",
+    "OptimizeResult",
+    "PaperTrajectory",
+    "Robot",
+    "Rollout",
+    "__version__",
+    "base_twist",
+    "functions",
+    "generalized_jacobian",
+    "kinematics",
+    "lambda_schedule",
+    "minimize",
+    "rollout",
+]

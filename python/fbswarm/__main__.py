@@ -1,0 +1,3 @@
+from fbswarm.cli import main
+
+raise SystemExit(main())
