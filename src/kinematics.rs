@@ -1,1 +1,97 @@
+//! Forward kinematics of the arm on its base (eq 1, 5): link frames, joint axes, link CoMs and
+//! the end-effector pose, all in the base frame (origin at the base CoM) unless a base pose is
+//! applied. Stateless over plain slices; the per-link visitor allocates nothing.
+use nalgebra::Vector3;
 
+use crate::robot::{Frame, Robot};
+
+/// What the chain traversal hands to its visitor for link k (0-based).
+pub struct LinkVisit<'a> {
+    /// Joint k's axis (unit vector) and a point on it, base frame.
+    pub axis: Vector3<f64>,
+    pub axis_point: Vector3<f64>,
+    /// Frame {k+1} of the link the joint moves (1-based frames), base frame.
+    pub frame: &'a Frame,
+    /// Link CoM, base frame.
+    pub com: Vector3<f64>,
+}
+
+/// Walks the chain from the mount to the last link, calling `visit(k, link)` for each link,
+/// and returns the last link frame {n}. `q` holds the joint angles θ (offsets are added here).
+#[inline(always)]
+pub fn for_each_link(robot: &Robot, q: &[f64], mut visit: impl FnMut(usize, &LinkVisit)) -> Frame {
+    debug_assert_eq!(q.len(), robot.dof());
+    let mut f = robot.mount;
+    for (k, j) in robot.joints.iter().enumerate() {
+        let axis_frame = f.compose(&j.pre);
+        let (s, c) = (q[k] + j.offset).sin_cos();
+        f = axis_frame.rot_z(c, s).compose(&j.post);
+        let link = LinkVisit {
+            axis: axis_frame.r.column(2).into_owned(),
+            axis_point: axis_frame.p,
+            frame: &f,
+            com: f.p + f.r * j.com,
+        };
+        visit(k, &link);
+    }
+    f
+}
+
+/// Σ_k m_k ρ_k / M: the offset of the system CoM from the base CoM, base frame.
+pub fn com_offset(robot: &Robot, q: &[f64]) -> Vector3<f64> {
+    let mut s = Vector3::zeros();
+    for_each_link(robot, q, |k, l| s += robot.joints[k].mass * l.com);
+    s / robot.total_mass
+}
+
+/// The end-effector frame {n} · tool, base frame.
+pub fn end_effector(robot: &Robot, q: &[f64]) -> Frame {
+    for_each_link(robot, q, |_, _| {}).compose(&robot.tool)
+}
+
+/// Full forward kinematics at one configuration.
+#[derive(Clone, Debug)]
+pub struct Kinematics {
+    /// Frames {0} (the mount) to {n}.
+    pub frames: Vec<Frame>,
+    /// Joint axes and a point on each (n).
+    pub axes: Vec<Vector3<f64>>,
+    pub axis_points: Vec<Vector3<f64>>,
+    /// CoMs of the base (index 0) and links 1..n.
+    pub coms: Vec<Vector3<f64>>,
+    pub end_effector: Frame,
+    /// System CoM.
+    pub system_com: Vector3<f64>,
+}
+
+impl Kinematics {
+    /// Kinematics with the base CoM at `base.p` and base attitude `base.r` (inertial frame);
+    /// `Frame::identity()` gives base-frame quantities.
+    pub fn compute(robot: &Robot, q: &[f64], base: &Frame) -> Kinematics {
+        let n = robot.dof();
+        let mut frames = Vec::with_capacity(n + 1);
+        let mut axes = Vec::with_capacity(n);
+        let mut axis_points = Vec::with_capacity(n);
+        let mut coms = Vec::with_capacity(n + 1);
+        frames.push(base.compose(&robot.mount));
+        coms.push(base.p);
+        let mut weighted = Vector3::zeros();
+        let last = for_each_link(robot, q, |k, l| {
+            frames.push(base.compose(l.frame));
+            axes.push(base.r * l.axis);
+            axis_points.push(base.p + base.r * l.axis_point);
+            let c = base.p + base.r * l.com;
+            weighted += robot.joints[k].mass * c;
+            coms.push(c);
+        });
+        let system_com = (weighted + robot.base_mass * base.p) / robot.total_mass;
+        Kinematics {
+            frames,
+            axes,
+            axis_points,
+            coms,
+            end_effector: base.compose(&last.compose(&robot.tool)),
+            system_com,
+        }
+    }
+}

@@ -1,1 +1,68 @@
+//! Attitude quaternions: Q = (η, q1, q2, q3), scalar first, Hamilton product; R(Q) maps
+//! base-frame vectors to the inertial frame (eq 2).
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3, Vector4};
 
+/// A quaternion from its scalar-first components.
+pub fn from_array(q: [f64; 4]) -> Quaternion<f64> {
+    Quaternion::new(q[0], q[1], q[2], q[3])
+}
+
+/// Scalar-first components.
+pub fn to_array(q: &Quaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+/// exp of the pure quaternion (0, v): (cos|v|, sin|v| v/|v|).
+#[inline]
+pub fn exp_pure(v: &Vector3<f64>) -> Quaternion<f64> {
+    let a = v.norm();
+    // sin(a)/a to full precision near zero.
+    let sinc = if a < 1e-4 {
+        1.0 - a * a / 6.0 + a.powi(4) / 120.0
+    } else {
+        a.sin() / a
+    };
+    Quaternion::from_parts(a.cos(), v * sinc)
+}
+
+/// R(Q) for a quaternion of (near) unit norm.
+#[inline]
+pub fn rotation(q: &Quaternion<f64>) -> Matrix3<f64> {
+    UnitQuaternion::new_unchecked(*q)
+        .to_rotation_matrix()
+        .into_inner()
+}
+
+/// The unit quaternion of a rotation matrix, with the sign chosen to lie on the same side as
+/// `near` (so a recorded quaternion history is continuous).
+pub fn from_rotation(r: &Matrix3<f64>, near: &Quaternion<f64>) -> Quaternion<f64> {
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
+    let q = UnitQuaternion::from_rotation_matrix(&rot).into_inner();
+    if q.coords.dot(&near.coords) < 0.0 {
+        -q
+    } else {
+        q
+    }
+}
+
+/// Eq 4: the attitude error δQ = Q0⁻¹ ⊗ Qf; returns (δη, δq). For unit quaternions
+/// δη = η0 ηf + q0ᵀ qf and δq = η0 qf − ηf q0 − q0 × qf.
+pub fn attitude_error(q0: &Quaternion<f64>, qf: &Quaternion<f64>) -> (f64, Vector3<f64>) {
+    let d = q0.conjugate() * qf;
+    (d.w, d.imag())
+}
+
+/// ‖δq_b‖ of eq 4.
+pub fn attitude_error_norm(q0: &Quaternion<f64>, qf: &Quaternion<f64>) -> f64 {
+    attitude_error(q0, qf).1.norm()
+}
+
+/// The rotation angle (rad, in [0, π]) between two attitudes.
+pub fn rotation_angle(q0: &Quaternion<f64>, qf: &Quaternion<f64>) -> f64 {
+    let (eta, v) = attitude_error(q0, qf);
+    2.0 * v.norm().atan2(eta.abs())
+}
+
+pub fn norm(q: &Quaternion<f64>) -> f64 {
+    Vector4::new(q.w, q.i, q.j, q.k).norm()
+}

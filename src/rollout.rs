@@ -1,1 +1,270 @@
+//! Integration of the base attitude (eq 12) and position (eq 13) along a joint trajectory.
+//!
+//! In the base frame the momentum map depends on θ alone, so once θ(t) is fixed the base
+//! angular velocity ω0(t) (base frame) is a known function of time and the attitude obeys the
+//! linear ODE dQ/dt = ½ Q ⊗ (0, ω0) — eq 3 / eq 12 written with the body-frame rate. Two
+//! integrators:
+//! - `Magnus6` (default): sixth-order Magnus method on three Gauss nodes, exactly unit-norm;
+//!   the base position follows in closed form from the fixed system CoM,
+//!   r0 = r_G − R(Q) Σ m_k ρ_k(θ) / M.
+//! - `Rk4`: classical Runge–Kutta on (Q, r0), integrating eq 12 and eq 13 as the paper does.
+use nalgebra::{Quaternion, Vector3};
 
+use crate::error::{Error, Result};
+use crate::kinematics::{com_offset, Kinematics};
+use crate::momentum::{base_velocity, BaseTwist};
+use crate::quat;
+use crate::robot::{Frame, Robot};
+use crate::trajectory::Trajectory;
+
+/// Steps of the default integrator: the smallest count that keeps the final base attitude of
+/// the default scenarios within 1e-10 rad of a converged reference (see the README).
+pub const DEFAULT_STEPS: usize = 32;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Magnus6,
+    Rk4,
+}
+
+impl Method {
+    pub fn parse(name: &str) -> Result<Method> {
+        match name {
+            "magnus6" => Ok(Method::Magnus6),
+            "rk4" => Ok(Method::Rk4),
+            other => Err(Error::invalid(
+                "method",
+                format!("unknown integrator {other:?}; use \"magnus6\" or \"rk4\""),
+            )),
+        }
+    }
+}
+
+/// The base state at the end of a rollout.
+#[derive(Clone, Copy, Debug)]
+pub struct FinalState {
+    pub quat: Quaternion<f64>,
+    pub pos: Vector3<f64>,
+}
+
+impl FinalState {
+    /// ‖δq_b‖ (eq 4) between the start attitude (identity) and this one.
+    pub fn attitude_error(&self) -> f64 {
+        quat::attitude_error_norm(&Quaternion::identity(), &self.quat)
+    }
+
+    /// ‖δp_b‖: distance the base CoM moved from its start at the origin.
+    pub fn position_change(&self) -> f64 {
+        self.pos.norm()
+    }
+}
+
+/// Scratch space for one rollout: θ, θ̇, θ̈ buffers, allocated once.
+struct Scratch {
+    q: Vec<f64>,
+    dq: Vec<f64>,
+    ddq: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Self {
+        Scratch {
+            q: vec![0.0; n],
+            dq: vec![0.0; n],
+            ddq: vec![0.0; n],
+        }
+    }
+
+    /// The base twist (base frame) at time t.
+    #[inline]
+    fn twist(&mut self, robot: &Robot, traj: &Trajectory, t: f64) -> BaseTwist {
+        traj.evaluate(t, &mut self.q, &mut self.dq, &mut self.ddq);
+        base_velocity(robot, &self.q, &self.dq)
+    }
+}
+
+/// Gauss–Legendre nodes on [0, 1] for three points.
+const SQRT15: f64 = 3.872_983_346_207_417;
+const GAUSS3: [f64; 3] = [0.5 - SQRT15 / 10.0, 0.5, 0.5 + SQRT15 / 10.0];
+
+/// The pure-quaternion commutator [(0,a), (0,b)] = (0, 2 a × b), on vector parts.
+#[inline(always)]
+fn comm(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
+    2.0 * a.cross(b)
+}
+
+/// One sixth-order Magnus step (Blanes, Casas & Ros) for dQ/dt = Q ⊗ (0, ½ω(t)) given the
+/// body rates at the three Gauss nodes: Q(t + h) = Q(t) ⊗ exp(−Ω), where Ω is the Magnus
+/// exponent of the conjugate equation dP/dt = (0, −½ω) ⊗ P, P = Q⁻¹.
+#[inline(always)]
+fn magnus6_increment(h: f64, w: &[Vector3<f64>; 3]) -> Quaternion<f64> {
+    let a1 = w[0] * -0.5;
+    let a2 = w[1] * -0.5;
+    let a3 = w[2] * -0.5;
+    let al1 = a2 * h;
+    let al2 = (a3 - a1) * (SQRT15 * h / 3.0);
+    let al3 = (a3 - a2 * 2.0 + a1) * (10.0 * h / 3.0);
+    let c1 = comm(&al1, &al2);
+    let c2 = comm(&al1, &(al3 * 2.0 + c1)) * (-1.0 / 60.0);
+    let omega = al1 + al3 / 12.0 + comm(&(al1 * -20.0 - al3 + c1), &(al2 + c2)) / 240.0;
+    quat::exp_pure(&-omega)
+}
+
+/// Integrates along `traj` with `steps` equal steps and returns the final base state. With
+/// `path`, calls `observe(i, t, Q, r0)` at every grid point i = 0..=steps; without, only at
+/// the first and the last. The base starts at rest at
+/// the identity attitude with its CoM at the origin.
+pub fn integrate(
+    robot: &Robot,
+    traj: &Trajectory,
+    steps: usize,
+    method: Method,
+    path: bool,
+    mut observe: impl FnMut(usize, f64, &Quaternion<f64>, &Vector3<f64>),
+) -> Result<FinalState> {
+    if steps == 0 {
+        return Err(Error::invalid("steps", "must be at least 1"));
+    }
+    if traj.dof() != robot.dof() {
+        return Err(Error::invalid(
+            "trajectory",
+            format!("has {} joints, the robot {}", traj.dof(), robot.dof()),
+        ));
+    }
+    let mut s = Scratch::new(robot.dof());
+    let h = traj.tf / steps as f64;
+    let mut qb = Quaternion::identity();
+    let mut pos = Vector3::zeros();
+    match method {
+        Method::Magnus6 => {
+            // The system CoM stays where it starts: r_G = r0(0) + R(Q0) r_g(θ0) = r_g(θ0).
+            let r_g = com_offset(robot, &traj.theta0);
+            let closed_form = |s: &mut Scratch, t: f64, qb: &Quaternion<f64>| {
+                traj.evaluate(t, &mut s.q, &mut s.dq, &mut s.ddq);
+                r_g - quat::rotation(qb) * com_offset(robot, &s.q)
+            };
+            observe(0, 0.0, &qb, &pos);
+            for i in 0..steps {
+                let t = i as f64 * h;
+                let w = GAUSS3.map(|c| s.twist(robot, traj, t + c * h).w);
+                qb *= magnus6_increment(h, &w);
+                let tn = (i + 1) as f64 * h;
+                if i + 1 == steps {
+                    pos = closed_form(&mut s, traj.tf, &qb);
+                    observe(steps, traj.tf, &qb, &pos);
+                } else if path {
+                    let p = closed_form(&mut s, tn, &qb);
+                    observe(i + 1, tn, &qb, &p);
+                }
+            }
+        }
+        Method::Rk4 => {
+            // State (Q, r0); f(t, Q) = (½ Q ⊗ (0, ω0), R(Q) v0). Stages 2 and 3 share t + h/2
+            // and so one evaluation of the θ-only momentum map.
+            let deriv = |qb: &Quaternion<f64>, tw: &BaseTwist| {
+                (
+                    qb * Quaternion::from_parts(0.0, tw.w * 0.5),
+                    quat::rotation(qb) * tw.v,
+                )
+            };
+            observe(0, 0.0, &qb, &pos);
+            let mut tw0 = s.twist(robot, traj, 0.0);
+            for i in 0..steps {
+                let t = i as f64 * h;
+                let tw_mid = s.twist(robot, traj, t + 0.5 * h);
+                let tw1 = s.twist(robot, traj, t + h);
+                let (k1q, k1p) = deriv(&qb, &tw0);
+                let (k2q, k2p) = deriv(&(qb + k1q * (0.5 * h)), &tw_mid);
+                let (k3q, k3p) = deriv(&(qb + k2q * (0.5 * h)), &tw_mid);
+                let (k4q, k4p) = deriv(&(qb + k3q * h), &tw1);
+                qb += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
+                pos += (k1p + k2p * 2.0 + k3p * 2.0 + k4p) * (h / 6.0);
+                tw0 = tw1;
+                if path || i + 1 == steps {
+                    observe(i + 1, t + h, &qb, &pos);
+                }
+            }
+        }
+    }
+    Ok(FinalState { quat: qb, pos })
+}
+
+/// The final base state only: what an optimizer's fitness needs.
+pub fn final_state(
+    robot: &Robot,
+    traj: &Trajectory,
+    steps: usize,
+    method: Method,
+) -> Result<FinalState> {
+    integrate(robot, traj, steps, method, false, |_, _, _, _| {})
+}
+
+/// A recorded rollout on its time grid (steps + 1 points), row-major arrays.
+#[derive(Clone, Debug)]
+pub struct Record {
+    pub n: usize,
+    pub t: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub dtheta: Vec<f64>,
+    pub ddtheta: Vec<f64>,
+    /// Base quaternion (scalar first), 4 per row.
+    pub base_quat: Vec<f64>,
+    /// Base CoM position, inertial, 3 per row.
+    pub base_pos: Vec<f64>,
+    /// System CoM, inertial, 3 per row (constant up to integration error).
+    pub com: Vec<f64>,
+    pub ee_pos: Vec<f64>,
+    pub ee_quat: Vec<f64>,
+    pub final_state: FinalState,
+}
+
+impl Record {
+    /// ‖δq_b‖ of eq 4 between the start and final base attitudes.
+    pub fn attitude_error(&self) -> f64 {
+        self.final_state.attitude_error()
+    }
+}
+
+/// Integrates and records every grid point.
+pub fn record(robot: &Robot, traj: &Trajectory, steps: usize, method: Method) -> Result<Record> {
+    let n = robot.dof();
+    let rows = steps + 1;
+    let mut rec = Record {
+        n,
+        t: Vec::with_capacity(rows),
+        theta: Vec::with_capacity(rows * n),
+        dtheta: Vec::with_capacity(rows * n),
+        ddtheta: Vec::with_capacity(rows * n),
+        base_quat: Vec::with_capacity(rows * 4),
+        base_pos: Vec::with_capacity(rows * 3),
+        com: Vec::with_capacity(rows * 3),
+        ee_pos: Vec::with_capacity(rows * 3),
+        ee_quat: Vec::with_capacity(rows * 4),
+        final_state: FinalState {
+            quat: Quaternion::identity(),
+            pos: Vector3::zeros(),
+        },
+    };
+    let mut s = Scratch::new(n);
+    let mut ee_prev = Quaternion::identity();
+    let fin = integrate(robot, traj, steps, method, true, |_, t, qb, pos| {
+        traj.evaluate(t, &mut s.q, &mut s.dq, &mut s.ddq);
+        rec.t.push(t);
+        rec.theta.extend_from_slice(&s.q);
+        rec.dtheta.extend_from_slice(&s.dq);
+        rec.ddtheta.extend_from_slice(&s.ddq);
+        rec.base_quat.extend_from_slice(&quat::to_array(qb));
+        rec.base_pos.extend_from_slice(pos.as_slice());
+        let base = Frame {
+            r: quat::rotation(qb),
+            p: *pos,
+        };
+        let kin = Kinematics::compute(robot, &s.q, &base);
+        rec.com.extend_from_slice(kin.system_com.as_slice());
+        rec.ee_pos.extend_from_slice(kin.end_effector.p.as_slice());
+        ee_prev = quat::from_rotation(&kin.end_effector.r, &ee_prev);
+        rec.ee_quat.extend_from_slice(&quat::to_array(&ee_prev));
+    })?;
+    rec.final_state = fin;
+    Ok(rec)
+}
