@@ -420,6 +420,7 @@ impl Robot {
 
     /// Reads a `.json` or `.toml` file.
     pub fn load(path: &str) -> Result<Robot> {
+        let format = extension(path)?;
         let text = std::fs::read_to_string(path).map_err(|e| Error::Io {
             path: path.to_string(),
             message: e.to_string(),
@@ -431,7 +432,7 @@ impl Robot {
             },
             other => other,
         };
-        match extension(path)? {
+        match format {
             Format::Json => Robot::from_json(&text).map_err(in_file),
             Format::Toml => Robot::from_toml(&text).map_err(in_file),
         }

@@ -1,0 +1,661 @@
+//! Bindings of the robot model, kinematics, momentum map, trajectories and rollouts.
+use std::sync::Arc;
+
+use nalgebra::{Quaternion, Vector3};
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use super::to_py_err;
+use crate::error::Error;
+use crate::kinematics::Kinematics;
+use crate::momentum;
+use crate::quat;
+use crate::robot::{Frame, Robot, RobotSpec};
+use crate::rollout::{self as core_rollout, Method, Record, DEFAULT_STEPS};
+use crate::trajectory::Trajectory;
+
+fn vec1(x: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
+    x.as_array().iter().copied().collect()
+}
+
+/// A flat row-major buffer as a (rows, cols) numpy array.
+fn array2<'py>(
+    py: Python<'py>,
+    data: Vec<f64>,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let rows = if cols == 0 { 0 } else { data.len() / cols };
+    data.into_pyarray(py).reshape([rows, cols])
+}
+
+/// A free-floating robot: a serial chain of revolute joints on an uncontrolled base.
+///
+/// Build it with ``Robot.default()``, ``Robot.from_dict(d)`` or ``Robot.load(path)``; every
+/// field is validated and a ``ValueError`` names the first bad one.
+#[pyclass(frozen, name = "Robot", module = "fbswarm._core")]
+pub struct PyRobot {
+    pub inner: Arc<Robot>,
+}
+
+fn base_frame(quat_in: Option<Vec<f64>>, pos: Option<Vec<f64>>) -> PyResult<Frame> {
+    let mut f = Frame::identity();
+    if let Some(q) = quat_in {
+        if q.len() != 4 || q.iter().any(|x| !x.is_finite()) {
+            return Err(to_py_err(Error::invalid(
+                "base_quat",
+                "needs 4 finite values (scalar first)",
+            )));
+        }
+        let qq = Quaternion::new(q[0], q[1], q[2], q[3]);
+        let nrm = quat::norm(&qq);
+        if (nrm - 1.0).abs() > 1e-6 {
+            return Err(to_py_err(Error::invalid(
+                "base_quat",
+                format!("must have unit norm, has {nrm}"),
+            )));
+        }
+        f.r = quat::rotation(&(qq / nrm));
+    }
+    if let Some(p) = pos {
+        if p.len() != 3 || p.iter().any(|x| !x.is_finite()) {
+            return Err(to_py_err(Error::invalid(
+                "base_pos",
+                "needs 3 finite values",
+            )));
+        }
+        f.p = Vector3::new(p[0], p[1], p[2]);
+    }
+    Ok(f)
+}
+
+fn check_theta(robot: &Robot, name: &str, v: &[f64]) -> PyResult<()> {
+    if v.len() != robot.dof() {
+        return Err(to_py_err(Error::invalid(
+            name,
+            format!(
+                "needs {} values (one per joint), got {}",
+                robot.dof(),
+                v.len()
+            ),
+        )));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(to_py_err(Error::invalid(
+            format!("{name}[{i}]"),
+            "must be finite",
+        )));
+    }
+    Ok(())
+}
+
+#[pymethods]
+impl PyRobot {
+    /// The default robot: the paper's Table 1 read as standard DH (α = −π/2, π/2, …, 0; the
+    /// paper's own values), with fbswarm's choice of lengths d = (0.6, 0, 1.5, 0, 1.5, 0, 0.5) m,
+    /// masses, inertias, base (1.5 m cube, 400 kg), mount, tool and limits (the paper gives none).
+    #[staticmethod]
+    fn default() -> Self {
+        PyRobot {
+            inner: Arc::new(Robot::default_robot()),
+        }
+    }
+
+    /// Builds a robot from a dict of the documented schema.
+    #[staticmethod]
+    fn from_dict(d: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let mut de = pythonize::Depythonizer::from_object(d);
+        let spec: RobotSpec = serde_path_to_error::deserialize(&mut de)
+            .map_err(|e| to_py_err(crate::robot::schema_error(e)))?;
+        Ok(PyRobot {
+            inner: Arc::new(Robot::new(spec).map_err(to_py_err)?),
+        })
+    }
+
+    /// Reads a robot from a ``.json`` or ``.toml`` file.
+    #[staticmethod]
+    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+        let robot = Robot::load(&path.to_string_lossy()).map_err(to_py_err)?;
+        Ok(PyRobot {
+            inner: Arc::new(robot),
+        })
+    }
+
+    /// Writes the robot to a ``.json`` or ``.toml`` file (atomically).
+    fn save(&self, path: std::path::PathBuf) -> PyResult<()> {
+        self.inner.save(&path.to_string_lossy()).map_err(to_py_err)
+    }
+
+    /// The description as a JSON-serialisable dict; ``Robot.from_dict(r.to_dict())`` gives
+    /// the same robot. Keys at their default values are left out.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        // Through serde_json so that fixed-size arrays come out as lists, as JSON has them.
+        let value = serde_json::to_value(self.inner.spec())
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(pythonize::pythonize(py, &value)?)
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.spec().name.clone()
+    }
+
+    /// Number of joints.
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.dof()
+    }
+
+    #[getter]
+    fn convention(&self) -> &'static str {
+        match self.inner.spec().convention {
+            crate::robot::Convention::Standard => "standard",
+            crate::robot::Convention::Modified => "modified",
+        }
+    }
+
+    #[getter]
+    fn total_mass(&self) -> f64 {
+        self.inner.total_mass
+    }
+
+    #[getter]
+    fn lower_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.lower_limits().into_pyarray(py)
+    }
+
+    #[getter]
+    fn upper_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.upper_limits().into_pyarray(py)
+    }
+
+    #[getter]
+    fn max_velocity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.max_velocity().into_pyarray(py)
+    }
+
+    #[getter]
+    fn max_acceleration<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.max_acceleration().into_pyarray(py)
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        match other.cast::<PyRobot>() {
+            Ok(o) => o.get().inner.spec() == self.inner.spec(),
+            Err(_) => false,
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.inner.spec();
+        format!(
+            "Robot(name={:?}, n={}, convention={:?}, total_mass={:.3} kg)",
+            s.name,
+            self.inner.dof(),
+            self.convention(),
+            self.inner.total_mass
+        )
+    }
+}
+
+/// Forward kinematics at one configuration (inertial frame).
+#[pyclass(frozen, name = "Kinematics", module = "fbswarm._core")]
+pub struct PyKinematics {
+    kin: Kinematics,
+}
+
+fn frame4(f: &Frame) -> [[f64; 4]; 4] {
+    let mut m = [[0.0; 4]; 4];
+    for i in 0..3 {
+        for j in 0..3 {
+            m[i][j] = f.r[(i, j)];
+        }
+        m[i][3] = f.p[i];
+    }
+    m[3][3] = 1.0;
+    m
+}
+
+#[pymethods]
+impl PyKinematics {
+    /// Homogeneous transforms of frames {0} (the mount) to {n}, shape (n + 1, 4, 4).
+    #[getter]
+    fn frames<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let rows: Vec<f64> = self
+            .kin
+            .frames
+            .iter()
+            .flat_map(|f| frame4(f).concat())
+            .collect();
+        Ok(rows
+            .into_pyarray(py)
+            .reshape([self.kin.frames.len(), 4, 4])?
+            .into_any())
+    }
+
+    /// CoMs of the base (row 0) and the links, shape (n + 1, 3).
+    #[getter]
+    fn com<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(
+            py,
+            self.kin.coms.iter().flat_map(|c| [c.x, c.y, c.z]).collect(),
+            3,
+        )
+    }
+
+    /// Joint axes (unit vectors), shape (n, 3).
+    #[getter]
+    fn axes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(
+            py,
+            self.kin.axes.iter().flat_map(|c| [c.x, c.y, c.z]).collect(),
+            3,
+        )
+    }
+
+    /// A point on each joint axis, shape (n, 3).
+    #[getter]
+    fn axis_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(
+            py,
+            self.kin
+                .axis_points
+                .iter()
+                .flat_map(|c| [c.x, c.y, c.z])
+                .collect(),
+            3,
+        )
+    }
+
+    /// End-effector transform, (4, 4).
+    #[getter]
+    fn ee_frame<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(frame4(&self.kin.end_effector)
+            .concat()
+            .into_pyarray(py)
+            .reshape([4, 4])?
+            .into_any())
+    }
+
+    #[getter]
+    fn ee_pos<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.kin.end_effector.p.as_slice().to_vec().into_pyarray(py)
+    }
+
+    /// End-effector attitude quaternion, scalar first.
+    #[getter]
+    fn ee_quat<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let q = quat::from_rotation(&self.kin.end_effector.r, &Quaternion::identity());
+        quat::to_array(&q).to_vec().into_pyarray(py)
+    }
+
+    #[getter]
+    fn system_com<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.kin.system_com.as_slice().to_vec().into_pyarray(py)
+    }
+}
+
+/// Frames, CoMs and end-effector pose at configuration ``theta``, with the base CoM at
+/// ``base_pos`` and base attitude ``base_quat`` (scalar first); identity and origin by default.
+#[pyfunction]
+#[pyo3(signature = (robot, theta, base_quat=None, base_pos=None))]
+fn kinematics(
+    robot: &PyRobot,
+    theta: PyArrayLike1<'_, f64, AllowTypeChange>,
+    base_quat: Option<Vec<f64>>,
+    base_pos: Option<Vec<f64>>,
+) -> PyResult<PyKinematics> {
+    let q = vec1(&theta);
+    check_theta(&robot.inner, "theta", &q)?;
+    let base = base_frame(base_quat, base_pos)?;
+    Ok(PyKinematics {
+        kin: Kinematics::compute(&robot.inner, &q, &base),
+    })
+}
+
+/// Eq 9: the base twist [v0; ω0] (6 values, v0 of the base CoM) that keeps the system's
+/// momentum zero, in the inertial frame for base attitude ``base_quat`` (identity by default).
+#[pyfunction]
+#[pyo3(signature = (robot, theta, dtheta, base_quat=None))]
+fn base_twist<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    theta: PyArrayLike1<'py, f64, AllowTypeChange>,
+    dtheta: PyArrayLike1<'py, f64, AllowTypeChange>,
+    base_quat: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (q, dq) = (vec1(&theta), vec1(&dtheta));
+    check_theta(&robot.inner, "theta", &q)?;
+    check_theta(&robot.inner, "dtheta", &dq)?;
+    let base = base_frame(base_quat, None)?;
+    let tw = momentum::base_velocity(&robot.inner, &q, &dq);
+    let (v, w) = (base.r * tw.v, base.r * tw.w);
+    Ok(vec![v.x, v.y, v.z, w.x, w.y, w.z].into_pyarray(py))
+}
+
+/// Eq 10: the generalized Jacobian J* (6 × n) with [v_e; ω_e] = J* θ̇, in the inertial frame
+/// for base attitude ``base_quat`` (identity by default).
+#[pyfunction]
+#[pyo3(signature = (robot, theta, base_quat=None))]
+fn generalized_jacobian<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    theta: PyArrayLike1<'py, f64, AllowTypeChange>,
+    base_quat: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let q = vec1(&theta);
+    check_theta(&robot.inner, "theta", &q)?;
+    let base = base_frame(base_quat, None)?;
+    let j = momentum::generalized_jacobian(&robot.inner, &q, &base);
+    let n = robot.inner.dof();
+    let rows: Vec<f64> = (0..6)
+        .flat_map(|r| (0..n).map(move |c| (r, c)))
+        .map(|(r, c)| j[(r, c)])
+        .collect();
+    array2(py, rows, n)
+}
+
+/// A joint trajectory of one of the sine-polynomial families.
+#[pyclass(frozen, subclass, name = "Trajectory", module = "fbswarm._core")]
+pub struct PyTrajectory {
+    pub robot: Arc<Robot>,
+    pub traj: Trajectory,
+}
+
+#[pymethods]
+impl PyTrajectory {
+    /// θ, θ̇, θ̈ at the times ``t`` (scalar or 1-D), each of shape (len(t), n). Before 0 the
+    /// trajectory holds θ0 and after t_f its final angles, at rest.
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        t: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray2<f64>>,
+    )> {
+        let ts = vec1(&t);
+        if let Some(i) = ts.iter().position(|x| !x.is_finite()) {
+            return Err(to_py_err(Error::invalid(
+                format!("t[{i}]"),
+                "must be finite",
+            )));
+        }
+        let n = self.traj.dof();
+        let (q, dq, ddq) = py.detach(|| {
+            let mut out = (
+                vec![0.0; ts.len() * n],
+                vec![0.0; ts.len() * n],
+                vec![0.0; ts.len() * n],
+            );
+            for (i, &ti) in ts.iter().enumerate() {
+                let r = i * n..(i + 1) * n;
+                self.traj.evaluate(
+                    ti,
+                    &mut out.0[r.clone()],
+                    &mut out.1[r.clone()],
+                    &mut out.2[r],
+                );
+            }
+            out
+        });
+        Ok((array2(py, q, n)?, array2(py, dq, n)?, array2(py, ddq, n)?))
+    }
+
+    #[getter]
+    fn tf(&self) -> f64 {
+        self.traj.tf
+    }
+
+    #[getter]
+    fn n(&self) -> usize {
+        self.traj.dof()
+    }
+
+    #[getter]
+    fn theta0<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.traj.theta0.clone().into_pyarray(py)
+    }
+
+    /// θ(t_f).
+    #[getter]
+    fn thetaf<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.traj.final_angles().into_pyarray(py)
+    }
+
+    /// Largest |θ̇_i| and |θ̈_i| over [0, t_f], sampled at ``samples`` + 1 times.
+    #[pyo3(signature = (samples=1000))]
+    fn peak_rates<'py>(
+        &self,
+        py: Python<'py>,
+        samples: usize,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (v, a) = self.traj.peak_rates(samples);
+        (v.into_pyarray(py), a.into_pyarray(py))
+    }
+}
+
+/// Eq 20–24: the paper's family θ_i = α_i1 sin(β_i0 + β_i5 t_f⁵/6 · s(t/t_f)) + α_i2, one
+/// β_i5 (rad/s⁵) per joint. The final angles follow from β.
+#[pyclass(frozen, extends = PyTrajectory, name = "PaperTrajectory", module = "fbswarm._core")]
+pub struct PyPaperTrajectory;
+
+#[pymethods]
+impl PyPaperTrajectory {
+    #[new]
+    fn new(
+        robot: &PyRobot,
+        theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
+        beta: PyArrayLike1<'_, f64, AllowTypeChange>,
+        tf: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let traj =
+            Trajectory::paper(&robot.inner, &vec1(&theta0), &vec1(&beta), tf).map_err(to_py_err)?;
+        Ok(PyClassInitializer::from(PyTrajectory {
+            robot: robot.inner.clone(),
+            traj,
+        })
+        .add_subclass(PyPaperTrajectory))
+    }
+
+    #[getter]
+    fn beta<'py>(slf: PyRef<'py, Self>, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        match &slf.as_super().traj.family {
+            crate::trajectory::Family::Paper { beta } => beta.clone().into_pyarray(py),
+            _ => unreachable!("a PaperTrajectory holds the paper family"),
+        }
+    }
+}
+
+/// Point to point: fixed θ0 and θf, u_i = u_i0 + (u_if − u_i0) s(τ) + Σ_k c_ik b_k(τ) with
+/// b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}; ``coeffs`` has shape (n, K) (or (n,) for K = 1).
+#[pyclass(frozen, extends = PyTrajectory, name = "JointTrajectory", module = "fbswarm._core")]
+pub struct PyJointTrajectory;
+
+#[pymethods]
+impl PyJointTrajectory {
+    #[new]
+    #[pyo3(signature = (robot, theta0, thetaf, coeffs=None, tf=10.0))]
+    fn new(
+        robot: &PyRobot,
+        theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
+        thetaf: PyArrayLike1<'_, f64, AllowTypeChange>,
+        coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+        tf: f64,
+    ) -> PyResult<PyClassInitializer<Self>> {
+        let n = robot.inner.dof();
+        let (flat, k) = match coeffs {
+            None => (vec![0.0; n], 1),
+            Some(c) => {
+                let shape = c.shape().to_vec();
+                let flat: Vec<f64> = c.as_array().iter().copied().collect();
+                match shape.as_slice() {
+                    [rows] if *rows == n => (flat, 1),
+                    [rows, k] if *rows == n => (flat, *k),
+                    _ => {
+                        return Err(to_py_err(Error::invalid(
+                            "coeffs",
+                            format!("needs shape ({n}, K) or ({n},), got {shape:?}"),
+                        )))
+                    }
+                }
+            }
+        };
+        let traj = Trajectory::joint(&robot.inner, &vec1(&theta0), &vec1(&thetaf), &flat, k, tf)
+            .map_err(to_py_err)?;
+        Ok(PyClassInitializer::from(PyTrajectory {
+            robot: robot.inner.clone(),
+            traj,
+        })
+        .add_subclass(PyJointTrajectory))
+    }
+
+    /// Shape coefficients c, (n, K).
+    #[getter]
+    fn coeffs<'py>(slf: PyRef<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        match &slf.as_super().traj.family {
+            crate::trajectory::Family::Joint { coeffs, k, .. } => array2(py, coeffs.clone(), *k),
+            _ => unreachable!("a JointTrajectory holds the joint family"),
+        }
+    }
+}
+
+/// A recorded rollout: time grid and states at every grid point.
+#[pyclass(frozen, name = "Rollout", module = "fbswarm._core")]
+pub struct PyRollout {
+    rec: Record,
+    #[pyo3(get)]
+    steps: usize,
+    #[pyo3(get)]
+    method: &'static str,
+}
+
+#[pymethods]
+impl PyRollout {
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.rec.t.clone().into_pyarray(py)
+    }
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.theta.clone(), self.rec.n)
+    }
+    #[getter]
+    fn dtheta<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.dtheta.clone(), self.rec.n)
+    }
+    #[getter]
+    fn ddtheta<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.ddtheta.clone(), self.rec.n)
+    }
+    /// Base attitude quaternion (scalar first), (steps + 1, 4).
+    #[getter]
+    fn base_quat<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.base_quat.clone(), 4)
+    }
+    /// Base CoM position, inertial, (steps + 1, 3).
+    #[getter]
+    fn base_pos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.base_pos.clone(), 3)
+    }
+    /// System CoM, inertial, (steps + 1, 3): constant up to integration error.
+    #[getter]
+    fn com<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.com.clone(), 3)
+    }
+    #[getter]
+    fn ee_pos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.ee_pos.clone(), 3)
+    }
+    /// End-effector attitude quaternion (scalar first, sign kept continuous), (steps + 1, 4).
+    #[getter]
+    fn ee_quat<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        array2(py, self.rec.ee_quat.clone(), 4)
+    }
+    /// ‖δq_b‖ (eq 4) between the start and final base attitudes.
+    #[getter]
+    fn attitude_error(&self) -> f64 {
+        self.rec.attitude_error()
+    }
+    /// Rotation angle (rad) between the start and final base attitudes.
+    #[getter]
+    fn attitude_change(&self) -> f64 {
+        quat::rotation_angle(&Quaternion::identity(), &self.rec.final_state.quat)
+    }
+    /// Distance (m) the base CoM moved from its start.
+    #[getter]
+    fn position_change(&self) -> f64 {
+        self.rec.final_state.position_change()
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Rollout(steps={}, method={:?}, attitude_error={:.6e}, position_change={:.6e} m)",
+            self.steps,
+            self.method,
+            self.attitude_error(),
+            self.position_change()
+        )
+    }
+}
+
+/// Integrates the base attitude (eq 12) and position (eq 13) along ``traj``. ``steps``
+/// defaults to the documented accuracy default; ``method`` is ``"magnus6"`` (default) or
+/// ``"rk4"``.
+#[pyfunction]
+#[pyo3(signature = (robot, traj, steps=None, method="magnus6"))]
+fn rollout(
+    py: Python<'_>,
+    robot: &PyRobot,
+    traj: &PyTrajectory,
+    steps: Option<i64>,
+    method: &str,
+) -> PyResult<PyRollout> {
+    let steps = match steps {
+        None => DEFAULT_STEPS,
+        Some(s) if s >= 1 && s <= 100_000_000 => s as usize,
+        Some(s) => {
+            return Err(to_py_err(Error::invalid(
+                "steps",
+                format!("must be at least 1, got {s}"),
+            )))
+        }
+    };
+    let m = Method::parse(method).map_err(to_py_err)?;
+    if robot.inner.spec() != traj.robot.spec() {
+        return Err(to_py_err(Error::invalid(
+            "traj",
+            "was built for another robot",
+        )));
+    }
+    let rec = py
+        .detach(|| core_rollout::record(&robot.inner, &traj.traj, steps, m))
+        .map_err(to_py_err)?;
+    Ok(PyRollout {
+        rec,
+        steps,
+        method: if m == Method::Magnus6 {
+            "magnus6"
+        } else {
+            "rk4"
+        },
+    })
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyRobot>()?;
+    m.add_class::<PyKinematics>()?;
+    m.add_class::<PyTrajectory>()?;
+    m.add_class::<PyPaperTrajectory>()?;
+    m.add_class::<PyJointTrajectory>()?;
+    m.add_class::<PyRollout>()?;
+    m.add_function(wrap_pyfunction!(kinematics, m)?)?;
+    m.add_function(wrap_pyfunction!(base_twist, m)?)?;
+    m.add_function(wrap_pyfunction!(generalized_jacobian, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout, m)?)?;
+    m.add("DEFAULT_STEPS", DEFAULT_STEPS)?;
+    Ok(())
+}

@@ -1,0 +1,146 @@
+"""The robot schema: round trips, and every bad input raises ValueError naming the field."""
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+import fbswarm as fb
+import reference as ref
+
+
+def test_default_robot_is_the_documented_one():
+    robot = fb.Robot.default()
+    assert robot.n == 7 and robot.convention == "standard"
+    assert robot.total_mass == pytest.approx(520.0)
+    want = ref.default_robot_dict()
+    got = robot.to_dict()
+    for j, w in zip(got["joints"], want["joints"]):
+        for key in ("alpha", "a", "d", "limits", "max_velocity", "max_acceleration"):
+            np.testing.assert_allclose(j[key], w[key], atol=1e-15)
+        for key in ("mass", "com", "inertia"):
+            np.testing.assert_allclose(j["link"][key], w["link"][key], atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_dict_round_trip_is_exact(seed):
+    rng = np.random.default_rng(seed)
+    d = ref.random_robot_dict(rng, 1 + seed, "standard" if seed % 2 else "modified")
+    robot = fb.Robot.from_dict(d)
+    out = robot.to_dict()
+    assert json.loads(json.dumps(out)) == out  # JSON-serialisable as is
+    assert fb.Robot.from_dict(out).to_dict() == out
+    assert fb.Robot.from_dict(out) == robot
+
+
+@pytest.mark.parametrize("suffix", [".json", ".toml"])
+def test_file_round_trip(tmp_path, suffix):
+    rng = np.random.default_rng(3)
+    robot = fb.Robot.from_dict(ref.random_robot_dict(rng, 4, "standard"))
+    path = tmp_path / f"robot{suffix}"
+    robot.save(path)
+    assert fb.Robot.load(path) == robot
+    assert fb.Robot.load(str(path)).to_dict() == robot.to_dict()
+
+
+def test_infinite_rate_limits_are_the_default():
+    d = fb.Robot.default().to_dict()
+    for j in d["joints"]:
+        del j["max_velocity"], j["max_acceleration"]
+    robot = fb.Robot.from_dict(d)
+    assert np.all(np.isinf(robot.max_velocity)) and np.all(np.isinf(robot.max_acceleration))
+    assert "max_velocity" not in robot.to_dict()["joints"][0]
+
+
+def _set(path, value):
+    def mutate(d):
+        *keys, last = path
+        node = d
+        for k in keys:
+            node = node[k]
+        if value is KeyError:
+            del node[last]
+        else:
+            node[last] = value
+    return mutate
+
+
+NAN = float("nan")
+BAD = [
+    (_set(["base", "mass"], -1.0), "base.mass"),
+    (_set(["base", "mass"], 0.0), "base.mass"),
+    (_set(["base", "mass"], NAN), "base.mass"),
+    (_set(["base", "mass"], "heavy"), "base.mass"),
+    (_set(["base", "inertia"], [[1, 0, 0], [0, 1, 0], [0, 0, 3]]), "base.inertia"),
+    (_set(["base", "inertia"], [[1, 0.5, 0], [0, 1, 0], [0, 0, 1]]), "base.inertia"),
+    (_set(["base", "inertia"], [[-1, 0, 0], [0, 1, 0], [0, 0, 1]]), "base.inertia"),
+    (_set(["base", "inertia"], [[1, 0], [0, 1]]), "base.inertia"),
+    (_set(["joints", 3, "link", "inertia"], [[1, 0, 0], [0, 1, 0], [0, 0, 2.5]]), "joints[3].link.inertia"),
+    (_set(["joints", 2, "link", "mass"], -3.0), "joints[2].link.mass"),
+    (_set(["joints", 2, "link", "com"], [0.0, 1.0]), "joints[2].link.com"),
+    (_set(["joints", 2, "link", "com"], [0.0, math.inf, 0.0]), "joints[2].link.com"),
+    (_set(["joints", 4, "limits"], [1.0, -1.0]), "joints[4].limits"),
+    (_set(["joints", 4, "limits"], [1.0, 1.0]), "joints[4].limits"),
+    (_set(["joints", 4, "d"], NAN), "joints[4].d"),
+    (_set(["joints", 4, "max_velocity"], -0.1), "joints[4].max_velocity"),
+    (_set(["joints", 0, "colour"], "red"), "joints[0]"),
+    (_set(["joints", 0, "alpha"], KeyError), "joints[0]"),
+    (_set(["mount", "rotation"], [[1, 0, 0], [0, 1, 0], [0, 0, 2]]), "mount.rotation"),
+    (_set(["tool", "rotation"], [[1, 0, 0], [0, 1, 0], [0, 0, -1]]), "tool.rotation"),
+    (_set(["tool", "position"], [0, 0]), "tool.position"),
+    (_set(["convention"], "sideways"), "convention"),
+    (_set(["joints"], []), "joints"),
+    (_set(["extra"], 1), "extra"),
+]
+
+
+@pytest.mark.parametrize("mutate,field", BAD)
+def test_bad_input_raises_value_error_naming_the_field(mutate, field):
+    d = copy.deepcopy(fb.Robot.default().to_dict())
+    mutate(d)
+    with pytest.raises(ValueError) as err:
+        fb.Robot.from_dict(d)
+    assert str(err.value).startswith(field), str(err.value)
+
+
+def test_bad_file_errors_name_the_file_and_field(tmp_path):
+    d = fb.Robot.default().to_dict()
+    d["joints"][1]["link"]["mass"] = -2
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match=r"bad\.json: joints\[1\]\.link\.mass"):
+        fb.Robot.load(path)
+    with pytest.raises(OSError):
+        fb.Robot.load(tmp_path / "missing.toml")
+    with pytest.raises(OSError, match="json or .toml"):
+        fb.Robot.load(tmp_path / "robot.yaml")
+
+
+def test_trajectory_inputs_are_validated():
+    robot = fb.Robot.default()
+    th0 = np.array(ref.DEFAULT_THETA0)
+    with pytest.raises(ValueError, match=r"theta0\[1\]"):
+        fb.JointTrajectory(robot, th0 + [0, 5, 0, 0, 0, 0, 0], ref.DEFAULT_THETAF)
+    with pytest.raises(ValueError, match=r"thetaf\[6\]"):
+        fb.JointTrajectory(robot, th0, [0, 0, 0, 0, 0, 0, 9])
+    with pytest.raises(ValueError, match="theta0"):
+        fb.PaperTrajectory(robot, th0[:3], np.zeros(7), 10.0)
+    with pytest.raises(ValueError, match="tf"):
+        fb.PaperTrajectory(robot, th0, np.zeros(7), -1.0)
+    with pytest.raises(ValueError, match=r"beta\[2\]"):
+        fb.PaperTrajectory(robot, th0, [0, 0, NAN, 0, 0, 0, 0], 10.0)
+    with pytest.raises(ValueError, match="coeffs"):
+        fb.JointTrajectory(robot, th0, ref.DEFAULT_THETAF, np.zeros((6, 2)))
+    traj = fb.JointTrajectory(robot, th0, ref.DEFAULT_THETAF)
+    with pytest.raises(ValueError, match="steps"):
+        fb.rollout(robot, traj, steps=0)
+    with pytest.raises(ValueError, match="method"):
+        fb.rollout(robot, traj, method="euler")
+    with pytest.raises(ValueError, match="traj"):
+        fb.rollout(fb.Robot.from_dict(ref.random_robot_dict(np.random.default_rng(0), 7, "standard")), traj)
+    with pytest.raises(ValueError, match="theta"):
+        fb.kinematics(robot, np.zeros(3))
+    with pytest.raises(ValueError, match="base_quat"):
+        fb.base_twist(robot, np.zeros(7), np.zeros(7), base_quat=[2, 0, 0, 0])
