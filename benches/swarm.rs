@@ -1,1 +1,48 @@
-fn main() {}
+//! One 30 × 100 run of each method on Sphere, D = 10 (the paper's test-function budget,
+//! 3030 evaluations), and one IQPSO run on each test function. The paper's MATLAB takes
+//! about 1.3 s for 50 such runs (Table 4), i.e. ~26 ms per run.
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::hint::black_box;
+
+use fbswarm::functions::TestFunction;
+use fbswarm::swarm::{minimize, Bounds, Method, Options};
+
+fn methods(c: &mut Criterion) {
+    let f = TestFunction::Sphere;
+    let (lo, hi) = f.range();
+    let bounds = Bounds::uniform(10, lo, hi).unwrap();
+    let objective = f.with_dim(10);
+    let mut group = c.benchmark_group("sphere_d10_30x100");
+    for name in ["pso", "qpso", "iqpso", "sapso"] {
+        let mut seed = 0u64;
+        group.bench_function(BenchmarkId::from_parameter(name), |b| {
+            b.iter(|| {
+                seed += 1;
+                let options = Options::new(Method::from_name(name).unwrap(), seed);
+                black_box(minimize(&objective, &bounds, &options).unwrap().fun)
+            })
+        });
+    }
+    group.finish();
+}
+
+fn functions(c: &mut Criterion) {
+    let mut group = c.benchmark_group("iqpso_d10_30x100");
+    for f in TestFunction::ALL {
+        let (lo, hi) = f.range();
+        let bounds = Bounds::uniform(10, lo, hi).unwrap();
+        let objective = f.with_dim(10);
+        let mut seed = 0u64;
+        group.bench_function(BenchmarkId::from_parameter(f.name()), |b| {
+            b.iter(|| {
+                seed += 1;
+                let options = Options::new(Method::from_name("iqpso").unwrap(), seed);
+                black_box(minimize(&objective, &bounds, &options).unwrap().fun)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, methods, functions);
+criterion_main!(benches);

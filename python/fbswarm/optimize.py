@@ -1,13 +1,196 @@
-"""Swarm optimizers with a scipy-style interface (placeholder until the optimizers land)."""
+"""Swarm optimizers (PSO, QPSO, IQPSO, SAPSO) with a scipy-style interface.
+
+The optimizers run in Rust (``fbswarm._core``). A built-in objective (``fbswarm.functions``,
+or a planning problem) runs with the GIL released and the population evaluated in parallel;
+a Python callable is evaluated with the GIL held, one point at a time, or the whole population
+at once as an ``(M, D)`` array with ``vectorized=True``.
+"""
+
+from __future__ import annotations
+
+import secrets
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from fbswarm import _core
+
+METHODS = ("pso", "qpso", "iqpso", "sapso")
 
 
 class OptimizeResult(dict):
-    pass
+    """The result of :func:`minimize`, a dict with attribute access (like scipy's).
+
+    Fields: ``x`` (best point), ``fun`` (its value), ``nit`` (iterations), ``nfev``
+    (evaluations, M + M·nit), ``success``, ``message``, ``reason`` (``"maxiter"``,
+    ``"target"``, ``"max_time"``, ``"callback"`` or ``"interrupted"``), ``seed`` (the seed
+    that reproduces the run), ``elapsed`` (seconds), ``method`` and ``history``: a dict of
+    numpy arrays, ``best`` (best-so-far after the initial evaluation and each iteration,
+    nit + 1 values), ``mean`` (mean finite fitness of each iteration's swarm) and, with
+    ``keep_positions=True``, ``positions`` of shape (nit + 1, M, D).
+    """
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self[name]
+        except KeyError as exc:
+            raise AttributeError(name) from exc
+
+    __setattr__ = dict.__setitem__  # type: ignore[assignment]
+    __delattr__ = dict.__delitem__  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        keys = [k for k in ("message", "success", "fun", "x", "nit", "nfev", "seed", "elapsed") if k in self]
+        width = max(map(len, keys)) if keys else 0
+        return "\n".join(f"{k.rjust(width)}: {self[k]!r}" for k in keys)
+
+    def __dir__(self) -> list[str]:
+        return list(self.keys())
 
 
-def minimize(*args, **kwargs):
-    raise NotImplementedError("the swarm optimizers are not built yet")
+def _parse_bounds(bounds: Any) -> tuple[list[float], list[float]]:
+    """(lo, hi) lists from a sequence of (lo, hi) pairs or a pair of arrays."""
+    try:
+        arr = np.asarray(bounds, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"bounds: expected (lo, hi) pairs or a pair of arrays ({exc})") from None
+    if arr.ndim == 2 and arr.shape[1] == 2 and not (arr.shape[0] == 2 and arr.shape[1] != 2):
+        lo, hi = arr[:, 0], arr[:, 1]
+    elif arr.ndim == 2 and arr.shape[0] == 2:
+        lo, hi = arr[0], arr[1]
+    else:
+        raise ValueError(f"bounds: expected (lo, hi) pairs or a pair of arrays, got shape {arr.shape}")
+    return lo.tolist(), hi.tolist()
 
 
-def lambda_schedule(*args, **kwargs):
-    raise NotImplementedError("the swarm optimizers are not built yet")
+def _int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    return int(value)
+
+
+def minimize(
+    fun: Callable[..., Any] | _core.TestFunction | _core.Objective,
+    bounds: Sequence[tuple[float, float]] | tuple[Sequence[float], Sequence[float]],
+    method: str = "iqpso",
+    popsize: int = 30,
+    maxiter: int = 100,
+    seed: int | None = None,
+    callback: Callable[[OptimizeResult], Any] | None = None,
+    options: dict[str, Any] | None = None,
+    *,
+    vectorized: bool = False,
+    init: str = "uniform",
+    boundary: str = "clip",
+    target: float | None = None,
+    max_time: float | None = None,
+    keep_positions: bool = False,
+) -> OptimizeResult:
+    """Minimise ``fun`` over a box with a swarm optimizer.
+
+    Parameters
+    ----------
+    fun
+        A built-in Rust objective (``fbswarm.functions.sphere`` …, or a planning problem) or
+        a Python callable ``f(x) -> float`` for a 1-D ``x``; with ``vectorized=True`` it gets
+        the whole population as an ``(M, D)`` array and returns ``M`` values. Exceptions it
+        raises propagate unchanged (except KeyboardInterrupt, which ends the run with the best
+        so far). NaN or inf values count as +inf.
+    bounds
+        A sequence of ``(lo, hi)`` pairs, or a pair of arrays ``(lo, hi)``; finite, lo < hi.
+    method
+        ``"pso"``, ``"qpso"``, ``"iqpso"`` (default) or ``"sapso"``.
+    popsize, maxiter
+        Population M (>= 2) and iterations N (>= 1): M + M·N evaluations.
+    seed
+        Fixes the whole run (identical on any number of threads); ``None`` draws one, which
+        ``res.seed`` reports.
+    callback
+        ``callback(intermediate_result)`` after each iteration, with ``x``, ``fun``, ``nit``,
+        ``nfev``, ``mean`` and ``elapsed``; returning True (or raising StopIteration) stops.
+    options
+        Method parameters (defaults from the paper's eq 34):
+        pso ``w=0.5, c1=2, c2=2, vmax=0.2`` (velocity clamp as a fraction of each box side,
+        None for none); qpso ``a=1.0, b=0.5`` (λ linear from a to b); iqpso ``a=1.0, b=0.5,
+        w=0.1, schedule="paper"`` (eq 33 as printed; ``"continuous"`` removes its jump at
+        t = wN); sapso ``c1=2.05, c2=2.05, l=0.5, vmax=0.2``.
+    init
+        ``"uniform"`` in the box (default) or ``"paper"``: N(0, 1) in each coordinate, as the
+        paper's code does (which starts next to the optimum of its test functions).
+    boundary
+        ``"clip"`` (default) or ``"reflect"``.
+    target, max_time
+        Stop once the best value is <= ``target``, or after ``max_time`` seconds.
+    keep_positions
+        Keep every iteration's swarm in ``res.history["positions"]``.
+    """
+    lo, hi = _parse_bounds(bounds)
+    if not isinstance(method, str):
+        raise ValueError(f"method: expected a string, got {method!r}")
+    popsize = _int("popsize", popsize)
+    maxiter = _int("maxiter", maxiter)
+    if popsize < 2:
+        raise ValueError(f"popsize: need at least 2 particles, got {popsize}")
+    if maxiter < 1:
+        raise ValueError(f"maxiter: need at least 1 iteration, got {maxiter}")
+    if seed is None:
+        seed = secrets.randbits(63)
+    seed = _int("seed", seed)
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed: must be in [0, 2**64), got {seed}")
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"options: expected a dict, got {type(options).__name__}")
+    if target is not None:
+        target = float(target)
+    if max_time is not None:
+        max_time = float(max_time)
+
+    hook = None
+    if callback is not None:
+        user = callback
+
+        def hook(nit: int, nfev: int, x: np.ndarray, fun_: float, mean: float, elapsed: float) -> bool:
+            res = OptimizeResult(x=x, fun=fun_, nit=nit, nfev=nfev, mean=mean, elapsed=elapsed)
+            try:
+                return user(res) is True
+            except StopIteration:
+                return True
+
+    raw = _core._minimize(
+        fun,
+        lo,
+        hi,
+        method.lower(),
+        popsize,
+        maxiter,
+        seed,
+        options,
+        init,
+        boundary,
+        target,
+        max_time,
+        bool(keep_positions),
+        bool(vectorized),
+        hook,
+    )
+    history = {"best": raw.pop("best"), "mean": raw.pop("mean")}
+    positions = raw.pop("positions")
+    if positions is not None:
+        history["positions"] = positions
+    return OptimizeResult(raw, history=history)
+
+
+def lambda_schedule(
+    t: Any, N: float, w: float, a: float = 1.0, b: float = 0.5, kind: str = "paper"
+) -> Any:
+    """λ(t) of IQPSO (eq 33), vectorised over ``t`` (float in, float out; array in, array out).
+
+    ``kind="paper"``: eq 33 as printed, ``a − (a−b)t³/(wN³)`` for t <= wN and
+    ``b + (a−b)(N−t)³/((1−w)N³)`` after: it jumps at t = wN (0.875 → 0.625 for w = 0.5).
+    ``kind="continuous"``: denominators w²N³ and (1−w)²N³, continuous at t = wN.
+    ``kind="linear"``: QPSO's ``a − (a−b)t/N`` (w ignored).
+    """
+    return _core._lambda_schedule(t, float(N), float(w), float(a), float(b), kind)
+
+
+__all__ = ["METHODS", "OptimizeResult", "lambda_schedule", "minimize"]

@@ -390,10 +390,10 @@ impl State {
     }
     /// Brings every coordinate of `x` into the box.
     fn enforce_bounds(&mut self) {
-        let d = self.d;
-        for (k, v) in self.x.iter_mut().enumerate() {
-            let j = k % d;
-            *v = self.boundary.apply(*v, self.lo[j], self.hi[j]);
+        for row in self.x.chunks_mut(self.d) {
+            for ((v, &l), &h) in row.iter_mut().zip(&self.lo).zip(&self.hi) {
+                *v = self.boundary.apply(*v, l, h);
+            }
         }
     }
 }

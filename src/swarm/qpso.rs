@@ -149,10 +149,14 @@ impl Update for Qpso {
                 let k = i * d + j;
                 let phi: f64 = rng.random();
                 let u = 1.0 - rng.random::<f64>();
-                let plus = rng.random::<f64>() < 0.5;
+                // The sign draw: U(0,1) < 0.5 is the top bit of the 53 bits behind it, so
+                // take that bit and flip the step's sign without a branch.
+                let minus = rng.random::<f64>() >= 0.5;
                 let p = phi * s.pbest[k] + (1.0 - phi) * s.pbest[g + j];
-                let step = lam * (self.mbest[j] - s.x[k]).abs() * (1.0 / u).ln();
-                s.x[k] = if plus { p + step } else { p - step };
+                // λ |C − x| ln(1/u) = −λ |C − x| ln u >= 0
+                let step = -lam * (self.mbest[j] - s.x[k]).abs() * u.ln();
+                let step = f64::from_bits(step.to_bits() ^ ((minus as u64) << 63));
+                s.x[k] = p + step;
             }
         }
     }
