@@ -65,12 +65,14 @@ fn every_method_improves_on_its_initial_best_on_every_function() {
     }
 }
 
-/// Sphere, D = 10, 30 × 100, uniform init in [−100, 100]^10, 200 seeds. The initial best is
-/// about 1e4 and a random search with the same 3030 evaluations stays above 1e3; measured over
-/// 1000 seeds (see tests/test_swarm.py and the experiment): QPSO's median final value ≈ 1e-4
-/// and 99th percentile ≈ 1e-2, IQPSO's (w = 0.1, eq 33) median ≈ 3e-3 and 95th percentile
-/// ≈ 0.1. The bounds below sit ~5× above those quantiles, so they hold for any seed set of
-/// this size and still fail for an optimizer that stalls a decade early.
+/// Sphere, D = 10, 30 × 100, uniform init in [−100, 100]^10, 200 seeds (1000..1200).
+/// Measured over seeds 0..1000 (`minimize` from Python, same code): QPSO median 6e-5, 95th
+/// percentile 1.1e-3, 99th 4.8e-3, worst 0.03; IQPSO (w = 0.1, eq 33 as printed) median
+/// 2.3e-3, 95th percentile 0.08, worst 1.4. The initial best of 30 uniform points is ~1e4 and
+/// a random search with the same 3030 evaluations ends at 2.5e3…6e3. The bounds sit about ten
+/// times above the measured quantiles (the sampling spread of a 200-seed quantile is far
+/// smaller), so they hold for any seed range of this size, yet fail for an update that is
+/// wrong enough to cost one or two decades (a wrong λ, sign or mbest).
 #[test]
 fn qpso_and_iqpso_reach_the_measured_bound_on_sphere() {
     let f = TestFunction::Sphere;
