@@ -3,7 +3,7 @@
 //! applied. Stateless over plain slices; the per-link visitor allocates nothing.
 use nalgebra::Vector3;
 
-use crate::robot::{Frame, Robot};
+use crate::robot::{Convention, Frame, Robot};
 
 /// What the chain traversal hands to its visitor for link k (0-based).
 pub struct LinkVisit<'a> {
@@ -21,14 +21,30 @@ pub struct LinkVisit<'a> {
 #[inline(always)]
 pub fn for_each_link(robot: &Robot, q: &[f64], mut visit: impl FnMut(usize, &LinkVisit)) -> Frame {
     debug_assert_eq!(q.len(), robot.dof());
+    let modified = robot.convention == Convention::Modified;
     let mut f = robot.mount;
     for (k, j) in robot.joints.iter().enumerate() {
-        let axis_frame = f.compose(&j.pre);
         let (s, c) = (q[k] + j.offset).sin_cos();
-        f = axis_frame.rot_z(c, s).compose(&j.post);
+        let (axis, axis_point);
+        if modified {
+            // {k} = {k−1} · RotX(α_{k−1}) · TransX(a_{k−1}) · RotZ(θ_k) · TransZ(d_k)
+            f.p += f.r.column(0) * j.a;
+            f = f.rot_x(j.cos_alpha, j.sin_alpha);
+            axis = f.r.column(2).into_owned();
+            axis_point = f.p;
+            f = f.rot_z(c, s);
+            f.p += axis * j.d;
+        } else {
+            // {k} = {k−1} · RotZ(θ_k) · TransZ(d_k) · TransX(a_k) · RotX(α_k)
+            axis = f.r.column(2).into_owned();
+            axis_point = f.p;
+            f = f.rot_z(c, s);
+            f.p += axis * j.d + f.r.column(0) * j.a;
+            f = f.rot_x(j.cos_alpha, j.sin_alpha);
+        }
         let link = LinkVisit {
-            axis: axis_frame.r.column(2).into_owned(),
-            axis_point: axis_frame.p,
+            axis,
+            axis_point,
             frame: &f,
             com: f.p + f.r * j.com,
         };

@@ -146,6 +146,17 @@ impl Frame {
         }
     }
 
+    /// `self · RotX(α)`, with `(c, s) = (cos α, sin α)`.
+    #[inline(always)]
+    pub fn rot_x(&self, c: f64, s: f64) -> Frame {
+        let y = self.r.column(1).into_owned();
+        let z = self.r.column(2).into_owned();
+        let mut r = self.r;
+        r.set_column(1, &(y * c + z * s));
+        r.set_column(2, &(z * c - y * s));
+        Frame { r, p: self.p }
+    }
+
     /// `self · RotZ(q)`, with `(c, s) = (cos q, sin q)`.
     #[inline(always)]
     pub fn rot_z(&self, c: f64, s: f64) -> Frame {
@@ -169,18 +180,14 @@ fn mat3(m: &Mat3) -> Matrix3<f64> {
     Matrix3::from_fn(|i, j| m[i][j])
 }
 
-fn rot_x(alpha: f64) -> Matrix3<f64> {
-    let (s, c) = alpha.sin_cos();
-    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
-}
-
-/// Per-joint constants of the chain in one form for both conventions:
-/// {k} = {k−1} · pre_k · RotZ(θ_k + offset_k) · post_k; joint k turns about the z axis of
-/// {k−1} · pre_k, through its origin.
+/// Per-joint constants of the chain. Both conventions compose RotX(α), TransX(a), RotZ(θ +
+/// offset) and TransZ(d), in the orders of [`Convention`].
 #[derive(Clone, Debug)]
 pub struct JointModel {
-    pub pre: Frame,
-    pub post: Frame,
+    pub cos_alpha: f64,
+    pub sin_alpha: f64,
+    pub a: f64,
+    pub d: f64,
     pub offset: f64,
     pub mass: f64,
     pub com: Vector3<f64>,
@@ -196,6 +203,7 @@ pub struct Robot {
     pub mount: Frame,
     pub tool: Frame,
     pub joints: Vec<JointModel>,
+    pub convention: Convention,
     /// Total mass M of base and links.
     pub total_mass: f64,
 }
@@ -323,34 +331,15 @@ impl Robot {
         let joints = spec
             .joints
             .iter()
-            .map(|j| {
-                let (pre, post) = match spec.convention {
-                    Convention::Standard => (
-                        Frame::identity(),
-                        Frame {
-                            r: rot_x(j.alpha),
-                            p: Vector3::new(j.a, 0.0, j.d),
-                        },
-                    ),
-                    Convention::Modified => (
-                        Frame {
-                            r: rot_x(j.alpha),
-                            p: Vector3::new(j.a, 0.0, 0.0),
-                        },
-                        Frame {
-                            r: Matrix3::identity(),
-                            p: Vector3::new(0.0, 0.0, j.d),
-                        },
-                    ),
-                };
-                JointModel {
-                    pre,
-                    post,
-                    offset: j.offset,
-                    mass: j.link.mass,
-                    com: Vector3::from(j.link.com),
-                    inertia: mat3(&j.link.inertia),
-                }
+            .map(|j| JointModel {
+                cos_alpha: j.alpha.cos(),
+                sin_alpha: j.alpha.sin(),
+                a: j.a,
+                d: j.d,
+                offset: j.offset,
+                mass: j.link.mass,
+                com: Vector3::from(j.link.com),
+                inertia: mat3(&j.link.inertia),
             })
             .collect::<Vec<_>>();
         let total_mass = spec.base.mass + joints.iter().map(|j| j.mass).sum::<f64>();
@@ -360,6 +349,7 @@ impl Robot {
             mount: Frame::from_placement(&spec.mount),
             tool: Frame::from_placement(&spec.tool),
             joints,
+            convention: spec.convention,
             total_mass,
             spec,
         })
