@@ -49,14 +49,26 @@ class OptimizeResult(dict):
 
 
 def _parse_bounds(bounds: Any) -> tuple[list[float], list[float]]:
-    """(lo, hi) lists from a sequence of (lo, hi) pairs or a pair of arrays."""
+    """(lo, hi) lists from a sequence of (lo, hi) pairs, a pair of arrays, or an object with
+    ``lb`` and ``ub`` (``scipy.optimize.Bounds``). A 2 × 2 nested list reads as pairs; pass
+    numpy arrays ``(lo, hi)`` for the other reading."""
+    if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
+        lo, hi = np.broadcast_arrays(np.asarray(bounds.lb, float), np.asarray(bounds.ub, float))
+        return lo.ravel().tolist(), hi.ravel().tolist()
+    pair_of_arrays = (
+        isinstance(bounds, (tuple, list))
+        and len(bounds) == 2
+        and all(isinstance(b, np.ndarray) for b in bounds)
+    )
     try:
         arr = np.asarray(bounds, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"bounds: expected (lo, hi) pairs or a pair of arrays ({exc})") from None
-    if arr.ndim == 2 and arr.shape[1] == 2 and not (arr.shape[0] == 2 and arr.shape[1] != 2):
+    if arr.ndim != 2 or 2 not in arr.shape:
+        raise ValueError(f"bounds: expected (lo, hi) pairs or a pair of arrays, got shape {arr.shape}")
+    if arr.shape[1] == 2 and not pair_of_arrays:
         lo, hi = arr[:, 0], arr[:, 1]
-    elif arr.ndim == 2 and arr.shape[0] == 2:
+    elif arr.shape[0] == 2:
         lo, hi = arr[0], arr[1]
     else:
         raise ValueError(f"bounds: expected (lo, hi) pairs or a pair of arrays, got shape {arr.shape}")
@@ -152,9 +164,10 @@ def minimize(
         def hook(nit: int, nfev: int, x: np.ndarray, fun_: float, mean: float, elapsed: float) -> bool:
             res = OptimizeResult(x=x, fun=fun_, nit=nit, nfev=nfev, mean=mean, elapsed=elapsed)
             try:
-                return user(res) is True
+                stop = user(res)
             except StopIteration:
                 return True
+            return stop is True or (isinstance(stop, np.bool_) and bool(stop))
 
     raw = _core._minimize(
         fun,

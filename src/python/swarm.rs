@@ -259,10 +259,14 @@ impl Watch {
         }
         if let (Some(cb), true) = (&self.callback, p.nit > 0) {
             let x = PyArray1::from_slice(py, p.x);
-            let r = cb.call1(
-                py,
-                (p.nit, p.nfev, x, p.fun, p.mean, p.elapsed.as_secs_f64()),
-            )?;
+            let args = (p.nit, p.nfev, x, p.fun, p.mean, p.elapsed.as_secs_f64());
+            let r = match cb.call1(py, args) {
+                Ok(r) => r,
+                Err(e) if e.is_instance_of::<PyKeyboardInterrupt>(py) => {
+                    return Ok(Flow::Stop(TerminationReason::Interrupted))
+                }
+                Err(e) => return Err(e),
+            };
             if r.bind(py).is_truthy()? {
                 return Ok(Flow::Stop(TerminationReason::Callback));
             }

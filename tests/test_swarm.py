@@ -1,0 +1,375 @@
+"""Behaviour of fbswarm.minimize and the swarm optimizers, checked over many seeds."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import mannwhitneyu
+
+import fbswarm as fb
+from fbswarm import functions as F
+
+sys.path.insert(0, str(Path(__file__).parent))
+import swarm_numpy  # noqa: E402
+
+METHODS = ("pso", "qpso", "iqpso", "sapso")
+
+
+def paper_bounds(f, d=10):
+    return f.bounds(d)
+
+
+# --- test functions ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["sphere", "rastrigin", "griewank", "schwefel222"])
+def test_builtin_functions_match_numpy_on_points_and_rows(name):
+    f = getattr(F, name)
+    ref = swarm_numpy.FUNCTIONS[name]
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-3, 3, size=(7, 10))
+    np.testing.assert_allclose(f(x), ref(x), rtol=1e-13, atol=1e-13)
+    assert isinstance(f(x[0]), float)
+    assert f(x[0]) == pytest.approx(float(ref(x[0])), rel=1e-13, abs=1e-13)
+    assert f(np.zeros(10)) == 0.0
+    assert f(x.reshape(7, 2, 5)).shape == (7, 2)
+    assert f([1.0, 2.0]) == pytest.approx(float(ref(np.array([1.0, 2.0]))))
+
+
+def test_paper_ranges():
+    assert F.sphere.range == (-100.0, 100.0)
+    assert F.rastrigin.range == (-10.0, 10.0)
+    assert F.griewank.range == (-50.0, 50.0)
+    assert F.schwefel222.range == (-10.0, 10.0)
+    assert F.sphere.bounds(3) == [(-100.0, 100.0)] * 3
+
+
+# --- λ schedule (eq 33) -----------------------------------------------------------------
+
+
+def test_lambda_schedule_matches_eq33_worked_by_hand():
+    t = np.array([0.0, 20.0, 50.0, 60.0, 100.0])
+    # paper, w = 0.5: 1 - 0.5 t^3 / (0.5 N^3) up to 50, 0.5 + 0.5 (N-t)^3 / (0.5 N^3) after
+    np.testing.assert_allclose(fb.lambda_schedule(t, 100, 0.5), [1.0, 0.992, 0.875, 0.564, 0.5], atol=1e-12)
+    # continuous: denominators 0.25 N^3
+    np.testing.assert_allclose(
+        fb.lambda_schedule(t, 100, 0.5, kind="continuous"), [1.0, 0.984, 0.75, 0.628, 0.5], atol=1e-12
+    )
+    # w = 0.1 (test functions): the jump from 0.995 at t = 10 to 0.5 + 89^3/1.8e6 at t = 11
+    assert fb.lambda_schedule(10.0, 100, 0.1) == pytest.approx(0.995, abs=1e-12)
+    assert fb.lambda_schedule(11.0, 100, 0.1) == pytest.approx(0.5 + 89**3 / 1.8e6, abs=1e-12)
+    assert isinstance(fb.lambda_schedule(3.0, 100, 0.1), float)
+    # other a, b: a - (a - b) t^3 / (w N^3) = 2 - 1.5 * 8 / (0.5 * 64) at t = 2, N = 4
+    assert fb.lambda_schedule(2.0, 4, 0.5, a=2.0, b=0.5) == pytest.approx(2 - 1.5 * 8 / 32)
+    assert fb.lambda_schedule(np.arange(3.0).reshape(1, 3), 4, 0.5).shape == (1, 3)
+    with pytest.raises(ValueError, match="w"):
+        fb.lambda_schedule(1.0, 100, 1.5)
+    with pytest.raises(ValueError, match="kind"):
+        fb.lambda_schedule(1.0, 100, 0.5, kind="cubic")
+
+
+def test_continuous_schedule_has_no_jump_and_paper_schedule_does():
+    n = 100
+    for w in (0.1, 0.3, 0.5, 0.7, 0.9):
+        wn = w * n
+        for kind, jumps in (("paper", True), ("continuous", False)):
+            gap = abs(fb.lambda_schedule(wn + 1e-9, n, w, kind=kind) - fb.lambda_schedule(wn, n, w, kind=kind))
+            assert (gap > 1e-3) == jumps, (w, kind, gap)
+
+
+# --- optimisation behaviour -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("f", F.ALL, ids=lambda f: f.name)
+def test_every_method_improves_on_its_initial_best(method, f):
+    for seed in range(10):
+        res = fb.minimize(f, paper_bounds(f), method=method, seed=seed)
+        best = res.history["best"]
+        assert res.success and res.nit == 100 and res.nfev == 3030
+        assert best.shape == (101,) and res.history["mean"].shape == (101,)
+        assert res.fun < best[0], (seed, res.fun, best[0])
+        assert np.all(np.diff(best) <= 0)
+        assert res.fun == best[-1] == pytest.approx(f(res.x))
+
+
+def test_qpso_and_iqpso_reach_the_measured_sphere_bound():
+    # Measured over 1000 seeds (see tests/swarm.rs for the numbers and the reasoning):
+    # QPSO median 6e-5, 95th percentile 1.1e-3; IQPSO median 2.3e-3, 95th percentile 0.08.
+    # A random search with the same 3030 evaluations ends above 2e3.
+    for method, median_bound, q95_bound in (("qpso", 1e-3, 1e-2), ("iqpso", 2e-2, 0.5)):
+        v = np.array([fb.minimize(F.sphere, F.sphere.bounds(10), method=method, seed=s).fun for s in range(2000, 2200)])
+        assert np.median(v) <= median_bound, (method, np.median(v))
+        assert np.quantile(v, 0.95) <= q95_bound, (method, np.quantile(v, 0.95))
+
+
+@pytest.mark.parametrize("fname", ["sphere", "rastrigin"])
+@pytest.mark.parametrize("init", ["uniform", "paper"])
+def test_qpso_is_statistically_indistinguishable_from_a_numpy_qpso(fname, init):
+    f = getattr(F, fname)
+    lo, hi = (np.full(10, v) for v in f.range)
+    seeds = range(120)
+    ours = [fb.minimize(f, f.bounds(10), method="qpso", seed=s, init=init).fun for s in seeds]
+    ref = [swarm_numpy.qpso(swarm_numpy.FUNCTIONS[fname], lo, hi, seed=s, init=init)[0] for s in seeds]
+    p = mannwhitneyu(ours, ref).pvalue
+    assert p > 0.001, (np.median(ours), np.median(ref), p)
+    # ... and the test has the power to see a real difference: the numpy IQPSO (eq 33,
+    # w = 0.1) differs from QPSO on Sphere, and ours agrees with it instead.
+    if fname == "sphere" and init == "uniform":
+        ref_iq = [swarm_numpy.qpso(swarm_numpy.sphere, lo, hi, seed=s, iqpso_w=0.1)[0] for s in seeds]
+        assert mannwhitneyu(ours, ref_iq).pvalue < 1e-6
+        ours_iq = [fb.minimize(f, f.bounds(10), method="iqpso", seed=s).fun for s in seeds]
+        assert mannwhitneyu(ours_iq, ref_iq).pvalue > 0.001
+
+
+# --- determinism ------------------------------------------------------------------------
+
+
+def _same(a, b):
+    return (
+        np.array_equal(a.x, b.x)
+        and a.fun == b.fun
+        and np.array_equal(a.history["best"], b.history["best"])
+        and np.array_equal(a.history["mean"], b.history["mean"], equal_nan=True)
+    )
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_same_seed_same_run_and_other_seed_other_run(method):
+    for seed in range(5):
+        a = fb.minimize(F.rastrigin, F.rastrigin.bounds(6), method=method, seed=seed, keep_positions=True)
+        b = fb.minimize(F.rastrigin, F.rastrigin.bounds(6), method=method, seed=seed, keep_positions=True)
+        c = fb.minimize(F.rastrigin, F.rastrigin.bounds(6), method=method, seed=seed + 1)
+        assert _same(a, b) and np.array_equal(a.history["positions"], b.history["positions"])
+        assert not _same(a, c)
+    r = fb.minimize(F.sphere, F.sphere.bounds(3), method=method, maxiter=5)
+    assert _same(r, fb.minimize(F.sphere, F.sphere.bounds(3), method=method, maxiter=5, seed=r.seed))
+
+
+_THREAD_SCRIPT = """
+import hashlib, json, numpy as np, fbswarm as fb
+out = {}
+for m in ("pso", "qpso", "iqpso", "sapso"):
+    # 200 x 200 coordinates: above the size where built-in functions go parallel
+    r = fb.minimize(fb.functions.griewank, fb.functions.griewank.bounds(200), method=m,
+                    popsize=200, maxiter=15, seed=11)
+    h = hashlib.sha256(r.x.tobytes() + r.history["best"].tobytes()).hexdigest()
+    out[m] = h
+print(json.dumps(out))
+"""
+
+
+def test_one_and_two_rayon_threads_give_identical_runs():
+    runs = []
+    for n in ("1", "2"):
+        env = dict(os.environ, RAYON_NUM_THREADS=n)
+        cp = subprocess.run([sys.executable, "-c", _THREAD_SCRIPT], env=env, capture_output=True, text=True, check=True)
+        runs.append(json.loads(cp.stdout))
+    assert runs[0] == runs[1]
+
+
+def test_python_callable_vectorised_callable_and_builtin_give_the_same_run():
+    def sphere_loop(x):  # left-to-right sum, as the Rust sphere
+        s = 0.0
+        for v in x:
+            s += v * v
+        return s
+
+    def sphere_rows(x):
+        return np.array([sphere_loop(r) for r in x])
+
+    for method in METHODS:
+        a = fb.minimize(F.sphere, F.sphere.bounds(4), method=method, seed=3, maxiter=30)
+        b = fb.minimize(sphere_loop, F.sphere.bounds(4), method=method, seed=3, maxiter=30)
+        c = fb.minimize(sphere_rows, F.sphere.bounds(4), method=method, seed=3, maxiter=30, vectorized=True)
+        assert _same(a, b) and _same(a, c)
+
+
+def test_bounds_accept_pairs_arrays_and_lb_ub():
+    lo, hi = np.array([-1.0, -2.0]), np.array([1.0, 3.0])
+    a = fb.minimize(F.sphere, [(-1, 1), (-2, 3)], seed=1, maxiter=5)
+    b = fb.minimize(F.sphere, (lo, hi), seed=1, maxiter=5)
+
+    class B:
+        lb, ub = lo, hi
+
+    c = fb.minimize(F.sphere, B(), seed=1, maxiter=5)
+    assert _same(a, b) and _same(a, c)
+    r = fb.minimize(F.sphere, (np.full(5, -1.0), np.full(5, 1.0)), seed=1, maxiter=5)
+    assert r.x.shape == (5,)
+
+
+# --- stopping ---------------------------------------------------------------------------
+
+
+def test_callback_sees_each_iteration_and_can_stop_the_run():
+    seen = []
+
+    def cb(res):
+        seen.append((res.nit, res.fun, res.nfev))
+        return res.nit == 7
+
+    r = fb.minimize(F.griewank, F.griewank.bounds(5), seed=0, callback=cb)
+    assert [s[0] for s in seen] == list(range(1, 8))
+    assert r.nit == 7 and r.nfev == 30 * 8 and r.reason == "callback" and "callback" in r.message
+    assert all(s[2] == 30 * (s[0] + 1) for s in seen)
+    assert [s[1] for s in seen] == list(r.history["best"][1:])
+
+    def stop(res):
+        if res.nit == 3:
+            raise StopIteration
+
+    r = fb.minimize(lambda x: float(np.sum(x**2)), [(-1, 1)] * 3, seed=0, callback=stop)
+    assert r.nit == 3 and r.reason == "callback"
+    # a callback returning a truthy non-True value (e.g. None or a number) does not stop
+    r = fb.minimize(F.sphere, F.sphere.bounds(2), seed=0, maxiter=10, callback=lambda res: 1)
+    assert r.nit == 10
+
+
+def test_max_time_and_target_stop_the_run():
+    def slow(x):
+        time.sleep(0.01)
+        return np.sum(x * x, axis=1)
+
+    t = time.perf_counter()
+    r = fb.minimize(slow, [(-1, 1)] * 3, seed=0, maxiter=10_000, vectorized=True, max_time=0.15)
+    assert r.reason == "max_time" and r.success and 3 < r.nit < 100
+    assert time.perf_counter() - t < 2.0
+    r = fb.minimize(F.sphere, F.sphere.bounds(10), method="qpso", seed=0, target=1.0, maxiter=1000)
+    assert r.reason == "target" and r.fun <= 1.0 and r.nit < 1000
+
+
+def test_python_objective_exceptions_propagate_unchanged():
+    class Boom(Exception):
+        pass
+
+    err = Boom("boom")
+    calls = []
+
+    def f(x):
+        calls.append(1)
+        if len(calls) == 40:
+            raise err
+        return float(np.sum(x**2))
+
+    with pytest.raises(Boom) as info:
+        fb.minimize(f, [(-1, 1)] * 2, seed=0)
+    assert info.value is err
+    with pytest.raises(ZeroDivisionError):
+        fb.minimize(lambda x: 1 / 0, [(-1, 1)] * 2, vectorized=True)
+    with pytest.raises(TypeError):
+        fb.minimize(lambda x: "a string", [(-1, 1)] * 2)
+    with pytest.raises(KeyError):
+        fb.minimize(F.sphere, [(-1, 1)] * 2, callback=lambda r: {}["missing"])
+    with pytest.raises(ValueError, match="3 values"):
+        fb.minimize(lambda x: np.zeros(2), [(-1, 1)] * 2, popsize=3, vectorized=True)
+
+
+def test_ctrl_c_returns_the_best_so_far():
+    # raised inside a Python objective
+    n = [0]
+
+    def f(x):
+        n[0] += 1
+        if n[0] == 30 * 6 + 4:
+            signal.raise_signal(signal.SIGINT)
+        return float(np.sum(x**2))
+
+    r = fb.minimize(f, [(-1, 1)] * 3, seed=0, maxiter=50)
+    assert r.reason == "interrupted" and not r.success and "interrupt" in r.message.lower()
+    assert r.nit == 5 and np.isfinite(r.fun) and r.fun == pytest.approx(float(np.sum(r.x**2)))
+
+    # arriving while a Rust objective runs with the GIL released
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        t = time.perf_counter()
+        r = fb.minimize(F.rastrigin, F.rastrigin.bounds(50), popsize=200, maxiter=10**7, seed=0)
+        assert time.perf_counter() - t < 5
+    finally:
+        timer.cancel()
+    assert r.reason == "interrupted" and 0 < r.nit < 10**7 and np.isfinite(r.fun)
+    assert r.history["best"].shape == (r.nit + 1,)
+
+
+def test_nan_objectives_do_not_poison_the_swarm():
+    def f(x):
+        return np.nan if x[0] > 0 else float(np.sum((x + 0.5) ** 2))
+
+    for method in METHODS:
+        for seed in range(5):
+            r = fb.minimize(f, [(-2, 2)] * 3, method=method, seed=seed)
+            assert np.isfinite(r.fun) and r.x[0] <= 0 and r.fun < 0.1, (method, seed, r.fun)
+            assert np.all(np.isfinite(r.history["best"]))
+    r = fb.minimize(lambda x: np.inf, [(-2, 2)] * 3, maxiter=3)
+    assert r.fun == np.inf and not r.success and "no finite" in r.message
+
+
+# --- validation -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        (dict(popsize=1), "popsize"),
+        (dict(maxiter=0), "maxiter"),
+        (dict(popsize=2.5), "popsize"),
+        (dict(bounds=[(1, 1), (0, 1)]), r"bounds\[0\]"),
+        (dict(bounds=[(0, 1), (0, np.inf)]), r"bounds\[1\]"),
+        (dict(bounds=[(0, np.nan)]), r"bounds\[0\]"),
+        (dict(bounds=[1, 2, 3]), "bounds"),
+        (dict(method="cmaes"), "method"),
+        (dict(method="iqpso", options={"w": 1.0}), "options.w"),
+        (dict(method="iqpso", options={"w": 0.0}), "options.w"),
+        (dict(method="iqpso", options={"schedule": "linear"}), "options.schedule"),
+        (dict(method="iqpso", options={"schedule": "cubic"}), "options.schedule"),
+        (dict(method="pso", options={"c1": -1}), "options.c1"),
+        (dict(method="pso", options={"w": -0.1}), "options.w"),
+        (dict(method="pso", options={"vmax": 0}), "options.vmax"),
+        (dict(method="qpso", options={"a": -1}), "options.a"),
+        (dict(method="qpso", options={"w": 0.5}), "options.w"),
+        (dict(method="sapso", options={"l": 1.0}), "options.l"),
+        (dict(method="sapso", options={"c1": 1.0, "c2": 1.0}), "options.c1"),
+        (dict(init="normal"), "init"),
+        (dict(boundary="wrap"), "boundary"),
+        (dict(seed=-1), "seed"),
+        (dict(max_time=-1.0), "max_time"),
+        (dict(target=float("nan")), "target"),
+    ],
+)
+def test_bad_parameters_raise_value_error_naming_the_field(kwargs, field):
+    kwargs = dict(kwargs)
+    bounds = kwargs.pop("bounds", [(-1, 1)] * 2)
+    with pytest.raises(ValueError, match=f"^{field}"):
+        fb.minimize(F.sphere, bounds, **kwargs)
+
+
+def test_options_are_applied():
+    a = fb.minimize(F.sphere, F.sphere.bounds(5), method="pso", seed=0, options={"w": 0.5, "c1": 2, "c2": 2})
+    b = fb.minimize(F.sphere, F.sphere.bounds(5), method="pso", seed=0)
+    c = fb.minimize(F.sphere, F.sphere.bounds(5), method="pso", seed=0, options={"w": 0.7})
+    assert _same(a, b) and not _same(a, c)
+    p = fb.minimize(F.sphere, F.sphere.bounds(5), method="iqpso", seed=0)
+    q = fb.minimize(F.sphere, F.sphere.bounds(5), method="iqpso", seed=0, options={"schedule": "continuous"})
+    assert not _same(p, q)
+    r = fb.minimize(F.sphere, F.sphere.bounds(5), method="pso", seed=0, options={"vmax": None})
+    assert np.isfinite(r.fun)
+
+
+def test_keep_positions_and_reflect_stay_in_the_box():
+    lo, hi = np.array([-1.0, 0.0, 2.0]), np.array([1.0, 0.5, 3.0])
+    for method in METHODS:
+        for boundary in ("clip", "reflect"):
+            r = fb.minimize(F.rastrigin, (lo, hi), method=method, seed=2, boundary=boundary, keep_positions=True, maxiter=20)
+            p = r.history["positions"]
+            assert p.shape == (21, 30, 3)
+            assert np.all(p >= lo) and np.all(p <= hi)
