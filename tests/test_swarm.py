@@ -373,3 +373,32 @@ def test_keep_positions_and_reflect_stay_in_the_box():
             p = r.history["positions"]
             assert p.shape == (21, 30, 3)
             assert np.all(p >= lo) and np.all(p <= hi)
+
+
+# --- the experiment ---------------------------------------------------------------------
+
+
+def test_function_experiment_writes_tables_and_figures(tmp_path, capsys):
+    import csv
+
+    from fbswarm.cli import main
+
+    out = tmp_path / "fx"
+    assert main(["functions", "--runs", "3", "--dim", "4", "--popsize", "6", "--maxiter", "5", "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"table3.csv", "table3.md", "table4.csv", "table4.md", "lambda_schedule.png"} <= names
+    assert {f"convergence_{f.name}.png" for f in F.ALL} <= names
+    assert not [n for n in names if n.endswith(".tmp")]
+    rows = list(csv.DictReader(open(out / "table3.csv")))
+    assert len(rows) == 4 * 4 * 2
+    r = next(r for r in rows if (r["function"], r["method"], r["init"]) == ("sphere", "qpso", "paper"))
+    assert r["paper_best"] == "4.9868e-10" and r["paper_best_status"] == "legible"
+    assert float(r["best"]) <= float(r["median"]) <= float(r["worst"])
+    # the figures are ours, recomputed: seed k of the experiment is minimize(seed=k)
+    again = min(fb.minimize(F.sphere, F.sphere.bounds(4), method="qpso", popsize=6, maxiter=5, seed=s, init="paper").fun
+                for s in range(3))
+    assert float(r["best"]) == again
+    md = (out / "table3.md").read_text()
+    assert "7.9168e-12?" in md and "N(0, 1)" in md
+    assert "Table 4" in capsys.readouterr().out
+    assert main(["functions", "--runs", "0", "--out", str(out)]) == 2

@@ -156,6 +156,8 @@ def run_experiment(runs: int, dim: int, popsize: int, maxiter: int, progress: bo
             t0 = time.perf_counter()
             for seed in range(runs):
                 r = minimize(f, bounds, method=method, popsize=popsize, maxiter=maxiter, seed=seed, init=init)
+                if r.reason == "interrupted":  # Ctrl-C ends the experiment, not just this run
+                    raise KeyboardInterrupt
                 finals[seed] = r.fun
                 hist[seed] = r.history["best"]
             elapsed = time.perf_counter() - t0
