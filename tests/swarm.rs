@@ -361,8 +361,8 @@ fn positions_stay_in_the_box_under_both_boundary_rules() {
                 let p = r.positions.unwrap();
                 assert_eq!(p.len(), 101 * 30 * 3);
                 for row in p.chunks(3) {
-                    for j in 0..3 {
-                        assert!(row[j] >= bounds.lo()[j] && row[j] <= bounds.hi()[j]);
+                    for ((v, lo), hi) in row.iter().zip(bounds.lo()).zip(bounds.hi()) {
+                        assert!(v >= lo && v <= hi);
                     }
                 }
             }
@@ -414,4 +414,28 @@ fn counts_evaluations_and_stops_on_target_and_observer() {
         (7, 240, TerminationReason::Callback)
     );
     assert_eq!(r.best.len(), 8);
+}
+
+#[test]
+fn stepping_by_hand_gives_the_same_run_as_run() {
+    use std::time::Duration;
+    let f = TestFunction::Griewank;
+    let bounds = paper_box(f, 6);
+    let obj = f.with_dim(6);
+    for m in METHODS {
+        let options = Options::new(Method::from_name(m).unwrap(), 42);
+        let auto = minimize(&obj, &bounds, &options).unwrap();
+        let mut swarm = Swarm::new(options, &bounds).unwrap();
+        let mut fx = vec![0.0; 30];
+        let reason = loop {
+            obj.evaluate_batch(swarm.positions(), &mut fx);
+            swarm.tell(&fx);
+            if let Some(r) = swarm.terminate(Duration::ZERO) {
+                break r;
+            }
+            swarm.propose();
+        };
+        let by_hand = swarm.into_outcome(reason, Duration::ZERO);
+        assert!(same_run(&auto, &by_hand), "{m}");
+    }
 }

@@ -592,26 +592,40 @@ impl Swarm {
                 elapsed,
             };
             let flow = observer(&progress)?;
-            let reason = if self.options.target.is_some_and(|t| s.fgbest() <= t) {
-                Some(TerminationReason::TargetReached)
-            } else if let Flow::Stop(r) = flow {
-                Some(r)
-            } else if s.nit >= self.options.maxiter {
-                Some(TerminationReason::MaxIterations)
-            } else if self.options.max_time.is_some_and(|m| elapsed >= m) {
-                Some(TerminationReason::MaxTime)
-            } else {
-                None
+            let reason = match (self.terminate(elapsed), flow) {
+                (Some(TerminationReason::TargetReached), _) => {
+                    Some(TerminationReason::TargetReached)
+                }
+                (_, Flow::Stop(r)) => Some(r),
+                (r, Flow::Continue) => r,
             };
             if let Some(r) = reason {
                 break r;
             }
             self.propose();
         };
-        Ok(self.finish(reason, start.elapsed()))
+        Ok(self.into_outcome(reason, start.elapsed()))
     }
 
-    fn finish(self, reason: TerminationReason, elapsed: Duration) -> Outcome {
+    /// Whether the run is over after the last [`Swarm::tell`], `elapsed` after its start:
+    /// target value, then iteration budget, then wall time.
+    pub fn terminate(&self, elapsed: Duration) -> Option<TerminationReason> {
+        let s = &self.state;
+        if s.pbest.is_empty() {
+            None
+        } else if self.options.target.is_some_and(|t| s.fgbest() <= t) {
+            Some(TerminationReason::TargetReached)
+        } else if s.nit >= self.options.maxiter {
+            Some(TerminationReason::MaxIterations)
+        } else if self.options.max_time.is_some_and(|m| elapsed >= m) {
+            Some(TerminationReason::MaxTime)
+        } else {
+            None
+        }
+    }
+
+    /// The result so far: best point, counts and history.
+    pub fn into_outcome(self, reason: TerminationReason, elapsed: Duration) -> Outcome {
         let s = self.state;
         // Interrupted before the initial evaluation finished: nothing is known yet.
         let (x, fun) = if s.pbest.is_empty() {
