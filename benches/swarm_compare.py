@@ -68,6 +68,11 @@ def main() -> int:
                               for s in seeds], args.repeat)
         report(f"fbswarm {m}", t, v)
 
+    for m in ("pso", "qpso", "iqpso", "sapso"):
+        t, v = timed(lambda: [r.fun for r in fb.optimize.minimize_runs(f, bounds, seeds, method=m, popsize=args.popsize,
+                                                                        maxiter=args.maxiter)], args.repeat)
+        report(f"fbswarm {m} minimize_runs", t, v)
+
     ref = swarm_numpy.FUNCTIONS[args.function]
     t, v = timed(lambda: [swarm_numpy.qpso(ref, lo, hi, args.popsize, args.maxiter, seed=s)[0] for s in seeds],
                  args.repeat)
@@ -102,12 +107,16 @@ def main() -> int:
         ratio = rows["pyswarms GlobalBestPSO"] / rows["fbswarm pso"]
         print(f"pyswarms PSO / fbswarm pso         {ratio:8.1f}x   (target >= 20x: {'met' if ratio >= 20 else 'NOT met'})")
     paper = PAPER_TABLE4[args.function] * args.runs / 50
-    print(f"paper MATLAB (Table 4) / fbswarm   {paper / max(rows[k] for k in rows if k.startswith('fbswarm')):8.1f}x   "
+    slowest = max(rows[k] for k in rows if k.startswith("fbswarm") and not k.endswith("minimize_runs"))
+    print(f"paper MATLAB (Table 4) / fbswarm   {paper / slowest:8.1f}x   "
           f"(slowest fbswarm method vs the paper's ~{paper:.2f} s)")
     if args.runs == 50 and args.dim == 10 and args.popsize == 30 and args.maxiter == 100:
-        worst = max((k for k in rows if k.startswith("fbswarm")), key=rows.get)
-        ok = rows[worst] <= 0.050
-        print(f"target 50 runs <= 50 ms: slowest method {worst} {1e3 * rows[worst]:.1f} ms: {'met' if ok else 'NOT met'}")
+        for kind in ("one run after another", "minimize_runs"):
+            keys = [k for k in rows if k.startswith("fbswarm") and (k.endswith("minimize_runs") == (kind == "minimize_runs"))]
+            worst = max(keys, key=rows.get)
+            ok = rows[worst] <= 0.050
+            print(f"target 50 runs <= 50 ms ({kind}): slowest {worst} {1e3 * rows[worst]:.1f} ms: "
+                  f"{'met' if ok else 'NOT met'}")
     return 0
 
 

@@ -164,6 +164,8 @@ for m in ("pso", "qpso", "iqpso", "sapso"):
                     popsize=200, maxiter=15, seed=11)
     h = hashlib.sha256(r.x.tobytes() + r.history["best"].tobytes()).hexdigest()
     out[m] = h
+    rs = fb.optimize.minimize_runs(fb.functions.rastrigin, fb.functions.rastrigin.bounds(10), range(8), method=m)
+    out[m + " runs"] = hashlib.sha256(b"".join(r.x.tobytes() for r in rs)).hexdigest()
 print(json.dumps(out))
 """
 
@@ -192,6 +194,21 @@ def test_python_callable_vectorised_callable_and_builtin_give_the_same_run():
         b = fb.minimize(sphere_loop, F.sphere.bounds(4), method=method, seed=3, maxiter=30)
         c = fb.minimize(sphere_rows, F.sphere.bounds(4), method=method, seed=3, maxiter=30, vectorized=True)
         assert _same(a, b) and _same(a, c)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_minimize_runs_equals_one_minimize_per_seed(method):
+    seeds = [5, 0, 17, 3, 9, 2**63 + 1]
+    many = fb.optimize.minimize_runs(F.schwefel222, F.schwefel222.bounds(7), seeds, method=method, maxiter=40, init="paper")
+    assert [r.seed for r in many] == seeds
+    for s, r in zip(seeds, many):
+        one = fb.minimize(F.schwefel222, F.schwefel222.bounds(7), method=method, maxiter=40, seed=s, init="paper")
+        assert _same(one, r)
+    # a Python callable falls back to one run after another, with the same results
+    py = fb.optimize.minimize_runs(lambda x: float(F.schwefel222(x)), F.schwefel222.bounds(7), seeds[:2], method=method, maxiter=10)
+    assert all(_same(a, fb.minimize(F.schwefel222, F.schwefel222.bounds(7), method=method, maxiter=10, seed=s)) for a, s in zip(py, seeds))
+    with pytest.raises(ValueError, match="^options.w"):
+        fb.optimize.minimize_runs(F.sphere, [(-1, 1)], [1], method="iqpso", options={"w": 2.0})
 
 
 def test_bounds_accept_pairs_arrays_and_lb_ub():

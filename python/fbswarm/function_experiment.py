@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from fbswarm import functions as F
-from fbswarm.optimize import lambda_schedule, minimize
+from fbswarm.optimize import lambda_schedule, minimize_runs
 
 METHODS = ("qpso", "pso", "sapso", "iqpso")  # the paper's column order
 METHOD_LABELS = {"qpso": "QPSO", "pso": "PSO", "sapso": "SAPSO", "iqpso": "IQPSO"}
@@ -151,16 +151,14 @@ def run_experiment(runs: int, dim: int, popsize: int, maxiter: int, progress: bo
         for f, method, init in cells:
             bar.set_postfix_str(f"{f.name} {method} {init}")
             bounds = f.bounds(dim)
-            finals = np.empty(runs)
-            hist = np.empty((runs, maxiter + 1))
             t0 = time.perf_counter()
-            for seed in range(runs):
-                r = minimize(f, bounds, method=method, popsize=popsize, maxiter=maxiter, seed=seed, init=init)
-                if r.reason == "interrupted":  # Ctrl-C ends the experiment, not just this run
-                    raise KeyboardInterrupt
-                finals[seed] = r.fun
-                hist[seed] = r.history["best"]
+            # seed k = run k; the runs are spread over the rayon threads
+            res = minimize_runs(f, bounds, range(runs), method=method, popsize=popsize, maxiter=maxiter, init=init)
             elapsed = time.perf_counter() - t0
+            if any(r.reason == "interrupted" for r in res):  # Ctrl-C ends the experiment
+                raise KeyboardInterrupt
+            finals = np.array([r.fun for r in res])
+            hist = np.array([r.history["best"] for r in res])
             bar.update(runs)
             out.append(dict(function=f.name, method=method, init=init, finals=finals, history=hist, time_s=elapsed))
     return out
@@ -230,8 +228,10 @@ def _tables(results: list[dict[str, Any]], args: argparse.Namespace) -> tuple[st
             ratio = pt / (tu * 50 / args.runs)
             w.writerow([f.name, m, args.runs, pt, f"{tu:.6f}", f"{tp:.6f}", f"{ratio:.1f}"])
             lines.append(f"| {FUNCTION_LABELS[f.name]} | {METHOD_LABELS[m]} | {pt:.3f} | {tu:.4f} | {tp:.4f} | {ratio:.0f}× |")
-    lines += ["", "Ours: wall time in Python around the runs (one process, including the call overhead); "
-              "the ratio scales ours to 50 runs."]
+    threads = os.environ.get("RAYON_NUM_THREADS") or f"{os.cpu_count()} (all cores)"
+    lines += ["", "Ours: wall time in Python around the runs, which `minimize_runs` spreads over the rayon "
+              f"threads (here RAYON_NUM_THREADS = {threads}; set it to 1 for one core); the ratio scales "
+              "ours to 50 runs. Each run is the same as `minimize(..., seed=k)` on any thread count."]
     return table3_csv, table3_md, buf.getvalue(), "\n".join(lines)
 
 

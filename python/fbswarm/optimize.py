@@ -169,7 +169,7 @@ def minimize(
                 return True
             return stop is True or (isinstance(stop, np.bool_) and bool(stop))
 
-    raw = _core._minimize(
+    return _result(_core._minimize(
         fun,
         lo,
         hi,
@@ -185,12 +185,73 @@ def minimize(
         bool(keep_positions),
         bool(vectorized),
         hook,
-    )
+    ))
+
+
+def _result(raw: dict[str, Any]) -> OptimizeResult:
     history = {"best": raw.pop("best"), "mean": raw.pop("mean")}
     positions = raw.pop("positions")
     if positions is not None:
         history["positions"] = positions
     return OptimizeResult(raw, history=history)
+
+
+def minimize_runs(
+    fun: _core.TestFunction | _core.Objective | Callable[..., Any],
+    bounds: Sequence[tuple[float, float]] | tuple[Sequence[float], Sequence[float]],
+    seeds: Sequence[int],
+    method: str = "iqpso",
+    popsize: int = 30,
+    maxiter: int = 100,
+    options: dict[str, Any] | None = None,
+    *,
+    init: str = "uniform",
+    boundary: str = "clip",
+    target: float | None = None,
+    max_time: float | None = None,
+    keep_positions: bool = False,
+) -> list[OptimizeResult]:
+    """Independent runs of :func:`minimize`, one per seed; run k is identical to
+    ``minimize(..., seed=seeds[k])``.
+
+    For a built-in (Rust) objective the runs are spread over the threads of the rayon pool
+    (``RAYON_NUM_THREADS``) with the GIL released, which pays off for cheap objectives such as
+    the test functions; Ctrl-C ends every unfinished run with its best so far. A Python
+    callable is run one seed after another.
+    """
+    seeds = [_int("seeds", s) for s in seeds]
+    if any(not 0 <= s < 2**64 for s in seeds):
+        raise ValueError("seeds: each must be in [0, 2**64)")
+    if not isinstance(fun, (_core.TestFunction, _core.Objective)):
+        kw = dict(init=init, boundary=boundary, target=target, max_time=max_time, keep_positions=keep_positions)
+        return [minimize(fun, bounds, method, popsize, maxiter, s, None, options, **kw) for s in seeds]
+    lo, hi = _parse_bounds(bounds)
+    if not isinstance(method, str):
+        raise ValueError(f"method: expected a string, got {method!r}")
+    popsize = _int("popsize", popsize)
+    maxiter = _int("maxiter", maxiter)
+    if popsize < 2:
+        raise ValueError(f"popsize: need at least 2 particles, got {popsize}")
+    if maxiter < 1:
+        raise ValueError(f"maxiter: need at least 1 iteration, got {maxiter}")
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"options: expected a dict, got {type(options).__name__}")
+    raws = _core._minimize_runs(
+        fun,
+        lo,
+        hi,
+        method.lower(),
+        popsize,
+        maxiter,
+        seeds,
+        options,
+        init,
+        boundary,
+        None if target is None else float(target),
+        None if max_time is None else float(max_time),
+        bool(keep_positions),
+    )
+    return [_result(r) for r in raws]
 
 
 def lambda_schedule(
@@ -206,4 +267,4 @@ def lambda_schedule(
     return _core._lambda_schedule(t, float(N), float(w), float(a), float(b), kind)
 
 
-__all__ = ["METHODS", "OptimizeResult", "lambda_schedule", "minimize"]
+__all__ = ["METHODS", "OptimizeResult", "lambda_schedule", "minimize", "minimize_runs"]

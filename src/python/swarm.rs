@@ -361,6 +361,56 @@ fn outcome_dict<'py>(py: Python<'py>, o: Outcome, method: &str) -> PyResult<Boun
     Ok(d)
 }
 
+/// Options from the Python arguments; every field is validated by `Swarm::new`.
+#[allow(clippy::too_many_arguments)]
+fn build_options(
+    method: &str,
+    options: Option<&Bound<'_, PyDict>>,
+    popsize: usize,
+    maxiter: usize,
+    seed: u64,
+    init: &str,
+    boundary: &str,
+    target: Option<f64>,
+    max_time: Option<f64>,
+    keep_positions: bool,
+) -> PyResult<Options> {
+    let method = parse_method(method, options)?;
+    let max_time = match max_time {
+        None => None,
+        Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(PyValueError::new_err(format!(
+                "max_time: must be a positive number of seconds, got {t}"
+            )))
+        }
+    };
+    let opts = Options {
+        method,
+        popsize,
+        maxiter,
+        seed,
+        init: Init::from_name(init).map_err(value_error)?,
+        boundary: Boundary::from_name(boundary).map_err(value_error)?,
+        target,
+        max_time,
+        keep_positions,
+    };
+    opts.validate().map_err(value_error)?;
+    Ok(opts)
+}
+
+/// The Rust objective behind `fun`, if it is one.
+fn rust_objective(fun: &Bound<'_, PyAny>, d: usize) -> Option<Arc<dyn Objective + Send + Sync>> {
+    if let Ok(f) = fun.cast::<PyTestFunction>() {
+        Some(Arc::new(f.get().function.with_dim(d)))
+    } else if let Ok(o) = fun.cast::<PyObjective>() {
+        Some(o.get().inner.clone())
+    } else {
+        None
+    }
+}
+
 /// Runs one optimisation; `fbswarm.optimize.minimize` is the documented front end.
 #[pyfunction]
 #[pyo3(signature = (fun, lo, hi, method, popsize, maxiter, seed, options=None, init="uniform",
@@ -385,28 +435,19 @@ fn _minimize<'py>(
     vectorized: bool,
     callback: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let method = parse_method(method, options)?;
-    let name = method.name();
-    let max_time = match max_time {
-        None => None,
-        Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
-        Some(t) => {
-            return Err(PyValueError::new_err(format!(
-                "max_time: must be a positive number of seconds, got {t}"
-            )))
-        }
-    };
-    let opts = Options {
+    let opts = build_options(
         method,
+        options,
         popsize,
         maxiter,
         seed,
-        init: Init::from_name(init).map_err(value_error)?,
-        boundary: Boundary::from_name(boundary).map_err(value_error)?,
+        init,
+        boundary,
         target,
         max_time,
         keep_positions,
-    };
+    )?;
+    let name = opts.method.name();
     let bounds = Bounds::new(lo, hi).map_err(value_error)?;
     let d = bounds.dim();
     let mut watch = Watch {
@@ -415,14 +456,7 @@ fn _minimize<'py>(
     };
 
     // A Rust objective: run with the GIL released.
-    let rust: Option<Arc<dyn Objective + Send + Sync>> = if let Ok(f) = fun.cast::<PyTestFunction>()
-    {
-        Some(Arc::new(f.get().function.with_dim(d)))
-    } else if let Ok(o) = fun.cast::<PyObjective>() {
-        Some(o.get().inner.clone())
-    } else {
-        None
-    };
+    let rust = rust_objective(fun, d);
     let outcome = if let Some(obj) = rust {
         check_dim(obj.dim(), &bounds).map_err(value_error)?;
         let swarm = Swarm::new(opts, &bounds).map_err(value_error)?;
@@ -449,6 +483,124 @@ fn _minimize<'py>(
         )?
     };
     outcome_dict(py, outcome, name)
+}
+
+/// Independent runs of a Rust objective, one per seed, spread over rayon's threads (each run
+/// evaluates its population on the thread that runs it). Run k is bit-identical to
+/// `_minimize` with `seeds[k]`. Ctrl-C ends every run still going with the best so far.
+#[pyfunction]
+#[pyo3(signature = (fun, lo, hi, method, popsize, maxiter, seeds, options=None, init="uniform",
+    boundary="clip", target=None, max_time=None, keep_positions=false))]
+#[allow(clippy::too_many_arguments)]
+fn _minimize_runs<'py>(
+    py: Python<'py>,
+    fun: &Bound<'py, PyAny>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    method: &str,
+    popsize: usize,
+    maxiter: usize,
+    seeds: Vec<u64>,
+    options: Option<&Bound<'py, PyDict>>,
+    init: &str,
+    boundary: &str,
+    target: Option<f64>,
+    max_time: Option<f64>,
+    keep_positions: bool,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let opts = build_options(
+        method,
+        options,
+        popsize,
+        maxiter,
+        0,
+        init,
+        boundary,
+        target,
+        max_time,
+        keep_positions,
+    )?;
+    let name = opts.method.name();
+    let bounds = Bounds::new(lo, hi).map_err(value_error)?;
+    let Some(obj) = rust_objective(fun, bounds.dim()) else {
+        return Err(PyValueError::new_err(
+            "fun: many runs at once need a built-in (Rust) objective",
+        ));
+    };
+    check_dim(obj.dim(), &bounds).map_err(value_error)?;
+    let stop = AtomicBool::new(false);
+    let outcomes: Vec<Outcome> = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (done_tx, done_rx) = std::sync::mpsc::channel();
+            let (opts, bounds, obj, seeds, stop) = (&opts, &bounds, &obj, &seeds, &stop);
+            let work = scope.spawn(move || {
+                let out: Vec<Outcome> = seeds
+                    .par_iter()
+                    .map(|&seed| {
+                        let o = Options {
+                            seed,
+                            ..opts.clone()
+                        };
+                        let swarm = Swarm::new(o, &bounds).expect("options validated above");
+                        let r: std::result::Result<Outcome, std::convert::Infallible> = swarm.run(
+                            |x, f| {
+                                // Each run evaluates on its own thread: the runs are the
+                                // parallel work here.
+                                for (row, v) in x.chunks(bounds.dim()).zip(f.iter_mut()) {
+                                    *v = obj.evaluate(row);
+                                }
+                                Ok(Flow::Continue)
+                            },
+                            |_| {
+                                Ok(if stop.load(Ordering::Relaxed) {
+                                    Flow::Stop(TerminationReason::Interrupted)
+                                } else {
+                                    Flow::Continue
+                                })
+                            },
+                        );
+                        match r {
+                            Ok(o) => o,
+                            Err(never) => match never {},
+                        }
+                    })
+                    .collect();
+                let _ = done_tx.send(());
+                out
+            });
+            // Meanwhile this thread watches for Ctrl-C.
+            while done_rx.recv_timeout(Duration::from_millis(20)).is_err() {
+                if work.is_finished() {
+                    break;
+                }
+                let interrupted = Python::attach(|py| match py.check_signals() {
+                    Ok(()) => false,
+                    Err(e) => {
+                        // Re-raised after the runs return if it is not a KeyboardInterrupt.
+                        let ki = e.is_instance_of::<PyKeyboardInterrupt>(py);
+                        if !ki {
+                            e.restore(py);
+                        }
+                        true
+                    }
+                });
+                if interrupted {
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+            work.join().expect("a run panicked")
+        })
+    });
+    if let Some(e) = PyErr::take(py) {
+        return Err(e);
+    }
+    outcomes
+        .into_iter()
+        .map(|o| outcome_dict(py, o, name))
+        .collect()
 }
 
 /// λ(t) of QPSO/IQPSO for each t (eq 33 for "paper" and "continuous", linear for "linear").
@@ -494,6 +646,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTestFunction>()?;
     m.add_class::<PyObjective>()?;
     m.add_function(wrap_pyfunction!(_minimize, m)?)?;
+    m.add_function(wrap_pyfunction!(_minimize_runs, m)?)?;
     m.add_function(wrap_pyfunction!(_lambda_schedule, m)?)?;
     Ok(())
 }
