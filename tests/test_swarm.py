@@ -317,6 +317,17 @@ def test_ctrl_c_returns_the_best_so_far():
     assert r.reason == "interrupted" and 0 < r.nit < 10**7 and np.isfinite(r.fun)
     assert r.history["best"].shape == (r.nit + 1,)
 
+    # and while several runs go on in parallel
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        rs = fb.optimize.minimize_runs(F.rastrigin, F.rastrigin.bounds(50), range(3), popsize=100, maxiter=10**7)
+    finally:
+        timer.cancel()
+    # runs not started yet stop right after their initial evaluation
+    assert all(r.reason == "interrupted" and r.nit < 10**7 and np.isfinite(r.fun) for r in rs)
+    assert max(r.nit for r in rs) > 0
+
 
 def test_nan_objectives_do_not_poison_the_swarm():
     def f(x):
