@@ -59,11 +59,14 @@ impl FinalState {
     }
 }
 
-/// Scratch space for one rollout: θ, θ̇, θ̈ buffers, allocated once.
+/// Scratch space for one rollout: θ, θ̇, θ̈ buffers, allocated once, and the largest |θ̇_i|,
+/// |θ̈_i| seen at the times the momentum map was evaluated.
 struct Scratch {
     q: Vec<f64>,
     dq: Vec<f64>,
     ddq: Vec<f64>,
+    peak_velocity: Vec<f64>,
+    peak_acceleration: Vec<f64>,
 }
 
 impl Scratch {
@@ -72,6 +75,8 @@ impl Scratch {
             q: vec![0.0; n],
             dq: vec![0.0; n],
             ddq: vec![0.0; n],
+            peak_velocity: vec![0.0; n],
+            peak_acceleration: vec![0.0; n],
         }
     }
 
@@ -79,8 +84,22 @@ impl Scratch {
     #[inline]
     fn twist(&mut self, robot: &Robot, traj: &Trajectory, t: f64) -> BaseTwist {
         traj.evaluate(t, &mut self.q, &mut self.dq, &mut self.ddq);
+        for i in 0..self.q.len() {
+            self.peak_velocity[i] = self.peak_velocity[i].max(self.dq[i].abs());
+            self.peak_acceleration[i] = self.peak_acceleration[i].max(self.ddq[i].abs());
+        }
         base_velocity(robot, &self.q, &self.dq)
     }
+}
+
+/// What an integration returns: the final base state, and the largest |θ̇_i| and |θ̈_i| at
+/// the times the momentum map was evaluated (the Gauss nodes for Magnus, t and t + h/2 for
+/// RK4) — the limit penalties of the fitness are evaluated there.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub state: FinalState,
+    pub peak_velocity: Vec<f64>,
+    pub peak_acceleration: Vec<f64>,
 }
 
 /// Gauss–Legendre nodes on [0, 1] for three points.
@@ -121,7 +140,7 @@ pub fn integrate(
     method: Method,
     path: bool,
     mut observe: impl FnMut(usize, f64, &Quaternion<f64>, &Vector3<f64>),
-) -> Result<FinalState> {
+) -> Result<Outcome> {
     if steps == 0 {
         return Err(Error::invalid("steps", "must be at least 1"));
     }
@@ -186,17 +205,26 @@ pub fn integrate(
             }
         }
     }
-    Ok(FinalState { quat: qb, pos })
+    Ok(Outcome {
+        state: FinalState { quat: qb, pos },
+        peak_velocity: s.peak_velocity,
+        peak_acceleration: s.peak_acceleration,
+    })
 }
 
-/// The final base state only: what an optimizer's fitness needs.
+/// The final base state and peak rates only: what an optimizer's fitness needs.
+pub fn outcome(robot: &Robot, traj: &Trajectory, steps: usize, method: Method) -> Result<Outcome> {
+    integrate(robot, traj, steps, method, false, |_, _, _, _| {})
+}
+
+/// The final base state only.
 pub fn final_state(
     robot: &Robot,
     traj: &Trajectory,
     steps: usize,
     method: Method,
 ) -> Result<FinalState> {
-    integrate(robot, traj, steps, method, false, |_, _, _, _| {})
+    Ok(outcome(robot, traj, steps, method)?.state)
 }
 
 /// A recorded rollout on its time grid (steps + 1 points), row-major arrays.
@@ -265,6 +293,6 @@ pub fn record(robot: &Robot, traj: &Trajectory, steps: usize, method: Method) ->
         ee_prev = quat::from_rotation(&kin.end_effector.r, &ee_prev);
         rec.ee_quat.extend_from_slice(&quat::to_array(&ee_prev));
     })?;
-    rec.final_state = fin;
+    rec.final_state = fin.state;
     Ok(rec)
 }

@@ -41,18 +41,16 @@ fn shapes(tau: f64, out: &mut [(f64, f64, f64)]) {
     }
 }
 
-/// Which polynomial u_i(τ) the trajectory follows.
+/// Which polynomial u_i(τ) the trajectory follows; both may add shape terms
+/// Σ_k c_ik b_k(τ), b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}, which vanish with their first two
+/// derivatives at both ends.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Family {
     /// Eq 20–24: u_i = β_i0 + Δ_i s(τ), Δ_i = β_i5 t_f⁵ / 6; the final angles follow from β.
     Paper { beta: Vec<f64> },
-    /// Point to point: u_i = u_i0 + (u_if − u_i0) s(τ) + Σ_k c_ik b_k(τ); θ(t_f) = θ_f exactly
-    /// for any c. `coeffs` is n × K, row-major.
-    Joint {
-        thetaf: Vec<f64>,
-        coeffs: Vec<f64>,
-        k: usize,
-    },
+    /// Point to point: u_i = u_i0 + (u_if − u_i0) s(τ) + shape terms; θ(t_f) = θ_f exactly
+    /// for any c.
+    Joint { thetaf: Vec<f64> },
 }
 
 /// A joint trajectory over [0, t_f]. Before 0 it holds θ0, after t_f its final angles, at rest.
@@ -61,6 +59,9 @@ pub struct Trajectory {
     pub theta0: Vec<f64>,
     pub tf: f64,
     pub family: Family,
+    /// Shape coefficients c, n × K row-major (K may be 0).
+    pub coeffs: Vec<f64>,
+    pub k: usize,
     alpha1: Vec<f64>,
     alpha2: Vec<f64>,
     u0: Vec<f64>,
@@ -77,6 +78,25 @@ fn check_len(field: &str, v: &[f64], n: usize) -> Result<()> {
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(Error::invalid(format!("{field}[{i}]"), "must be finite"));
+    }
+    Ok(())
+}
+
+fn check_coeffs(coeffs: &[f64], n: usize, k: usize) -> Result<()> {
+    if coeffs.len() != n * k {
+        return Err(Error::invalid(
+            "coeffs",
+            format!(
+                "needs shape ({n}, K), got {} values for K = {k}",
+                coeffs.len()
+            ),
+        ));
+    }
+    if let Some(i) = coeffs.iter().position(|x| !x.is_finite()) {
+        return Err(Error::invalid(
+            format!("coeffs[{}, {}]", i / k.max(1), i % k.max(1)),
+            "must be finite",
+        ));
     }
     Ok(())
 }
@@ -125,8 +145,21 @@ impl Trajectory {
 
     /// Eq 20–24: the paper's family, one β_i5 per joint (rad/s⁵).
     pub fn paper(robot: &Robot, theta0: &[f64], beta: &[f64], tf: f64) -> Result<Trajectory> {
+        Self::paper_shaped(robot, theta0, beta, &[], 0, tf)
+    }
+
+    /// The paper's family with K shape terms per joint added (`coeffs` n × K row-major).
+    pub fn paper_shaped(
+        robot: &Robot,
+        theta0: &[f64],
+        beta: &[f64],
+        coeffs: &[f64],
+        k: usize,
+        tf: f64,
+    ) -> Result<Trajectory> {
         let (alpha1, alpha2, u0) = Self::base(robot, theta0, tf)?;
         check_len("beta", beta, robot.dof())?;
+        check_coeffs(coeffs, robot.dof(), k)?;
         let du = beta.iter().map(|b| b * tf.powi(5) / 6.0).collect();
         Ok(Trajectory {
             theta0: theta0.to_vec(),
@@ -134,6 +167,8 @@ impl Trajectory {
             family: Family::Paper {
                 beta: beta.to_vec(),
             },
+            coeffs: coeffs.to_vec(),
+            k,
             alpha1,
             alpha2,
             u0,
@@ -154,30 +189,16 @@ impl Trajectory {
         let (alpha1, alpha2, u0) = Self::base(robot, theta0, tf)?;
         check_len("thetaf", thetaf, n)?;
         let uf = sine_argument(robot, "thetaf", thetaf)?;
-        if coeffs.len() != n * k {
-            return Err(Error::invalid(
-                "coeffs",
-                format!(
-                    "needs shape ({n}, K), got {} values for K = {k}",
-                    coeffs.len()
-                ),
-            ));
-        }
-        if let Some(i) = coeffs.iter().position(|x| !x.is_finite()) {
-            return Err(Error::invalid(
-                format!("coeffs[{}, {}]", i / k.max(1), i % k.max(1)),
-                "must be finite",
-            ));
-        }
+        check_coeffs(coeffs, n, k)?;
         let du = (0..n).map(|i| uf[i] - u0[i]).collect();
         Ok(Trajectory {
             theta0: theta0.to_vec(),
             tf,
             family: Family::Joint {
                 thetaf: thetaf.to_vec(),
-                coeffs: coeffs.to_vec(),
-                k,
             },
+            coeffs: coeffs.to_vec(),
+            k,
             alpha1,
             alpha2,
             u0,
@@ -205,10 +226,7 @@ impl Trajectory {
         let (s, ds, dds) = blend(tau);
         let inv = 1.0 / self.tf;
         let mut b = [(0.0, 0.0, 0.0); 8];
-        let (coeffs, k) = match &self.family {
-            Family::Paper { .. } => (&[][..], 0),
-            Family::Joint { coeffs, k, .. } => (&coeffs[..], *k),
-        };
+        let (coeffs, k) = (&self.coeffs[..], self.k);
         let mut heap = Vec::new();
         let shape: &mut [(f64, f64, f64)] = if k <= b.len() {
             &mut b[..k]

@@ -18,12 +18,15 @@ from fbswarm._core import (
 )
 from fbswarm import functions
 from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize
+from fbswarm.planning import PlanningProblem, PlanResult, plan
 
 __all__ = [
     "JointTrajectory",
     "Kinematics",
     "OptimizeResult",
     "PaperTrajectory",
+    "PlanResult",
+    "PlanningProblem",
     "Robot",
     "Rollout",
     "__version__",
@@ -33,5 +36,6 @@ __all__ = [
     "kinematics",
     "lambda_schedule",
     "minimize",
+    "plan",
     "rollout",
 ]

@@ -14,9 +14,13 @@ class UserError(Exception):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from fbswarm.experiments import run_summary
+    from fbswarm import config, planning
 
-    print(run_summary(args))
+    cfg = config.load(args.config) if args.config else config.Config()
+    res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet)
+    print(res.text())
+    out = res.save(args.out or cfg.out_dir, plots=cfg.plots)
+    print(f"wrote {out}/result.json, trajectory.csv" + (" and PNGs" if cfg.plots else ""))
     return 0
 
 
@@ -34,9 +38,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    run = sub.add_parser("run", help="roll out the default robot's scenario and summarise it")
-    run.add_argument("config", nargs="?", help="robot file (.json or .toml); default robot if omitted")
-    run.add_argument("--steps", type=int, default=None, help="integration steps (default: the documented default)")
+    run = sub.add_parser(
+        "run",
+        help="plan one scenario (default: the default robot's joint scenario with IQPSO)",
+        description="Plan one scenario and write result.json, trajectory.csv and PNGs.",
+    )
+    run.add_argument("config", nargs="?", help="planning config (.toml); the default scenario if omitted")
+    run.add_argument("--method", choices=("pso", "qpso", "iqpso", "sapso"), help="optimizer (overrides the config)")
+    run.add_argument("--seed", type=int, help="random seed (overrides the config)")
+    run.add_argument("--out", help="output folder (overrides the config; default out/run)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
 
     fun = sub.add_parser("functions", help="the paper's test-function experiment (Tables 3-4, Figure 2)")

@@ -5,6 +5,7 @@ use pyo3::prelude::*;
 use crate::error::Error;
 
 mod physics;
+mod planning;
 mod swarm;
 
 /// The one conversion of core errors into Python exceptions: a bad input is a `ValueError`
@@ -20,6 +21,7 @@ pub(crate) fn to_py_err(e: Error) -> PyErr {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     physics::register(m)?;
+    planning::register(m)?;
     swarm::register(m)?;
     Ok(())
 }

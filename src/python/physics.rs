@@ -358,6 +358,29 @@ fn generalized_jacobian<'py>(
     array2(py, rows, n)
 }
 
+/// Shape coefficients as (row-major n × K, K); None gives `default_k` zero columns.
+fn coeff_matrix(
+    n: usize,
+    coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    default_k: usize,
+) -> PyResult<(Vec<f64>, usize)> {
+    match coeffs {
+        None => Ok((vec![0.0; n * default_k], default_k)),
+        Some(c) => {
+            let shape = c.shape().to_vec();
+            let flat: Vec<f64> = c.as_array().iter().copied().collect();
+            match shape.as_slice() {
+                [rows] if *rows == n => Ok((flat, 1)),
+                [rows, k] if *rows == n => Ok((flat, *k)),
+                _ => Err(to_py_err(Error::invalid(
+                    "coeffs",
+                    format!("needs shape ({n}, K) or ({n},), got {shape:?}"),
+                ))),
+            }
+        }
+    }
+}
+
 /// A joint trajectory of one of the sine-polynomial families.
 #[pyclass(frozen, subclass, name = "Trajectory", module = "fbswarm._core")]
 pub struct PyTrajectory {
@@ -427,6 +450,14 @@ impl PyTrajectory {
         self.traj.final_angles().into_pyarray(py)
     }
 
+    /// Shape coefficients c, (n, K).
+    #[getter]
+    fn coeffs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.traj.dof();
+        let k = self.traj.k;
+        self.traj.coeffs.clone().into_pyarray(py).reshape([n, k])
+    }
+
     /// Largest |θ̇_i| and |θ̈_i| over [0, t_f], sampled at ``samples`` + 1 times.
     #[pyo3(signature = (samples=1000))]
     fn peak_rates<'py>(
@@ -440,7 +471,8 @@ impl PyTrajectory {
 }
 
 /// Eq 20–24: the paper's family θ_i = α_i1 sin(β_i0 + β_i5 t_f⁵/6 · s(t/t_f)) + α_i2, one
-/// β_i5 (rad/s⁵) per joint. The final angles follow from β.
+/// β_i5 (rad/s⁵) per joint. The final angles follow from β. Optional ``coeffs`` (n, K) add
+/// the shape terms of the joint family (they leave the end points alone).
 #[pyclass(frozen, extends = PyTrajectory, name = "PaperTrajectory", module = "fbswarm._core")]
 pub struct PyPaperTrajectory;
 
@@ -487,24 +519,7 @@ impl PyJointTrajectory {
         coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
         tf: f64,
     ) -> PyResult<PyClassInitializer<Self>> {
-        let n = robot.inner.dof();
-        let (flat, k) = match coeffs {
-            None => (vec![0.0; n], 1),
-            Some(c) => {
-                let shape = c.shape().to_vec();
-                let flat: Vec<f64> = c.as_array().iter().copied().collect();
-                match shape.as_slice() {
-                    [rows] if *rows == n => (flat, 1),
-                    [rows, k] if *rows == n => (flat, *k),
-                    _ => {
-                        return Err(to_py_err(Error::invalid(
-                            "coeffs",
-                            format!("needs shape ({n}, K) or ({n},), got {shape:?}"),
-                        )))
-                    }
-                }
-            }
-        };
+        let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, 1)?;
         let traj = Trajectory::joint(&robot.inner, &vec1(&theta0), &vec1(&thetaf), &flat, k, tf)
             .map_err(to_py_err)?;
         Ok(PyClassInitializer::from(PyTrajectory {
@@ -512,15 +527,6 @@ impl PyJointTrajectory {
             traj,
         })
         .add_subclass(PyJointTrajectory))
-    }
-
-    /// Shape coefficients c, (n, K).
-    #[getter]
-    fn coeffs<'py>(slf: PyRef<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        match &slf.as_super().traj.family {
-            crate::trajectory::Family::Joint { coeffs, k, .. } => array2(py, coeffs.clone(), *k),
-            _ => unreachable!("a JointTrajectory holds the joint family"),
-        }
     }
 }
 

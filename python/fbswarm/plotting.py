@@ -1,0 +1,119 @@
+"""Figures of plans and comparisons (matplotlib, Agg backend, PNG written atomically)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from fbswarm.planning import PlanResult
+
+
+def save_png(fig: Any, path: Path) -> Path:
+    from fbswarm.planning import atomic_write
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(Path(path), buf.getvalue())
+    return Path(path)
+
+
+def rotation_angle_deg(quats: np.ndarray) -> np.ndarray:
+    """Rotation angle (deg) of each attitude from the first."""
+    q0 = quats[0]
+    dots = np.abs(quats @ q0)
+    return np.degrees(2 * np.arccos(np.clip(dots, -1.0, 1.0)))
+
+
+def plan_figures(res: PlanResult, out: Path) -> list[Path]:
+    """joints.png, base_attitude.png, base_position.png, convergence.png."""
+    r = res.rollout
+    title = f"{res.problem.kind} problem, {res.method.upper()} (seed {res.seed})"
+    paths = []
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for data, ax, label in zip((r.theta, r.dtheta, r.ddtheta), axes,
+                               ("θ (rad)", "θ̇ (rad/s)", "θ̈ (rad/s²)")):
+        for i in range(data.shape[1]):
+            ax.plot(r.t, data[:, i], label=f"joint {i + 1}")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    vmax = res.problem.robot.max_velocity
+    amax = res.problem.robot.max_acceleration
+    for ax, lim in ((axes[1], vmax), (axes[2], amax)):
+        finite = np.isfinite(lim)
+        if finite.any():
+            m = float(np.min(lim[finite]))
+            ax.axhline(m, color="k", ls=":", lw=0.8)
+            ax.axhline(-m, color="k", ls=":", lw=0.8)
+    axes[0].legend(ncol=4, fontsize=7)
+    axes[0].set_title(title + ": joint trajectories")
+    axes[-1].set_xlabel("t (s)")
+    paths.append(save_png(fig, out / "joints.png"))
+
+    paths.append(attitude_figure([(res.method.upper(), r)], out / "base_attitude.png", title))
+    paths.append(position_figure([(res.method.upper(), r)], out / "base_position.png", title))
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    best = np.asarray(res.result.history["best"])
+    mean = np.asarray(res.result.history["mean"])
+    it = np.arange(len(best))
+    ax.semilogy(it, np.maximum(best, 1e-300), label="best so far")
+    finite = np.isfinite(mean)
+    ax.semilogy(it[finite], np.maximum(mean[finite], 1e-300), alpha=0.6, label="swarm mean")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("fitness")
+    ax.set_title(title + ": convergence")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    paths.append(save_png(fig, out / "convergence.png"))
+    return paths
+
+
+def attitude_figure(runs: Sequence[tuple[str, Any]], path: Path, title: str = "") -> Path:
+    """Base quaternion components and rotation angle vs time, one column per run."""
+    k = len(runs)
+    fig, axes = plt.subplots(2, k, figsize=(4.5 * k, 6), squeeze=False, sharex=True)
+    for j, (name, r) in enumerate(runs):
+        ax = axes[0, j]
+        for c, lab in enumerate(("η", "q1", "q2", "q3")):
+            ax.plot(r.t, r.base_quat[:, c] - (1.0 if c == 0 else 0.0),
+                    label=lab + (" − 1" if c == 0 else ""))
+        ax.set_title(f"{name}: base quaternion")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        ax = axes[1, j]
+        ax.plot(r.t, rotation_angle_deg(r.base_quat), color="C3")
+        ax.set_ylabel("base rotation (deg)")
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3)
+        ax.set_title(f"final {np.degrees(r.attitude_change):.3g}°", fontsize=9)
+    if title:
+        fig.suptitle(title)
+    return save_png(fig, path)
+
+
+def position_figure(runs: Sequence[tuple[str, Any]], path: Path, title: str = "") -> Path:
+    """Base CoM position components vs time, one panel per run."""
+    k = len(runs)
+    fig, axes = plt.subplots(1, k, figsize=(4.5 * k, 3.8), squeeze=False)
+    for j, (name, r) in enumerate(runs):
+        ax = axes[0, j]
+        for c, lab in enumerate("xyz"):
+            ax.plot(r.t, r.base_pos[:, c] * 1e3, label=lab)
+        ax.set_title(f"{name}: base position, final |Δp| {r.position_change * 1e3:.3g} mm", fontsize=9)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("mm")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return save_png(fig, path)

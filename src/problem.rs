@@ -1,0 +1,506 @@
+//! Planning problems: fitness functions the swarm optimizers minimise (eq 25 and the two
+//! well-posed tasks of the design notes), evaluated in Rust without Python.
+//!
+//! - `Paper`: eq 25 over the paper family (x = β, one per joint),
+//!   F = w_q ‖δq_b‖ + w_p ‖δp_b‖ + w_v L_θ̇ + w_a L_θ̈, with w = 1/J. Minimised by β = 0 (no
+//!   motion): reproduced as the paper states it.
+//! - `Joint`: θ0 and θf fixed (eq 15 holds exactly); x = the n × K shape coefficients c.
+//! - `Cartesian`: the paper family with free β plus an end-effector pose term
+//!   w_e ‖p_e(t_f) − p_d‖ + w_o ‖δq_e‖.
+//!
+//! L_θ̇ = Σ_i max(0, max_t |θ̇_i| − θ̇max_i), likewise L_θ̈, with the maxima taken at the times
+//! the rollout evaluates the momentum map.
+use std::sync::Arc;
+
+use nalgebra::Quaternion;
+
+use crate::error::{Error, Result};
+use crate::kinematics::{end_effector, Kinematics};
+use crate::quat;
+use crate::robot::{Frame, Robot};
+use crate::rollout::{self, Method, DEFAULT_STEPS};
+use crate::swarm::Objective;
+use crate::trajectory::Trajectory;
+
+/// Multiplicative weights of the fitness terms (the paper's J are their inverses).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Weights {
+    /// Per unit of ‖δq_b‖ (eq 4), 1/J_q.
+    pub attitude: f64,
+    /// Per metre of base CoM travel ‖δp_b‖, 1/J_p.
+    pub position: f64,
+    /// Per rad/s of velocity-limit excess L_θ̇, 1/J_θ̇.
+    pub velocity: f64,
+    /// Per rad/s² of acceleration-limit excess L_θ̈, 1/J_θ̈.
+    pub acceleration: f64,
+    /// Per metre of end-effector position error at t_f (cartesian only).
+    pub ee_position: f64,
+    /// Per unit of ‖δq_e‖ at t_f (cartesian only).
+    pub ee_attitude: f64,
+}
+
+impl Weights {
+    /// The defaults of each problem kind (see the README for why).
+    pub fn defaults(kind: Kind) -> Weights {
+        match kind {
+            Kind::Paper => Weights {
+                attitude: 1.0,
+                position: 1.0,
+                velocity: 1.0,
+                acceleration: 1.0,
+                ee_position: 0.0,
+                ee_attitude: 0.0,
+            },
+            Kind::Joint => Weights {
+                attitude: 1.0,
+                position: 0.1,
+                velocity: 10.0,
+                acceleration: 10.0,
+                ee_position: 0.0,
+                ee_attitude: 0.0,
+            },
+            Kind::Cartesian => Weights {
+                attitude: 1.0,
+                position: 0.1,
+                velocity: 10.0,
+                acceleration: 10.0,
+                ee_position: 100.0,
+                ee_attitude: 100.0,
+            },
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("attitude", self.attitude),
+            ("position", self.position),
+            ("velocity", self.velocity),
+            ("acceleration", self.acceleration),
+            ("ee_position", self.ee_position),
+            ("ee_attitude", self.ee_attitude),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(
+                    format!("weights.{name}"),
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Paper,
+    Joint,
+    Cartesian,
+}
+
+impl Kind {
+    pub fn parse(name: &str) -> Result<Kind> {
+        match name {
+            "paper" => Ok(Kind::Paper),
+            "joint" => Ok(Kind::Joint),
+            "cartesian" => Ok(Kind::Cartesian),
+            other => Err(Error::invalid(
+                "problem",
+                format!("unknown problem {other:?}; use \"paper\", \"joint\" or \"cartesian\""),
+            )),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Kind::Paper => "paper",
+            Kind::Joint => "joint",
+            Kind::Cartesian => "cartesian",
+        }
+    }
+}
+
+/// The task-specific data of a problem.
+#[derive(Clone, Debug)]
+pub enum Task {
+    Paper,
+    /// Fixed final angles and K shape coefficients per joint.
+    Joint {
+        thetaf: Vec<f64>,
+        k: usize,
+    },
+    /// Target end-effector pose at t_f, inertial frame; K shape terms per joint on top of
+    /// the paper family (K = 0: the paper family alone).
+    Cartesian {
+        target: Frame,
+        k: usize,
+    },
+}
+
+/// The terms of one evaluation, so a result can be explained.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Terms {
+    pub fitness: f64,
+    /// ‖δq_b‖ of eq 4.
+    pub attitude_error: f64,
+    /// Base rotation angle (rad) between start and end.
+    pub attitude_change: f64,
+    /// Base CoM travel (m) between start and end.
+    pub position_change: f64,
+    /// L_θ̇ (rad/s) and L_θ̈ (rad/s²).
+    pub velocity_penalty: f64,
+    pub acceleration_penalty: f64,
+    /// End-effector position (m) and attitude (rad) error at t_f against the target: the given
+    /// pose (cartesian), or the pose the final angles reach with the base held at its start
+    /// (paper, joint) — the end-effector error the base motion causes.
+    pub ee_position_error: f64,
+    pub ee_attitude_error: f64,
+    /// ‖δq_e‖ (the quantity the cartesian fitness weighs).
+    pub ee_quat_error: f64,
+}
+
+/// A planning problem: robot, scenario, weights and search box.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    pub robot: Arc<Robot>,
+    pub kind: Kind,
+    pub theta0: Vec<f64>,
+    pub tf: f64,
+    pub task: Task,
+    pub weights: Weights,
+    pub steps: usize,
+    pub method: Method,
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+}
+
+/// Largest |b_1'(τ)| = max |192 τ²(1−τ)²(1−2τ)|, attained at τ = ½ ± √3/6.
+fn max_bump_rate() -> f64 {
+    let tau = 0.5 - 3f64.sqrt() / 6.0;
+    192.0 * tau * tau * (1.0 - tau) * (1.0 - tau) * (1.0 - 2.0 * tau)
+}
+
+impl Problem {
+    /// Builds and validates a problem. `bounds` None gives the default search box:
+    /// for β (paper, cartesian), ±6Δ_i/t_f⁵ with Δ_i the sweep of u_i whose peak joint rate
+    /// is twice the velocity limit (|θ̇| <= α_i1 · 1.875 Δ_i / t_f) or twice the acceleration
+    /// limit (|θ̈| ≈ α_i1 · 5.774 Δ_i / t_f²), capped at π; for c (joint), the bump amplitude
+    /// whose own peak rate is twice the velocity limit, capped at π/2. The swarm so covers
+    /// every feasible motion and some infeasible ones the penalties push back.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        robot: Arc<Robot>,
+        kind: Kind,
+        theta0: Vec<f64>,
+        thetaf: Option<Vec<f64>>,
+        target: Option<Frame>,
+        k: usize,
+        tf: f64,
+        weights: Weights,
+        steps: Option<usize>,
+        bounds: Option<(Vec<f64>, Vec<f64>)>,
+    ) -> Result<Problem> {
+        let n = robot.dof();
+        weights.validate()?;
+        // Validates θ0 and t_f (names the field on error).
+        Trajectory::paper(&robot, &theta0, &vec![0.0; n], tf)?;
+        let task = match kind {
+            Kind::Paper => Task::Paper,
+            Kind::Joint => {
+                let thetaf = thetaf
+                    .ok_or_else(|| Error::invalid("thetaf", "the joint problem needs thetaf"))?;
+                if k == 0 {
+                    return Err(Error::invalid("shape_terms", "must be at least 1"));
+                }
+                Trajectory::joint(&robot, &theta0, &thetaf, &vec![0.0; n * k], k, tf)?;
+                Task::Joint { thetaf, k }
+            }
+            Kind::Cartesian => {
+                let target = target.ok_or_else(|| {
+                    Error::invalid("target", "the cartesian problem needs a target pose")
+                })?;
+                Task::Cartesian { target, k }
+            }
+        };
+        let steps = steps.unwrap_or(DEFAULT_STEPS);
+        if steps == 0 {
+            return Err(Error::invalid("steps", "must be at least 1"));
+        }
+        let alpha1: Vec<f64> = robot
+            .lower_limits()
+            .iter()
+            .zip(robot.upper_limits())
+            .map(|(lo, hi)| (hi - lo) / 2.0)
+            .collect();
+        let (vmax, amax) = (robot.max_velocity(), robot.max_acceleration());
+        let dim = match &task {
+            Task::Joint { k, .. } => n * k,
+            Task::Cartesian { k, .. } => n + n * k,
+            Task::Paper => n,
+        };
+        // Half-width of the box for one shape coefficient of joint i.
+        let bump = |i: usize| {
+            (2.0 * vmax[i] * tf / (alpha1[i] * max_bump_rate())).min(std::f64::consts::FRAC_PI_2)
+        };
+        // Half-width of the box for β_i.
+        let sweep = |i: usize| {
+            let by_v = 2.0 * vmax[i] * tf / (alpha1[i] * 1.875);
+            let by_a = 2.0 * amax[i] * tf * tf / (alpha1[i] * 5.774);
+            6.0 * by_v.min(by_a).min(std::f64::consts::PI) / tf.powi(5)
+        };
+        let (lower, upper) = match bounds {
+            Some((lo, hi)) => {
+                if lo.len() != dim || hi.len() != dim {
+                    return Err(Error::invalid(
+                        "bounds",
+                        format!(
+                            "needs {dim} (lo, hi) pairs, got {} and {}",
+                            lo.len(),
+                            hi.len()
+                        ),
+                    ));
+                }
+                for i in 0..dim {
+                    if !(lo[i].is_finite() && hi[i].is_finite() && lo[i] < hi[i]) {
+                        return Err(Error::invalid(
+                            format!("bounds[{i}]"),
+                            format!("needs finite lo < hi, got ({}, {})", lo[i], hi[i]),
+                        ));
+                    }
+                }
+                (lo, hi)
+            }
+            None => {
+                let half: Vec<f64> = match &task {
+                    Task::Joint { k, .. } => (0..n * k).map(|j| bump(j / k)).collect(),
+                    Task::Cartesian { k, .. } => (0..n)
+                        .map(sweep)
+                        .chain((0..n * k).map(|j| bump(j / k)))
+                        .collect(),
+                    Task::Paper => (0..n).map(sweep).collect(),
+                };
+                (half.iter().map(|h| -h).collect(), half)
+            }
+        };
+        Ok(Problem {
+            robot,
+            kind,
+            theta0,
+            tf,
+            task,
+            weights,
+            steps,
+            method: Method::Magnus6,
+            lower,
+            upper,
+        })
+    }
+
+    /// The number of decision variables.
+    pub fn dim(&self) -> usize {
+        self.lower.len()
+    }
+
+    /// The trajectory of decision vector `x`.
+    pub fn trajectory(&self, x: &[f64]) -> Result<Trajectory> {
+        if x.len() != self.dim() {
+            return Err(Error::invalid(
+                "x",
+                format!("needs {} values, got {}", self.dim(), x.len()),
+            ));
+        }
+        let n = self.robot.dof();
+        match &self.task {
+            Task::Paper => Trajectory::paper(&self.robot, &self.theta0, x, self.tf),
+            Task::Cartesian { k, .. } => {
+                Trajectory::paper_shaped(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf)
+            }
+            Task::Joint { thetaf, k } => {
+                Trajectory::joint(&self.robot, &self.theta0, thetaf, x, *k, self.tf)
+            }
+        }
+    }
+
+    /// The end-effector pose a trajectory is judged against at t_f (see [`Terms`]).
+    fn reference_pose(&self, final_angles: &[f64]) -> Frame {
+        match &self.task {
+            Task::Cartesian { target, .. } => *target,
+            _ => end_effector(&self.robot, final_angles),
+        }
+    }
+
+    /// Every term of the fitness at `x`; a non-finite x gives an infinite fitness.
+    pub fn terms(&self, x: &[f64]) -> Result<Terms> {
+        let traj = self.trajectory(x)?;
+        let out = rollout::outcome(&self.robot, &traj, self.steps, self.method)?;
+        let w = &self.weights;
+        let penalty = |peaks: &[f64], limits: Vec<f64>| -> f64 {
+            peaks
+                .iter()
+                .zip(limits)
+                .map(|(p, l)| (p - l).max(0.0))
+                .sum()
+        };
+        let velocity_penalty = penalty(&out.peak_velocity, self.robot.max_velocity());
+        let acceleration_penalty = penalty(&out.peak_acceleration, self.robot.max_acceleration());
+        let identity = Quaternion::identity();
+        let attitude_error = out.state.attitude_error();
+        let position_change = out.state.position_change();
+        // End-effector at t_f with the base where the rollout left it.
+        let qf = traj.final_angles();
+        let base = Frame {
+            r: quat::rotation(&out.state.quat),
+            p: out.state.pos,
+        };
+        let ee = Kinematics::compute(&self.robot, &qf, &base).end_effector;
+        let target = self.reference_pose(&qf);
+        let q_ee = quat::from_rotation(&ee.r, &identity);
+        let q_target = quat::from_rotation(&target.r, &identity);
+        let ee_position_error = (ee.p - target.p).norm();
+        let ee_quat_error = quat::attitude_error_norm(&q_target, &q_ee);
+        let ee_attitude_error = quat::rotation_angle(&q_target, &q_ee);
+        let mut fitness = w.attitude * attitude_error
+            + w.position * position_change
+            + w.velocity * velocity_penalty
+            + w.acceleration * acceleration_penalty;
+        if self.kind == Kind::Cartesian {
+            fitness += w.ee_position * ee_position_error + w.ee_attitude * ee_quat_error;
+        }
+        Ok(Terms {
+            fitness,
+            attitude_error,
+            attitude_change: quat::rotation_angle(&identity, &out.state.quat),
+            position_change,
+            velocity_penalty,
+            acceleration_penalty,
+            ee_position_error,
+            ee_attitude_error,
+            ee_quat_error,
+        })
+    }
+}
+
+impl Problem {
+    /// Pose residuals of the cartesian task at `x`: end-effector position error (m), the
+    /// vector part δq_e of its attitude error, and the joint-rate limit excesses.
+    fn pose_residuals(&self, x: &[f64]) -> Result<Vec<f64>> {
+        let Task::Cartesian { target, .. } = &self.task else {
+            return Err(Error::invalid(
+                "problem",
+                "only the cartesian problem has a pose target",
+            ));
+        };
+        let traj = self.trajectory(x)?;
+        let out = rollout::outcome(&self.robot, &traj, self.steps, self.method)?;
+        let base = Frame {
+            r: quat::rotation(&out.state.quat),
+            p: out.state.pos,
+        };
+        let ee = Kinematics::compute(&self.robot, &traj.final_angles(), &base).end_effector;
+        let identity = Quaternion::identity();
+        let q_ee = quat::from_rotation(&ee.r, &identity);
+        let q_target = quat::from_rotation(&target.r, &identity);
+        let (_, dq) = quat::attitude_error(&q_target, &q_ee);
+        let mut r: Vec<f64> = (ee.p - target.p).iter().chain(dq.iter()).copied().collect();
+        let w = &self.weights;
+        for (peaks, limits, weight) in [
+            (&out.peak_velocity, self.robot.max_velocity(), w.velocity),
+            (
+                &out.peak_acceleration,
+                self.robot.max_acceleration(),
+                w.acceleration,
+            ),
+        ] {
+            if weight > 0.0 {
+                r.extend(peaks.iter().zip(limits).map(|(p, l)| (p - l).max(0.0)));
+            }
+        }
+        Ok(r)
+    }
+
+    /// Refines a cartesian solution: Levenberg–Marquardt on the pose residuals (end-effector
+    /// position and attitude errors and the rate-limit excesses) from `x0`, with a
+    /// forward-difference Jacobian, staying in the search box. The swarm picks the
+    /// redundant motion; this drives the pose error to zero next to it. Returns the refined
+    /// point, or `x0` itself when refining does not lower the fitness.
+    pub fn polish(&self, x0: &[f64], max_iter: usize) -> Result<Vec<f64>> {
+        let dim = self.dim();
+        let sq = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
+        let mut x = x0.to_vec();
+        let mut r = self.pose_residuals(&x)?;
+        let mut cost = sq(&r);
+        let mut damping = 1e-3;
+        for _ in 0..max_iter {
+            if cost < 1e-26 {
+                break;
+            }
+            // Forward-difference Jacobian (m residuals × dim), columns in parallel.
+            let steps: Vec<f64> = (0..dim)
+                .map(|j| 1e-7 * (self.upper[j] - self.lower[j]))
+                .collect();
+            let cols: Vec<Vec<f64>> = {
+                use rayon::prelude::*;
+                (0..dim)
+                    .into_par_iter()
+                    .map(|j| {
+                        let mut xp = x.clone();
+                        xp[j] += steps[j];
+                        match self.pose_residuals(&xp) {
+                            Ok(rp) => rp.iter().zip(&r).map(|(a, b)| (a - b) / steps[j]).collect(),
+                            Err(_) => vec![0.0; r.len()],
+                        }
+                    })
+                    .collect()
+            };
+            let m = r.len();
+            let jac = nalgebra::DMatrix::from_fn(m, dim, |i, j| cols[j][i]);
+            let res = nalgebra::DVector::from_column_slice(&r);
+            let jtj = jac.transpose() * &jac;
+            let jtr = jac.transpose() * res;
+            let mut improved = false;
+            for _ in 0..10 {
+                let mut a = jtj.clone();
+                for i in 0..dim {
+                    a[(i, i)] += damping * (jtj[(i, i)] + 1e-12);
+                }
+                let Some(step) = a.lu().solve(&(-&jtr)) else {
+                    damping *= 10.0;
+                    continue;
+                };
+                let trial: Vec<f64> = (0..dim)
+                    .map(|i| (x[i] + step[i]).clamp(self.lower[i], self.upper[i]))
+                    .collect();
+                if let Ok(rt) = self.pose_residuals(&trial) {
+                    let ct = sq(&rt);
+                    if ct.is_finite() && ct < cost {
+                        x = trial;
+                        r = rt;
+                        cost = ct;
+                        damping = (damping / 3.0).max(1e-12);
+                        improved = true;
+                        break;
+                    }
+                }
+                damping *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        let before = self.terms(x0)?.fitness;
+        let after = self.terms(&x)?.fitness;
+        Ok(if after < before { x } else { x0.to_vec() })
+    }
+}
+
+impl Objective for Problem {
+    fn dim(&self) -> usize {
+        Problem::dim(self)
+    }
+
+    fn evaluate(&self, x: &[f64]) -> f64 {
+        match self.terms(x) {
+            Ok(t) => t.fitness,
+            Err(_) => f64::INFINITY,
+        }
+    }
+}

@@ -1,0 +1,193 @@
+"""Planning end to end: problems, optimizer runs, configs and the command line."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+import fbswarm as fb
+from fbswarm import config
+from fbswarm.planning import atomic_write
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def small(path, tmp_path, popsize=8, maxiter=5):
+    """A copy of an example config with a small budget and its output in tmp_path."""
+    text = Path(path).read_text()
+    text += f"\n"
+    data = __import__("tomllib").loads(text)
+    data.setdefault("optimizer", {}).update(popsize=popsize, maxiter=maxiter)
+    data.setdefault("output", {})["dir"] = str(tmp_path / "out")
+    return data
+
+
+@pytest.mark.parametrize("example", sorted(p.name for p in EXAMPLES.glob("*.toml")))
+def test_every_example_plans_on_a_small_budget(example, tmp_path):
+    cfg = config.from_dict(small(EXAMPLES / example, tmp_path), source=example, base_dir=EXAMPLES)
+    res = fb.plan(cfg)
+    assert res.result.nfev == 8 + 8 * 5
+    assert np.isfinite(res.fitness)
+    res.save(tmp_path / "out", plots=False)
+    assert json.loads((tmp_path / "out" / "result.json").read_text())["problem"] == cfg.problem
+
+
+def test_cli_run_writes_results_and_plots(tmp_path):
+    cfg_path = tmp_path / "plan.toml"
+    cfg_path.write_text((EXAMPLES / "joint.toml").read_text().replace("maxiter = 100", "maxiter = 4")
+                        .replace("popsize = 30", "popsize = 6"))
+    out = tmp_path / "result"
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg_path), "--out", str(out),
+                           "--seed", "7", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "base attitude change" in proc.stdout
+    result = json.loads((out / "result.json").read_text())
+    for key in ("problem", "method", "seed", "x", "fitness", "terms", "nfev", "elapsed_s", "final_theta",
+                "base_attitude_change_rad", "base_position_change_m", "ee_position_error_m",
+                "ee_attitude_error_rad"):
+        assert key in result
+    assert result["seed"] == 7 and result["nfev"] == 6 + 6 * 4
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert table.shape[1] == len(header) == 1 + 3 * 7 + 7 + 7
+    np.testing.assert_allclose(table[-1, 1:8], result["final_theta"])
+    for png in ("joints.png", "base_attitude.png", "base_position.png", "convergence.png"):
+        img = matplotlib.image.imread(out / png)
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    assert not list(out.glob("*.tmp"))
+
+
+def test_cli_user_errors_exit_2_with_one_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scenario]\nproblem = "joint"\ntheta0 = [0, 5, 0, 1, 0, 0.5, 0]\n')
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(bad), "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "scenario.theta0[1]" in lines[0] and "bad.toml" in lines[0], proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(tmp_path / "none.toml")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("data,field", [
+    ({"scenario": {"problem": "circle"}}, "scenario.problem"),
+    ({"scenario": {"thetaf0": [0] * 7}}, "scenario.thetaf0"),
+    ({"scenario": {"tf": -1}}, "scenario.tf"),
+    ({"scenario": {"theta0": [0, 0, "x", 0, 0, 0, 0]}}, "scenario.theta0[2]"),
+    ({"scenario": {"weights": {"attitude": -1}}}, "scenario.weights.attitude"),
+    ({"scenario": {"weights": {"speed": 1}}}, "scenario.weights.speed"),
+    ({"scenario": {"problem": "cartesian", "target": {"position": [0, 0, 1]}}}, "scenario.target"),
+    ({"optimizer": {"method": "ga"}}, "optimizer.method"),
+    ({"optimizer": {"popsize": 1}}, "optimizer.popsize"),
+    ({"optimizer": {"seed": 1.5}}, "optimizer.seed"),
+    ({"output": {"plots": "yes"}}, "output.plots"),
+    ({"robot": {"path": "missing.toml"}}, "robot.path"),
+    ({"robot": {"convention": "standard"}}, "robot."),
+    ({"extra": {}}, "extra"),
+])
+def test_config_errors_name_the_field(data, field):
+    with pytest.raises(ValueError) as err:
+        fb.PlanningProblem.from_config(config.from_dict(data, source="plan.toml"))
+    assert str(err.value).startswith(f"plan.toml: {field}"), str(err.value)
+
+
+def test_problem_errors_name_the_field():
+    with pytest.raises(ValueError, match=r"plan.toml: scenario.theta0\[1\]"):
+        fb.PlanningProblem.from_config(config.from_dict({"scenario": {"theta0": [0, 9, 0, 0, 0, 0, 0]}},
+                                                        source="plan.toml"))
+    with pytest.raises(ValueError, match="weights.speed"):
+        fb.PlanningProblem("joint", weights={"speed": 1.0})
+    with pytest.raises(ValueError, match="bounds"):
+        fb.PlanningProblem("joint", bounds=[[0, 1]] * 3)
+
+
+def test_joint_plan_ends_exactly_at_the_goal_at_rest():
+    res = fb.plan(fb.PlanningProblem("joint", shape_terms=2), seed=4, popsize=10, maxiter=10)
+    th, dth, ddth = res.trajectory.evaluate([0.0, res.problem.tf])
+    np.testing.assert_allclose(th[1], config.THETAF, atol=1e-12)
+    np.testing.assert_allclose(th[0], config.THETA0, atol=1e-12)
+    assert np.abs(dth).max() < 1e-12 and np.abs(ddth).max() < 1e-12
+    assert np.abs(res.rollout.theta[-1] - config.THETAF).max() < 1e-12
+
+
+def _attitude_factor(problem, seeds, **kw):
+    straight = problem.terms(problem.straight())["attitude_change_rad"]
+    out = []
+    for seed in seeds:
+        res = fb.plan(problem, seed=seed, **kw)
+        assert res.terms["velocity_penalty"] < 1e-9 and res.terms["acceleration_penalty"] < 1e-9
+        out.append(straight / res.terms["attitude_change_rad"])
+    return np.array(out)
+
+
+def test_iqpso_reduces_base_rotation_on_the_default_joint_scenario():
+    # Measured: 19.47° straight, 17.25° planned (factor 1.13) for seeds 1–3; at t_f = 10 s the
+    # joint-rate limits leave little room, so the bound is modest.
+    factors = _attitude_factor(fb.PlanningProblem("joint"), seeds=[1, 2, 3])
+    assert np.all(factors > 1.08), factors
+
+
+def test_iqpso_nearly_cancels_base_rotation_when_the_motion_may_be_slow():
+    # examples/joint_slow.toml: t_f = 30 s, K = 2. Measured 19.47° -> 0.003° (factor ~6000).
+    problem = fb.PlanningProblem.from_config(EXAMPLES / "joint_slow.toml")
+    factors = _attitude_factor(problem, seeds=[1, 2, 3], maxiter=200)
+    assert np.median(factors) > 100, factors
+
+
+def test_cartesian_reaches_the_default_target_without_rate_limits():
+    # With the default rate limits at t_f = 10 s the default target is out of reach of this
+    # family (the README gives the figures). With the limits lifted, IQPSO (30 x 100) plus the
+    # Levenberg–Marquardt polish reaches it to 1e-10 mm in 3 of 4 seeds (0-3).
+    problem = fb.PlanningProblem("cartesian", weights={"velocity": 0.0, "acceleration": 0.0})
+    hits = 0
+    for seed in range(4):
+        t = fb.plan(problem, seed=seed).terms
+        hits += t["ee_position_error_m"] < 1e-3 and np.degrees(t["ee_attitude_error_rad"]) < 0.1
+    assert hits >= 2
+
+
+def test_paper_problem_converges_to_no_motion():
+    """Eq 25 as printed is minimised by β = 0 (F = 0): the swarm's fitness falls toward 0 and
+    the joints that move the base most (1-4) go to β ≈ 0. The wrist joints (5-7) disturb the
+    base far less and are left less resolved (measured: |β|/bound up to 0.5 at 300 iterations)."""
+    problem = fb.PlanningProblem("paper")
+    lo, hi = problem.bounds
+    assert problem(np.zeros(problem.dim)) == 0.0
+    fits, arms = [], []
+    for maxiter in (20, 300):
+        runs = [fb.plan(problem, seed=s, maxiter=maxiter) for s in range(3)]
+        fits.append(np.median([r.fitness for r in runs]))
+        arms.append(np.median([np.max(np.abs(r.x[:4]) / hi[:4]) for r in runs]))
+    # Measured medians: F 6.4e-3 -> 4.7e-4; joints 1-4 at 0.11 -> 0.048 of the bound.
+    assert fits[1] < 0.2 * fits[0] and fits[1] < 2e-3, fits
+    assert arms[1] < 0.1, arms
+
+
+def test_polish_never_worsens_the_fitness():
+    problem = fb.PlanningProblem("cartesian")
+    rng = np.random.default_rng(0)
+    lo, hi = problem.bounds
+    for _ in range(3):
+        x = rng.uniform(lo, hi)
+        y = problem.core.polish(x, 20)
+        assert problem(y) <= problem(x)
+
+
+def test_atomic_write_leaves_nothing_half_written(tmp_path, monkeypatch):
+    target = tmp_path / "result.json"
+    target.write_text("old")
+
+    def boom(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(target, "new")
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
