@@ -24,6 +24,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from fbswarm.experiments import cmd_compare
+
+    return cmd_compare(args)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from fbswarm.experiments import cmd_reproduce
+
+    return cmd_reproduce(args)
+
+
 def _cmd_functions(args: argparse.Namespace) -> int:
     from fbswarm.function_experiment import main as functions_main
 
@@ -49,6 +61,27 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (overrides the config; default out/run)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
+
+    cmp = sub.add_parser(
+        "compare",
+        help="the four methods on one scenario, several seeds each (Table 5, Figures 5-12)",
+        description="Run PSO, QPSO, SAPSO and IQPSO on one scenario and tabulate time and quality.",
+    )
+    cmp.add_argument("config", nargs="?", help="planning config (.toml); the default scenario if omitted")
+    cmp.add_argument("--runs", type=int, default=10, help="seeds per method (default 10)")
+    cmp.add_argument("--out", help="output folder (default: the config's output dir + _compare)")
+    cmp.set_defaults(func=_cmd_compare)
+
+    rep = sub.add_parser(
+        "reproduce",
+        help="every experiment of the paper into one Markdown report",
+        description="Tables 3, 4, 5, eq 36-39, Figures 2 and 5-12, and the well-posed problems.",
+    )
+    rep.add_argument("--out", default="out/reproduce", help="output folder (default out/reproduce)")
+    rep.add_argument("--runs", type=int, default=10, help="planning seeds per method (default 10)")
+    rep.add_argument("--runs-functions", type=int, default=50,
+                     help="test-function runs per method (default 50, as the paper)")
+    rep.set_defaults(func=_cmd_reproduce)
 
     fun = sub.add_parser("functions", help="the paper's test-function experiment (Tables 3-4, Figure 2)")
     fun.add_argument("--runs", type=int, default=50, help="independent runs per method (default 50)")
