@@ -44,5 +44,28 @@ fn functions(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, methods, functions);
+/// The target: 50 runs × 3030 evaluations of a D = 10 function in <= 50 ms, one run
+/// after another on one thread (the paper's MATLAB: about 1.3 s, Table 4).
+fn fifty_runs(c: &mut Criterion) {
+    let mut group = c.benchmark_group("fifty_runs_d10_30x100");
+    group.sample_size(20);
+    for f in TestFunction::ALL {
+        let (lo, hi) = f.range();
+        let bounds = Bounds::uniform(10, lo, hi).unwrap();
+        let objective = f.with_dim(10);
+        group.bench_function(BenchmarkId::new("qpso", f.name()), |b| {
+            b.iter(|| {
+                let mut worst = 0.0f64;
+                for seed in 0..50 {
+                    let options = Options::new(Method::from_name("qpso").unwrap(), seed);
+                    worst = worst.max(minimize(&objective, &bounds, &options).unwrap().fun);
+                }
+                black_box(worst)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, methods, functions, fifty_runs);
 criterion_main!(benches);

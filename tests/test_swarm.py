@@ -100,6 +100,19 @@ def test_every_method_improves_on_its_initial_best(method, f):
         assert res.fun < best[0], (seed, res.fun, best[0])
         assert np.all(np.diff(best) <= 0)
         assert res.fun == best[-1] == pytest.approx(f(res.x))
+        # the swarm's mean is never below the best so far
+        assert np.all(res.history["mean"] >= best)
+
+
+def test_paper_init_draws_a_standard_normal_swarm():
+    r = fb.minimize(F.sphere, F.sphere.bounds(10), seed=0, maxiter=1, keep_positions=True, init="paper")
+    x0 = r.history["positions"][0]
+    assert abs(x0.mean()) < 0.2 and abs(x0.std() - 1.0) < 0.1  # 300 N(0, 1) draws
+    u = fb.minimize(F.sphere, F.sphere.bounds(10), seed=0, maxiter=1, keep_positions=True)
+    assert u.history["positions"][0].std() > 40  # uniform in [-100, 100]: std 57.7
+    # so the paper init starts next to the optimum: initial best ~ 3 instead of ~ 1e4
+    starts = [fb.minimize(F.sphere, F.sphere.bounds(10), seed=s, maxiter=1, init="paper").history["best"][0] for s in range(50)]
+    assert np.median(starts) < 10
 
 
 def test_qpso_and_iqpso_reach_the_measured_sphere_bound():
