@@ -191,3 +191,35 @@ def test_atomic_write_leaves_nothing_half_written(tmp_path, monkeypatch):
         atomic_write(target, "new")
     assert target.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
+
+
+def test_cli_compare_and_reproduce_write_their_reports(tmp_path):
+    cfg_path = tmp_path / "plan.toml"
+    cfg_path.write_text((EXAMPLES / "joint.toml").read_text().replace("maxiter = 100", "maxiter = 3")
+                        .replace("popsize = 30", "popsize = 5"))
+    out = tmp_path / "cmp"
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "compare", str(cfg_path), "--runs", "2",
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads((out / "compare.json").read_text())
+    assert [r["method"] for r in rows] == ["QPSO", "PSO", "SAPSO", "IQPSO"]
+    assert all(r["runs"] == 2 and r["fitness_best"] <= r["fitness_worst"] for r in rows)
+    for png in ("compare_attitude.png", "compare_position.png", "compare_convergence.png"):
+        assert matplotlib.image.imread(out / png).ndim == 3
+
+    rep = tmp_path / "rep"
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "reproduce", "--out", str(rep), "--runs", "1",
+                           "--runs-functions", "2"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    report = (rep / "report.md").read_text()
+    for needle in ("Tables 3 and 4", "Table 5", "eq 36", "degenerate", "joint problem", "cartesian problem"):
+        assert needle in report
+    for link in [line.split("](")[1].rstrip(")") for line in report.splitlines() if line.startswith("![")]:
+        assert (rep / link).is_file(), link
+
+
+def test_cli_help_for_every_command():
+    for cmd in ([], ["run"], ["compare"], ["reproduce"], ["functions"]):
+        proc = subprocess.run([sys.executable, "-m", "fbswarm", *cmd, "--help"], capture_output=True,
+                              text=True, timeout=120)
+        assert proc.returncode == 0 and "usage" in proc.stdout
