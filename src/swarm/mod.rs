@@ -506,7 +506,10 @@ impl Swarm {
     }
 
     /// Takes the fitness of [`Swarm::positions`] and updates pbest and gbest (eq 29–30).
-    /// Non-finite values count as `+inf`.
+    /// Non-finite values count as `+inf`, so they never replace a pbest (a particle whose
+    /// initial point is non-finite keeps that point only until it finds any finite value).
+    ///
+    /// Panics if called twice without [`Swarm::propose`] or with `fitness.len() != M`.
     pub fn tell(&mut self, fitness: &[f64]) {
         assert!(self.pending, "tell called twice without propose");
         assert_eq!(fitness.len(), self.state.m, "one fitness per particle");
@@ -556,6 +559,8 @@ impl Swarm {
     }
 
     /// Moves the swarm one iteration: the new positions wait for [`Swarm::tell`].
+    ///
+    /// Panics if the current positions have not been told their fitness.
     pub fn propose(&mut self) {
         assert!(!self.pending, "propose called before tell");
         let t = self.state.nit + 1;
