@@ -18,7 +18,7 @@ use crate::robot::{Frame, Robot, RobotSpec};
 use crate::rollout::{self as core_rollout, Method, Record, DEFAULT_STEPS};
 use crate::trajectory::Trajectory;
 
-fn vec1(x: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
+pub(crate) fn vec1(x: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
     x.as_array().iter().copied().collect()
 }
 

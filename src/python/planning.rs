@@ -6,7 +6,7 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::physics::{PyJointTrajectory, PyPaperTrajectory, PyRobot, PyTrajectory};
+use super::physics::{vec1, PyJointTrajectory, PyPaperTrajectory, PyRobot, PyTrajectory};
 use super::swarm::PyObjective;
 use super::to_py_err;
 use crate::error::Error;
@@ -15,10 +15,6 @@ use crate::problem::{Kind, Problem, Task, Terms, Weights};
 use crate::quat;
 use crate::robot::Frame;
 use crate::trajectory::Family;
-
-fn vec1(x: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
-    x.as_array().iter().copied().collect()
-}
 
 /// A planning problem the optimizers evaluate in Rust: ``paper`` (eq 25 over β),
 /// ``joint`` (fixed θ0, θf; shape coefficients c) or ``cartesian`` (β with an end-effector
