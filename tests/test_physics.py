@@ -161,3 +161,16 @@ def test_out_and_back_returns_attitude_but_loop_does_not():
     assert ref.attitude_error([1, 0, 0, 0], net) < 1e-12
     net = ref.quat_mul(out.base_quat[-1], loop.base_quat[-1])
     assert ref.attitude_error([1, 0, 0, 0], net) > 1e-4
+
+
+def test_shape_terms_on_the_paper_family_keep_its_end_points():
+    robot = fb.Robot.default()
+    beta = np.array([1, -2, 3, -1, 2, -3, 1]) * 1e-5
+    plain = fb.PaperTrajectory(robot, ref.DEFAULT_THETA0, beta, 10.0)
+    shaped = fb.PaperTrajectory(robot, ref.DEFAULT_THETA0, beta, 10.0, coeffs=np.full((7, 2), 0.3))
+    a, b = plain.evaluate([0.0, 10.0]), shaped.evaluate([0.0, 10.0])
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(x, y, atol=1e-12)
+    mid_a, mid_b = plain.evaluate([5.0])[0], shaped.evaluate([5.0])[0]
+    assert np.abs(mid_a - mid_b).min() > 1e-3
+    assert shaped.coeffs.shape == (7, 2) and plain.coeffs.shape == (7, 0)

@@ -17,7 +17,7 @@ from fbswarm._core import (
     rollout,
 )
 from fbswarm import functions
-from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize
+from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize, minimize_runs
 from fbswarm.planning import PlanningProblem, PlanResult, plan
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "kinematics",
     "lambda_schedule",
     "minimize",
+    "minimize_runs",
     "plan",
     "rollout",
 ]

@@ -479,14 +479,18 @@ pub struct PyPaperTrajectory;
 #[pymethods]
 impl PyPaperTrajectory {
     #[new]
+    #[pyo3(signature = (robot, theta0, beta, tf, coeffs=None))]
     fn new(
         robot: &PyRobot,
         theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
         beta: PyArrayLike1<'_, f64, AllowTypeChange>,
         tf: f64,
+        coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, 0)?;
         let traj =
-            Trajectory::paper(&robot.inner, &vec1(&theta0), &vec1(&beta), tf).map_err(to_py_err)?;
+            Trajectory::paper_shaped(&robot.inner, &vec1(&theta0), &vec1(&beta), &flat, k, tf)
+                .map_err(to_py_err)?;
         Ok(PyClassInitializer::from(PyTrajectory {
             robot: robot.inner.clone(),
             traj,
