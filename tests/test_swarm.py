@@ -431,7 +431,7 @@ def test_function_experiment_writes_tables_and_figures(tmp_path, capsys):
     assert {f"convergence_{f.name}.png" for f in F.ALL} <= names
     assert not [n for n in names if n.endswith(".tmp")]
     rows = list(csv.DictReader(open(out / "table3.csv")))
-    assert len(rows) == 4 * 4 * 2
+    assert len(rows) == 4 * 5 * 2  # four functions, four methods plus continuous IQPSO, two inits
     r = next(r for r in rows if (r["function"], r["method"], r["init"]) == ("sphere", "qpso", "paper"))
     assert r["paper_best"] == "4.9868e-10" and r["paper_best_status"] == "legible"
     assert float(r["best"]) <= float(r["median"]) <= float(r["worst"])

@@ -33,8 +33,12 @@ import numpy as np
 from fbswarm import functions as F
 from fbswarm.optimize import lambda_schedule, minimize_runs
 
-METHODS = ("qpso", "pso", "sapso", "iqpso")  # the paper's column order
-METHOD_LABELS = {"qpso": "QPSO", "pso": "PSO", "sapso": "SAPSO", "iqpso": "IQPSO"}
+METHODS = ("qpso", "pso", "sapso", "iqpso", "iqpso_continuous")  # the paper's order, then ours
+METHOD_LABELS = {"qpso": "QPSO", "pso": "PSO", "sapso": "SAPSO", "iqpso": "IQPSO",
+                 "iqpso_continuous": "IQPSO, continuous eq 33"}
+#: Rows that run a method with other options: IQPSO with eq 33 made continuous at t = wN.
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {"iqpso_continuous": ("iqpso", {"schedule": "continuous"})}
+NO_FIGURE = ("", "missing")
 INITS = ("uniform", "paper")
 FUNCTION_LABELS = {
     "sphere": "f1 Sphere",
@@ -153,7 +157,9 @@ def run_experiment(runs: int, dim: int, popsize: int, maxiter: int, progress: bo
             bounds = f.bounds(dim)
             t0 = time.perf_counter()
             # seed k = run k; the runs are spread over the rayon threads
-            res = minimize_runs(f, bounds, range(runs), method=method, popsize=popsize, maxiter=maxiter, init=init)
+            base, options = VARIANTS.get(method, (method, None))
+            res = minimize_runs(f, bounds, range(runs), method=base, popsize=popsize, maxiter=maxiter, init=init,
+                                options=options)
             elapsed = time.perf_counter() - t0
             if any(r.reason == "interrupted" for r in res):  # Ctrl-C ends the experiment
                 raise KeyboardInterrupt
@@ -184,11 +190,11 @@ def _tables(results: list[dict[str, Any]], args: argparse.Namespace) -> tuple[st
     w.writerow(fields)
     for r in results:
         s = _stats(r["finals"])
-        pb = PAPER_TABLE3[(r["function"], "best", r["method"])]
-        pw = PAPER_TABLE3[(r["function"], "worst", r["method"])]
+        pb = PAPER_TABLE3.get((r["function"], "best", r["method"]), NO_FIGURE)
+        pw = PAPER_TABLE3.get((r["function"], "worst", r["method"]), NO_FIGURE)
         w.writerow([r["function"], r["method"], r["init"], args.runs, args.dim, args.popsize, args.maxiter,
                     *(repr(s[k]) for k in ("best", "worst", "mean", "median", "std")), f"{r['time_s']:.6f}",
-                    pb[0], pb[1], pw[0], pw[1], PAPER_TABLE4[(r["function"], r["method"])]])
+                    pb[0], pb[1], pw[0], pw[1], PAPER_TABLE4.get((r["function"], r["method"]), "")])
     table3_csv = buf.getvalue()
 
     lines = [
@@ -200,8 +206,8 @@ def _tables(results: list[dict[str, Any]], args: argparse.Namespace) -> tuple[st
     ]
     for f in F.ALL:
         for m in METHODS:
-            pb = PAPER_TABLE3[(f.name, "best", m)]
-            pw = PAPER_TABLE3[(f.name, "worst", m)]
+            pb = PAPER_TABLE3.get((f.name, "best", m), NO_FIGURE)
+            pw = PAPER_TABLE3.get((f.name, "worst", m), NO_FIGURE)
             cells = [FUNCTION_LABELS[f.name], METHOD_LABELS[m], (pb[0] + MARK[pb[1]]) or "—", (pw[0] + MARK[pw[1]]) or "—"]
             for init in INITS:
                 s = _stats(by[(f.name, m, init)]["finals"])
@@ -221,13 +227,16 @@ def _tables(results: list[dict[str, Any]], args: argparse.Namespace) -> tuple[st
     ]
     for f in F.ALL:
         for m in METHODS:
-            pt = PAPER_TABLE4[(f.name, m)]
+            pt = PAPER_TABLE4.get((f.name, m))
             tu = by[(f.name, m, "uniform")]["time_s"]
             tp = by[(f.name, m, "paper")]["time_s"]
             # scale to 50 runs so the ratio compares like with like
-            ratio = pt / (tu * 50 / args.runs)
-            w.writerow([f.name, m, args.runs, pt, f"{tu:.6f}", f"{tp:.6f}", f"{ratio:.1f}"])
-            lines.append(f"| {FUNCTION_LABELS[f.name]} | {METHOD_LABELS[m]} | {pt:.3f} | {tu:.4f} | {tp:.4f} | {ratio:.0f}× |")
+            ratio = None if pt is None else pt / (tu * 50 / args.runs)
+            w.writerow([f.name, m, args.runs, "" if pt is None else pt, f"{tu:.6f}", f"{tp:.6f}",
+                        "" if ratio is None else f"{ratio:.1f}"])
+            paper_cell = "—" if pt is None else f"{pt:.3f}"
+            ratio_cell = "—" if ratio is None else f"{ratio:.0f}×"
+            lines.append(f"| {FUNCTION_LABELS[f.name]} | {METHOD_LABELS[m]} | {paper_cell} | {tu:.4f} | {tp:.4f} | {ratio_cell} |")
     threads = os.environ.get("RAYON_NUM_THREADS") or f"{os.cpu_count()} (all cores)"
     lines += ["", "Ours: wall time in Python around the runs, which `minimize_runs` spreads over the rayon "
               f"threads (here RAYON_NUM_THREADS = {threads}; set it to 1 for one core); the ratio scales "
@@ -244,7 +253,7 @@ def _plots(results: list[dict[str, Any]], out: Path, maxiter: int) -> list[Path]
     written = []
     by = {(r["function"], r["method"], r["init"]): r for r in results}
     it = np.arange(maxiter + 1)
-    colors = {"qpso": "C0", "pso": "C1", "sapso": "C2", "iqpso": "C3"}
+    colors = {"qpso": "C0", "pso": "C1", "sapso": "C2", "iqpso": "C3", "iqpso_continuous": "C4"}
     for f in F.ALL:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
         for ax, init in zip(axes, INITS):
