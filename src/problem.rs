@@ -173,9 +173,27 @@ pub struct Problem {
     pub upper: Vec<f64>,
 }
 
-/// Largest |b_1'(τ)| = max |192 τ²(1−τ)²(1−2τ)|, attained at τ = ½ ± √3/6.
+/// Most integration steps a problem accepts (a rollout holds O(steps) memory only when
+/// recorded, but an evaluation's time grows with it).
+pub const MAX_STEPS: usize = 1_000_000;
+
+/// Most shape terms per joint.
+pub const MAX_SHAPE_TERMS: usize = 64;
+
+fn check_shape_terms(k: usize) -> Result<()> {
+    if k > MAX_SHAPE_TERMS {
+        return Err(Error::invalid(
+            "shape_terms",
+            format!("must be at most {MAX_SHAPE_TERMS}, got {k}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Largest |b_1'(τ)| = max |192 τ²(1−τ)²(1−2τ)| ≈ 3.4346, attained at τ = ½ ± √5/10
+/// (with x = 1 − 2τ, b_1' = 12 (1 − x²)² x, extremal at x² = 1/5).
 fn max_bump_rate() -> f64 {
-    let tau = 0.5 - 3f64.sqrt() / 6.0;
+    let tau = 0.5 - 5f64.sqrt() / 10.0;
     192.0 * tau * tau * (1.0 - tau) * (1.0 - tau) * (1.0 - 2.0 * tau)
 }
 
@@ -211,6 +229,7 @@ impl Problem {
                 if k == 0 {
                     return Err(Error::invalid("shape_terms", "must be at least 1"));
                 }
+                check_shape_terms(k)?;
                 Trajectory::joint(&robot, &theta0, &thetaf, &vec![0.0; n * k], k, tf)?;
                 Task::Joint { thetaf, k }
             }
@@ -218,12 +237,16 @@ impl Problem {
                 let target = target.ok_or_else(|| {
                     Error::invalid("target", "the cartesian problem needs a target pose")
                 })?;
+                check_shape_terms(k)?;
                 Task::Cartesian { target, k }
             }
         };
         let steps = steps.unwrap_or(DEFAULT_STEPS);
-        if steps == 0 {
-            return Err(Error::invalid("steps", "must be at least 1"));
+        if !(1..=MAX_STEPS).contains(&steps) {
+            return Err(Error::invalid(
+                "steps",
+                format!("must be between 1 and {MAX_STEPS}, got {steps}"),
+            ));
         }
         let alpha1: Vec<f64> = robot
             .lower_limits()
@@ -278,6 +301,16 @@ impl Problem {
                         .collect(),
                     Task::Paper => (0..n).map(sweep).collect(),
                 };
+                if let Some(i) = half.iter().position(|h| !(h.is_finite() && *h > 0.0)) {
+                    return Err(Error::invalid(
+                        "bounds",
+                        format!(
+                            "the default search box is degenerate for coordinate {i} \
+                             (half-width {}; t_f = {tf}); give bounds explicitly",
+                            half[i]
+                        ),
+                    ));
+                }
                 (half.iter().map(|h| -h).collect(), half)
             }
         };
@@ -353,8 +386,8 @@ impl Problem {
         };
         let ee = Kinematics::compute(&self.robot, &qf, &base).end_effector;
         let target = self.reference_pose(&qf);
-        let q_ee = quat::from_rotation(&ee.r, &identity);
         let q_target = quat::from_rotation(&target.r, &identity);
+        let q_ee = quat::from_rotation(&ee.r, &q_target);
         let ee_position_error = (ee.p - target.p).norm();
         let ee_quat_error = quat::attitude_error_norm(&q_target, &q_ee);
         let ee_attitude_error = quat::rotation_angle(&q_target, &q_ee);
@@ -396,9 +429,9 @@ impl Problem {
             p: out.state.pos,
         };
         let ee = Kinematics::compute(&self.robot, &traj.final_angles(), &base).end_effector;
-        let identity = Quaternion::identity();
-        let q_ee = quat::from_rotation(&ee.r, &identity);
-        let q_target = quat::from_rotation(&target.r, &identity);
+        let q_target = quat::from_rotation(&target.r, &Quaternion::identity());
+        // The end-effector quaternion on the target's side, so δq is continuous in x.
+        let q_ee = quat::from_rotation(&ee.r, &q_target);
         let (_, dq) = quat::attitude_error(&q_target, &q_ee);
         let mut r: Vec<f64> = (ee.p - target.p).iter().chain(dq.iter()).copied().collect();
         let w = &self.weights;

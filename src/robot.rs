@@ -296,6 +296,12 @@ impl RobotSpec {
             check_finite(&f("d"), &[j.d])?;
             check_finite(&f("offset"), &[j.offset])?;
             check_finite(&f("limits"), &j.limits)?;
+            if !(j.limits[1] - j.limits[0]).is_finite() {
+                return Err(Error::invalid(
+                    f("limits"),
+                    "the range max − min must be finite",
+                ));
+            }
             if j.limits[0] >= j.limits[1] {
                 return Err(Error::invalid(
                     f("limits"),

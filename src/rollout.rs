@@ -59,14 +59,52 @@ impl FinalState {
     }
 }
 
-/// Scratch space for one rollout: θ, θ̇, θ̈ buffers, allocated once, and the largest |θ̇_i|,
-/// |θ̈_i| seen at the times the momentum map was evaluated.
+/// The running maximum of |x(t)| over samples taken in time order, refined at every interior
+/// local maximum by the vertex of the parabola through it and its two neighbours (so a peak
+/// between samples is found to third order in the spacing, not missed).
+#[derive(Clone, Copy, Debug, Default)]
+struct Peak {
+    t: [f64; 2],
+    v: [f64; 2],
+    count: usize,
+    peak: f64,
+}
+
+impl Peak {
+    #[inline(always)]
+    fn push(&mut self, t: f64, a: f64) {
+        self.peak = self.peak.max(a);
+        if self.count >= 2 {
+            let ([t0, t1], [p0, p1]) = (self.t, self.v);
+            if p1 >= p0 && p1 >= a && t > t1 && t1 > t0 {
+                // Newton form q(t) = p0 + f01 (t − t0) + c (t − t0)(t − t1).
+                let f01 = (p1 - p0) / (t1 - t0);
+                let f12 = (a - p1) / (t - t1);
+                let c = (f12 - f01) / (t - t0);
+                if c < 0.0 {
+                    let ts = 0.5 * (t0 + t1) - f01 / (2.0 * c);
+                    if ts > t0 && ts < t {
+                        self.peak = self
+                            .peak
+                            .max(p0 + f01 * (ts - t0) + c * (ts - t0) * (ts - t1));
+                    }
+                }
+            }
+        }
+        self.t = [self.t[1], t];
+        self.v = [self.v[1], a];
+        self.count += 1;
+    }
+}
+
+/// Scratch space for one rollout: θ, θ̇, θ̈ buffers, allocated once, and the peaks of |θ̇_i|,
+/// |θ̈_i| over the times the momentum map was evaluated.
 struct Scratch {
     q: Vec<f64>,
     dq: Vec<f64>,
     ddq: Vec<f64>,
-    peak_velocity: Vec<f64>,
-    peak_acceleration: Vec<f64>,
+    peak_velocity: Vec<Peak>,
+    peak_acceleration: Vec<Peak>,
 }
 
 impl Scratch {
@@ -75,26 +113,27 @@ impl Scratch {
             q: vec![0.0; n],
             dq: vec![0.0; n],
             ddq: vec![0.0; n],
-            peak_velocity: vec![0.0; n],
-            peak_acceleration: vec![0.0; n],
+            peak_velocity: vec![Peak::default(); n],
+            peak_acceleration: vec![Peak::default(); n],
         }
     }
 
-    /// The base twist (base frame) at time t.
+    /// The base twist (base frame) at time t; times must come in increasing order.
     #[inline]
     fn twist(&mut self, robot: &Robot, traj: &Trajectory, t: f64) -> BaseTwist {
         traj.evaluate(t, &mut self.q, &mut self.dq, &mut self.ddq);
         for i in 0..self.q.len() {
-            self.peak_velocity[i] = self.peak_velocity[i].max(self.dq[i].abs());
-            self.peak_acceleration[i] = self.peak_acceleration[i].max(self.ddq[i].abs());
+            self.peak_velocity[i].push(t, self.dq[i].abs());
+            self.peak_acceleration[i].push(t, self.ddq[i].abs());
         }
         base_velocity(robot, &self.q, &self.dq)
     }
 }
 
-/// What an integration returns: the final base state, and the largest |θ̇_i| and |θ̈_i| at
+/// What an integration returns: the final base state, and the peaks of |θ̇_i| and |θ̈_i| from
 /// the times the momentum map was evaluated (the Gauss nodes for Magnus, t and t + h/2 for
-/// RK4) — the limit penalties of the fitness are evaluated there.
+/// RK4), each refined by a parabola through the largest sample and its neighbours — the limit
+/// penalties of the fitness use them.
 #[derive(Clone, Debug)]
 pub struct Outcome {
     pub state: FinalState,
@@ -207,8 +246,8 @@ pub fn integrate(
     }
     Ok(Outcome {
         state: FinalState { quat: qb, pos },
-        peak_velocity: s.peak_velocity,
-        peak_acceleration: s.peak_acceleration,
+        peak_velocity: s.peak_velocity.iter().map(|p| p.peak).collect(),
+        peak_acceleration: s.peak_acceleration.iter().map(|p| p.peak).collect(),
     })
 }
 

@@ -223,3 +223,68 @@ def test_cli_help_for_every_command():
         proc = subprocess.run([sys.executable, "-m", "fbswarm", *cmd, "--help"], capture_output=True,
                               text=True, timeout=120)
         assert proc.returncode == 0 and "usage" in proc.stdout
+
+
+@pytest.mark.parametrize("k,tol", [(1, 1e-4), (3, 1e-3)])
+def test_rate_penalties_match_dense_sampling(k, tol):
+    """The fitness's L_θ̇, L_θ̈ (Gauss-node samples refined by a parabola at each peak) agree
+    with the peaks of a dense sampling of the closed-form rates. Measured worst over 40 random
+    points of the box: 2.3e-5 (K = 1), 2.1e-4 (K = 3)."""
+    problem = fb.PlanningProblem("joint", shape_terms=k)
+    vmax, amax = problem.robot.max_velocity, problem.robot.max_acceleration
+    lo, hi = problem.bounds
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(40):
+        x = rng.uniform(lo, hi)
+        t = problem.terms(x)
+        v, a = problem.trajectory(x).peak_rates(20000)
+        exact_v = np.maximum(v - vmax, 0).sum()
+        exact_a = np.maximum(a - amax, 0).sum()
+        worst = max(worst, abs(t["velocity_penalty"] - exact_v), abs(t["acceleration_penalty"] - exact_a))
+    assert worst < tol, worst
+
+
+def test_planned_paths_respect_the_rate_limits_between_samples():
+    res = fb.plan(fb.PlanningProblem("joint"), seed=1)
+    v, a = res.trajectory.peak_rates(100000)
+    assert np.all(v <= res.problem.robot.max_velocity * (1 + 1e-3))
+    assert np.all(a <= res.problem.robot.max_acceleration * (1 + 1e-3))
+
+
+def test_shape_coefficient_box_reaches_twice_the_velocity_limit():
+    """At the edge of the default box a bump alone drives its joint to about twice the limit."""
+    problem = fb.PlanningProblem("joint", theta0=np.zeros(7), thetaf=np.zeros(7))
+    lo, hi = problem.bounds
+    traj = fb.JointTrajectory(problem.robot, np.zeros(7), np.zeros(7), hi, 10.0)
+    v, _ = traj.peak_rates(20000)
+    ratio = v / problem.robot.max_velocity
+    assert np.all((ratio > 1.9) & (ratio <= 2.0 + 1e-9)), ratio
+
+
+def test_extreme_inputs_raise_instead_of_hanging_or_aborting():
+    robot = fb.Robot.default()
+    traj = fb.JointTrajectory(robot, config.THETA0, config.THETAF)
+    with pytest.raises(ValueError, match="steps"):
+        fb.rollout(robot, traj, steps=10**8)
+    with pytest.raises(ValueError, match="steps"):
+        fb.PlanningProblem("joint", steps=2**62)
+    with pytest.raises(ValueError, match="shape_terms"):
+        fb.PlanningProblem("joint", shape_terms=10**9)
+    with pytest.raises(ValueError, match="samples"):
+        traj.peak_rates(2**62)
+    with pytest.raises(ValueError, match="bounds"):
+        fb.PlanningProblem("paper", tf=1e70)
+    d = robot.to_dict()
+    d["joints"][0]["limits"] = [-1.7e308, 1.7e308]
+    with pytest.raises(ValueError, match=r"joints\[0\]\.limits"):
+        fb.Robot.from_dict(d)
+
+
+def test_cartesian_without_shape_terms_is_the_plain_paper_family():
+    problem = fb.PlanningProblem("cartesian", shape_terms=0)
+    assert problem.dim == 7
+    x = np.full(7, 1e-5)
+    th = problem.trajectory(x).evaluate([3.0])[0]
+    want = fb.PaperTrajectory(problem.robot, config.THETA0, x, 10.0).evaluate([3.0])[0]
+    np.testing.assert_array_equal(th, want)

@@ -166,9 +166,11 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
     if "tf" in sc:
         cfg.tf = _number(source, "scenario.tf", sc["tf"], positive=True)
     if "shape_terms" in sc:
-        cfg.shape_terms = _integer(source, "scenario.shape_terms", sc["shape_terms"], 1)
+        cfg.shape_terms = _integer(source, "scenario.shape_terms", sc["shape_terms"], 0)
     if "steps" in sc:
         cfg.steps = _integer(source, "scenario.steps", sc["steps"], 1)
+        if cfg.steps > 1_000_000:
+            raise _fail(source, "scenario.steps", f"must be at most 1000000, got {cfg.steps}")
     if "bounds" in sc:
         b = sc["bounds"]
         if not isinstance(b, list):

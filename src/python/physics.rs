@@ -13,6 +13,7 @@ use super::to_py_err;
 use crate::error::Error;
 use crate::kinematics::Kinematics;
 use crate::momentum;
+use crate::problem::MAX_STEPS;
 use crate::quat;
 use crate::robot::{Frame, Robot, RobotSpec};
 use crate::rollout::{self as core_rollout, Method, Record, DEFAULT_STEPS};
@@ -464,9 +465,15 @@ impl PyTrajectory {
         &self,
         py: Python<'py>,
         samples: usize,
-    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
-        let (v, a) = self.traj.peak_rates(samples);
-        (v.into_pyarray(py), a.into_pyarray(py))
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        if !(1..=10_000_000).contains(&samples) {
+            return Err(to_py_err(Error::invalid(
+                "samples",
+                format!("must be between 1 and 10000000, got {samples}"),
+            )));
+        }
+        let (v, a) = py.detach(|| self.traj.peak_rates(samples));
+        Ok((v.into_pyarray(py), a.into_pyarray(py)))
     }
 }
 
@@ -626,11 +633,11 @@ fn rollout(
 ) -> PyResult<PyRollout> {
     let steps = match steps {
         None => DEFAULT_STEPS,
-        Some(s) if s >= 1 && s <= 100_000_000 => s as usize,
+        Some(s) if s >= 1 && s <= MAX_STEPS as i64 => s as usize,
         Some(s) => {
             return Err(to_py_err(Error::invalid(
                 "steps",
-                format!("must be at least 1, got {s}"),
+                format!("must be between 1 and {MAX_STEPS}, got {s}"),
             )))
         }
     };

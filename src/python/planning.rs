@@ -93,18 +93,21 @@ impl PyProblem {
         let thetaf = thetaf.map(|t| vec1(&t));
         let steps = match steps {
             None => None,
-            Some(s) if s >= 1 => Some(s as usize),
+            Some(s) if s >= 1 && s <= crate::problem::MAX_STEPS as i64 => Some(s as usize),
             Some(s) => {
                 return Err(to_py_err(Error::invalid(
                     "steps",
-                    format!("must be at least 1, got {s}"),
+                    format!(
+                        "must be between 1 and {}, got {s}",
+                        crate::problem::MAX_STEPS
+                    ),
                 )))
             }
         };
-        if shape_terms < 1 {
+        if shape_terms < 0 {
             return Err(to_py_err(Error::invalid(
                 "shape_terms",
-                format!("must be at least 1, got {shape_terms}"),
+                format!("must be at least 0, got {shape_terms}"),
             )));
         }
         let target = if kind == Kind::Cartesian {
