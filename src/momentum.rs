@@ -33,6 +33,8 @@ pub fn base_velocity(robot: &Robot, q: &[f64], dq: &[f64]) -> BaseTwist {
     let mut p_rel = Vector3::zeros();
     let mut l_rel = Vector3::zeros();
     let mut inertia = robot.base_inertia;
+    let mut second = Matrix3::zeros();
+    let mut m_rho_sq = 0.0;
     for_each_link(robot, q, |k, l| {
         let j = &robot.joints[k];
         let wz = l.axis * dq[k];
@@ -41,14 +43,21 @@ pub fn base_velocity(robot: &Robot, q: &[f64], dq: &[f64]) -> BaseTwist {
         let rho = l.com;
         let v = w_rel.cross(&rho) - s;
         let ib = l.frame.r * j.inertia * l.frame.r.transpose();
-        m_rho += j.mass * rho;
+        let m_r = j.mass * rho;
+        m_rho += m_r;
         p_rel += j.mass * v;
-        l_rel += ib * w_rel + j.mass * rho.cross(&v);
-        inertia += ib + j.mass * (Matrix3::identity() * rho.norm_squared() - rho * rho.transpose());
+        l_rel += ib * w_rel + m_r.cross(&v);
+        inertia += ib;
+        // Σ m ρ ρᵀ and Σ m |ρ|², for the parallel-axis terms m (|ρ|² E − ρ ρᵀ).
+        second += m_r * rho.transpose();
+        m_rho_sq += m_r.dot(&rho);
     });
     let mass = robot.total_mass;
     let rg = m_rho / mass;
-    let a = inertia - mass * (Matrix3::identity() * rg.norm_squared() - rg * rg.transpose());
+    // A = I0 + Σ (I_k + m_k (|ρ_k|² E − ρ_k ρ_kᵀ)) − M (|r_g|² E − r_g r_gᵀ)
+    let a = inertia - second
+        + m_rho * rg.transpose()
+        + Matrix3::from_diagonal_element(m_rho_sq - mass * rg.norm_squared());
     let b = l_rel - rg.cross(&p_rel);
     let w = -solve_spd3(&a, &b);
     let v = -w.cross(&rg) - p_rel / mass;

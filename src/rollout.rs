@@ -105,11 +105,14 @@ struct Scratch {
     ddq: Vec<f64>,
     peak_velocity: Vec<Peak>,
     peak_acceleration: Vec<Peak>,
+    /// Whether to track the rate peaks (only the fitness penalties need them).
+    track: bool,
 }
 
 impl Scratch {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, track: bool) -> Self {
         Scratch {
+            track,
             q: vec![0.0; n],
             dq: vec![0.0; n],
             ddq: vec![0.0; n],
@@ -122,9 +125,11 @@ impl Scratch {
     #[inline]
     fn twist(&mut self, robot: &Robot, traj: &Trajectory, t: f64) -> BaseTwist {
         traj.evaluate(t, &mut self.q, &mut self.dq, &mut self.ddq);
-        for i in 0..self.q.len() {
-            self.peak_velocity[i].push(t, self.dq[i].abs());
-            self.peak_acceleration[i].push(t, self.ddq[i].abs());
+        if self.track {
+            for i in 0..self.q.len() {
+                self.peak_velocity[i].push(t, self.dq[i].abs());
+                self.peak_acceleration[i].push(t, self.ddq[i].abs());
+            }
         }
         base_velocity(robot, &self.q, &self.dq)
     }
@@ -170,14 +175,15 @@ fn magnus6_increment(h: f64, w: &[Vector3<f64>; 3]) -> Quaternion<f64> {
 
 /// Integrates along `traj` with `steps` equal steps and returns the final base state. With
 /// `path`, calls `observe(i, t, Q, r0)` at every grid point i = 0..=steps; without, only at
-/// the first and the last. The base starts at rest at
-/// the identity attitude with its CoM at the origin.
+/// the first and the last. With `peaks`, tracks the rate peaks (else the outcome's peaks are
+/// zero). The base starts at rest at the identity attitude with its CoM at the origin.
 pub fn integrate(
     robot: &Robot,
     traj: &Trajectory,
     steps: usize,
     method: Method,
     path: bool,
+    peaks: bool,
     mut observe: impl FnMut(usize, f64, &Quaternion<f64>, &Vector3<f64>),
 ) -> Result<Outcome> {
     if steps == 0 {
@@ -189,7 +195,7 @@ pub fn integrate(
             format!("has {} joints, the robot {}", traj.dof(), robot.dof()),
         ));
     }
-    let mut s = Scratch::new(robot.dof());
+    let mut s = Scratch::new(robot.dof(), peaks);
     let h = traj.tf / steps as f64;
     let mut qb = Quaternion::identity();
     let mut pos = Vector3::zeros();
@@ -253,7 +259,7 @@ pub fn integrate(
 
 /// The final base state and peak rates only: what an optimizer's fitness needs.
 pub fn outcome(robot: &Robot, traj: &Trajectory, steps: usize, method: Method) -> Result<Outcome> {
-    integrate(robot, traj, steps, method, false, |_, _, _, _| {})
+    integrate(robot, traj, steps, method, false, true, |_, _, _, _| {})
 }
 
 /// The final base state only.
@@ -263,7 +269,7 @@ pub fn final_state(
     steps: usize,
     method: Method,
 ) -> Result<FinalState> {
-    Ok(outcome(robot, traj, steps, method)?.state)
+    Ok(integrate(robot, traj, steps, method, false, false, |_, _, _, _| {})?.state)
 }
 
 /// A recorded rollout on its time grid (steps + 1 points), row-major arrays.
@@ -312,9 +318,9 @@ pub fn record(robot: &Robot, traj: &Trajectory, steps: usize, method: Method) ->
             pos: Vector3::zeros(),
         },
     };
-    let mut s = Scratch::new(n);
+    let mut s = Scratch::new(n, false);
     let mut ee_prev = Quaternion::identity();
-    let fin = integrate(robot, traj, steps, method, true, |_, t, qb, pos| {
+    let fin = integrate(robot, traj, steps, method, true, false, |_, t, qb, pos| {
         traj.evaluate(t, &mut s.q, &mut s.dq, &mut s.ddq);
         rec.t.push(t);
         rec.theta.extend_from_slice(&s.q);
