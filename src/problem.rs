@@ -537,3 +537,73 @@ impl Objective for Problem {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn problem(kind: Kind, k: usize) -> Problem {
+        let th0 = vec![0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0];
+        let thf = vec![0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4];
+        let robot = Arc::new(Robot::default_robot());
+        let target = end_effector(&robot, &thf);
+        Problem::new(
+            robot,
+            kind,
+            th0,
+            Some(thf),
+            Some(target),
+            k,
+            10.0,
+            Weights::defaults(kind),
+            None,
+            None,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn max_bump_rate_is_the_maximum_of_the_bump_derivative() {
+        let sampled = (0..=100_000)
+            .map(|i| {
+                let t = i as f64 / 100_000.0;
+                (192.0 * t * t * (1.0 - t) * (1.0 - t) * (1.0 - 2.0 * t)).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            (max_bump_rate() - sampled).abs() < 1e-8,
+            "{}",
+            max_bump_rate()
+        );
+    }
+
+    #[test]
+    fn paper_fitness_vanishes_without_motion_and_grows_with_it() {
+        let p = problem(Kind::Paper, 0);
+        assert_eq!(p.terms(&[0.0; 7]).unwrap().fitness, 0.0);
+        let f = p.terms(&[1e-5; 7]).unwrap();
+        assert!(f.fitness > 0.0 && f.attitude_error > 0.0 && f.position_change > 0.0);
+    }
+
+    #[test]
+    fn joint_dimension_and_box_follow_the_shape_terms() {
+        let p = problem(Kind::Joint, 3);
+        assert_eq!(p.dim(), 21);
+        assert!(p
+            .lower
+            .iter()
+            .zip(&p.upper)
+            .all(|(l, h)| *l == -*h && *h > 0.0));
+        let c = problem(Kind::Cartesian, 2);
+        assert_eq!(c.dim(), 7 + 14);
+    }
+
+    #[test]
+    fn polish_lowers_the_cartesian_fitness() {
+        let p = problem(Kind::Cartesian, 1);
+        let x0 = vec![0.0; p.dim()];
+        let x = p.polish(&x0, 30).unwrap();
+        let (f0, f1) = (p.evaluate(&x0), p.evaluate(&x));
+        assert!(f1 < 0.5 * f0, "{f0} -> {f1}");
+    }
+}
