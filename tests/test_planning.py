@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import matplotlib.image
@@ -19,9 +20,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 def small(path, tmp_path, popsize=8, maxiter=5):
     """A copy of an example config with a small budget and its output in tmp_path."""
-    text = Path(path).read_text()
-    text += f"\n"
-    data = __import__("tomllib").loads(text)
+    data = tomllib.loads(Path(path).read_text())
     data.setdefault("optimizer", {}).update(popsize=popsize, maxiter=maxiter)
     data.setdefault("output", {})["dir"] = str(tmp_path / "out")
     return data

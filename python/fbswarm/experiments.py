@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import copy
 import io
 import json
 import time
@@ -51,10 +50,8 @@ def compare(cfg: _config.Config, runs: int, progress: bool = True) -> dict[str, 
         for m in METHODS:
             results = []
             for k in range(runs):
-                t0 = time.perf_counter()
                 res = planning.plan(problem, method=m, seed=base_seed + k, popsize=cfg.popsize,
                                     maxiter=cfg.maxiter, options=cfg.options if m == cfg.method else None)
-                res.wall = time.perf_counter() - t0
                 results.append(res)
                 bar.update(1)
             out["methods"][m] = results
