@@ -31,6 +31,16 @@ PAPER_QUAT = {
     "sapso": [0.999996687432307, 0.000754961397235, -0.001174026294713, 0.002185046791830],
 }
 
+#: Figures 5, 7, 9, 11: final base position the paper reports (m; absolute, from an origin the
+#: paper does not give, so only its changes between methods compare with our travel). The
+#: PSO value lost a component in the source.
+PAPER_POS = {
+    "iqpso": [-0.000000033621718, -0.081296045086891, -0.188036992457903],
+    "qpso": [-0.000002614389786, -0.081290281543783, -0.188036781531653],
+    "pso": [-0.000002082241332, None, -0.188038015952370],
+    "sapso": [0.000670871333624, -0.081591602625149, -0.187924872794062],
+}
+
 
 def _fmt(v: float | None) -> str:
     if v is None or not np.isfinite(v):
@@ -177,14 +187,17 @@ target at t_f)."""
 
 
 def _paper_eq_table(cmp: dict[str, Any]) -> str:
-    lines = ["| method | paper's F | our best F | paper's final base quaternion | ours (best plan) |",
-             "|---|---|---|---|---|"]
+    lines = ["| method | paper's F | our best F | paper's final base quaternion | ours (best plan) | "
+             "paper's final base position (m) | our base travel (mm) |",
+             "|---|---|---|---|---|---|---|"]
     for m, results in cmp["methods"].items():
         r = min(results, key=lambda r: r.fitness)
         q = r.rollout.base_quat[-1]
         pq = PAPER_QUAT[m]
+        pp = ", ".join("?" if v is None else f"{v:.4g}" for v in PAPER_POS[m])
         lines.append(f"| {LABELS[m]} | {_fmt(PAPER_FITNESS[m])} | {_fmt(r.fitness)} | "
-                     f"({', '.join(f'{v:.3g}' for v in pq)}) | ({', '.join(f'{v:.3g}' for v in q)}) |")
+                     f"({', '.join(f'{v:.3g}' for v in pq)}) | ({', '.join(f'{v:.3g}' for v in q)}) | "
+                     f"({pp}) | {r.terms['position_change_m'] * 1e3:.4g} |")
     return "\n".join(lines)
 
 
