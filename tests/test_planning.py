@@ -287,3 +287,24 @@ def test_cartesian_without_shape_terms_is_the_plain_paper_family():
     th = problem.trajectory(x).evaluate([3.0])[0]
     want = fb.PaperTrajectory(problem.robot, config.THETA0, x, 10.0).evaluate([3.0])[0]
     np.testing.assert_array_equal(th, want)
+
+
+def test_cli_run_interrupted_saves_the_best_so_far(tmp_path):
+    import signal
+    import time
+
+    cfg_path = tmp_path / "long.toml"
+    out = tmp_path / "out"
+    cfg_path.write_text(f'[optimizer]\nmaxiter = 1000000\n[output]\ndir = "{out}"\n')
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fbswarm", "run", str(cfg_path), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    time.sleep(4)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    result = json.loads((out / "result.json").read_text())
+    assert "interrupted" in result["message"] and 0 < result["nit"] < 1000000
+    assert np.isfinite(result["fitness"])
