@@ -201,7 +201,7 @@ def test_cli_compare_and_reproduce_write_their_reports(tmp_path):
                            "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads((out / "compare.json").read_text())
-    assert [r["method"] for r in rows] == ["QPSO", "PSO", "SAPSO", "IQPSO"]
+    assert [r["method"] for r in rows] == ["QPSO", "PSO", "SAPSO", "IQPSO", "IQPSO (continuous eq 33)"]
     assert all(r["runs"] == 2 and r["fitness_best"] <= r["fitness_worst"] for r in rows)
     for png in ("compare_attitude.png", "compare_position.png", "compare_convergence.png"):
         assert matplotlib.image.imread(out / png).ndim == 3

@@ -15,8 +15,11 @@ from fbswarm import config as _config
 from fbswarm import planning, plotting
 
 #: The paper's column order and labels.
-METHODS = ("qpso", "pso", "sapso", "iqpso")
-LABELS = {"qpso": "QPSO", "pso": "PSO", "sapso": "SAPSO", "iqpso": "IQPSO"}
+METHODS = ("qpso", "pso", "sapso", "iqpso", "iqpso_continuous")
+LABELS = {"qpso": "QPSO", "pso": "PSO", "sapso": "SAPSO", "iqpso": "IQPSO",
+          "iqpso_continuous": "IQPSO (continuous eq 33)"}
+#: Rows that run a method with other options: IQPSO with eq 33 made continuous at t = wN.
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {"iqpso_continuous": ("iqpso", {"schedule": "continuous"})}
 
 #: Table 5: time of one planning run (30 × 100), MATLAB, seconds.
 PAPER_TABLE5 = {"qpso": 16.931, "pso": 21.750, "sapso": 16.463, "iqpso": 16.174}
@@ -58,10 +61,12 @@ def compare(cfg: _config.Config, runs: int, progress: bool = True) -> dict[str, 
     bar = tqdm(total=runs * len(METHODS), desc=f"compare {cfg.problem}", unit="run", disable=None)
     try:
         for m in METHODS:
+            base, extra = VARIANTS.get(m, (m, {}))
+            options = {**(cfg.options if base == cfg.method else {}), **extra}
             results = []
             for k in range(runs):
-                res = planning.plan(problem, method=m, seed=base_seed + k, popsize=cfg.popsize,
-                                    maxiter=cfg.maxiter, options=cfg.options if m == cfg.method else None)
+                res = planning.plan(problem, method=base, seed=base_seed + k, popsize=cfg.popsize,
+                                    maxiter=cfg.maxiter, options=options or None)
                 results.append(res)
                 bar.update(1)
             out["methods"][m] = results
@@ -82,7 +87,7 @@ def compare_rows(cmp: dict[str, Any]) -> list[dict[str, Any]]:
             "method": LABELS[m],
             "runs": len(results),
             "time_s_median": float(np.median(times)),
-            "paper_time_s": PAPER_TABLE5[m],
+            "paper_time_s": PAPER_TABLE5.get(m),
             "fitness_best": float(fit.min()),
             "fitness_median": float(np.median(fit)),
             "fitness_worst": float(fit.max()),
@@ -109,7 +114,7 @@ def compare_markdown(cmp: dict[str, Any], rows: list[dict[str, Any]]) -> str:
     for r in rows:
         cells = [r["method"], f"{r['time_s_median']:.3f}"]
         if paper:
-            cells.append(f"{r['paper_time_s']:.3f}")
+            cells.append("—" if r["paper_time_s"] is None else f"{r['paper_time_s']:.3f}")
         cells += [_fmt(r["fitness_best"]), _fmt(r["fitness_median"]), _fmt(r["fitness_worst"]),
                   _fmt(r["attitude_deg_best_plan"]), _fmt(r["attitude_deg_median"]),
                   _fmt(r["position_mm_median"])]
@@ -193,10 +198,11 @@ def _paper_eq_table(cmp: dict[str, Any]) -> str:
     for m, results in cmp["methods"].items():
         r = min(results, key=lambda r: r.fitness)
         q = r.rollout.base_quat[-1]
-        pq = PAPER_QUAT[m]
+        if m not in PAPER_QUAT:
+            continue
         pp = ", ".join("?" if v is None else f"{v:.4g}" for v in PAPER_POS[m])
         lines.append(f"| {LABELS[m]} | {_fmt(PAPER_FITNESS[m])} | {_fmt(r.fitness)} | "
-                     f"({', '.join(f'{v:.3g}' for v in pq)}) | ({', '.join(f'{v:.3g}' for v in q)}) | "
+                     f"({', '.join(f'{v:.3g}' for v in PAPER_QUAT[m])}) | ({', '.join(f'{v:.3g}' for v in q)}) | "
                      f"({pp}) | {r.terms['position_change_m'] * 1e3:.4g} |")
     return "\n".join(lines)
 
