@@ -42,33 +42,40 @@ pub struct PyRobot {
     pub inner: Arc<Robot>,
 }
 
+/// The rotation of a unit quaternion (scalar first) given by the user as `field`.
+pub(crate) fn rotation_of(field: &str, q: &[f64]) -> PyResult<nalgebra::Matrix3<f64>> {
+    if q.len() != 4 || q.iter().any(|x| !x.is_finite()) {
+        return Err(to_py_err(Error::invalid(
+            field,
+            "needs 4 finite values (scalar first)",
+        )));
+    }
+    let qq = Quaternion::new(q[0], q[1], q[2], q[3]);
+    let nrm = quat::norm(&qq);
+    if (nrm - 1.0).abs() > 1e-6 {
+        return Err(to_py_err(Error::invalid(
+            field,
+            format!("must have unit norm, has {nrm}"),
+        )));
+    }
+    Ok(quat::rotation(&(qq / nrm)))
+}
+
+/// A position given by the user as `field`.
+pub(crate) fn position_of(field: &str, p: &[f64]) -> PyResult<Vector3<f64>> {
+    if p.len() != 3 || p.iter().any(|x| !x.is_finite()) {
+        return Err(to_py_err(Error::invalid(field, "needs 3 finite values")));
+    }
+    Ok(Vector3::new(p[0], p[1], p[2]))
+}
+
 fn base_frame(quat_in: Option<Vec<f64>>, pos: Option<Vec<f64>>) -> PyResult<Frame> {
     let mut f = Frame::identity();
     if let Some(q) = quat_in {
-        if q.len() != 4 || q.iter().any(|x| !x.is_finite()) {
-            return Err(to_py_err(Error::invalid(
-                "base_quat",
-                "needs 4 finite values (scalar first)",
-            )));
-        }
-        let qq = Quaternion::new(q[0], q[1], q[2], q[3]);
-        let nrm = quat::norm(&qq);
-        if (nrm - 1.0).abs() > 1e-6 {
-            return Err(to_py_err(Error::invalid(
-                "base_quat",
-                format!("must have unit norm, has {nrm}"),
-            )));
-        }
-        f.r = quat::rotation(&(qq / nrm));
+        f.r = rotation_of("base_quat", &q)?;
     }
     if let Some(p) = pos {
-        if p.len() != 3 || p.iter().any(|x| !x.is_finite()) {
-            return Err(to_py_err(Error::invalid(
-                "base_pos",
-                "needs 3 finite values",
-            )));
-        }
-        f.p = Vector3::new(p[0], p[1], p[2]);
+        f.p = position_of("base_pos", &p)?;
     }
     Ok(f)
 }

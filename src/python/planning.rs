@@ -1,12 +1,14 @@
 //! Bindings of the planning problems.
 use std::sync::Arc;
 
-use nalgebra::{Quaternion, Vector3};
+use nalgebra::Quaternion;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::physics::{vec1, PyJointTrajectory, PyPaperTrajectory, PyRobot, PyTrajectory};
+use super::physics::{
+    position_of, rotation_of, vec1, PyJointTrajectory, PyPaperTrajectory, PyRobot, PyTrajectory,
+};
 use super::swarm::PyObjective;
 use super::to_py_err;
 use crate::error::Error;
@@ -112,32 +114,10 @@ impl PyProblem {
         }
         let target = if kind == Kind::Cartesian {
             Some(match (target_pos, target_quat) {
-                (Some(p), Some(q)) => {
-                    if p.len() != 3 || p.iter().any(|x| !x.is_finite()) {
-                        return Err(to_py_err(Error::invalid(
-                            "target.position",
-                            "needs 3 finite values",
-                        )));
-                    }
-                    if q.len() != 4 || q.iter().any(|x| !x.is_finite()) {
-                        return Err(to_py_err(Error::invalid(
-                            "target.quat",
-                            "needs 4 finite values (scalar first)",
-                        )));
-                    }
-                    let qq = Quaternion::new(q[0], q[1], q[2], q[3]);
-                    let nrm = quat::norm(&qq);
-                    if (nrm - 1.0).abs() > 1e-6 {
-                        return Err(to_py_err(Error::invalid(
-                            "target.quat",
-                            format!("must have unit norm, has {nrm}"),
-                        )));
-                    }
-                    Frame {
-                        r: quat::rotation(&(qq / nrm)),
-                        p: Vector3::new(p[0], p[1], p[2]),
-                    }
-                }
+                (Some(p), Some(q)) => Frame {
+                    r: rotation_of("target.quat", &q)?,
+                    p: position_of("target.position", &p)?,
+                },
                 (None, None) => {
                     // The pose θf reaches with the base held at its start.
                     let thf = thetaf.as_ref().ok_or_else(|| {
