@@ -22,9 +22,24 @@ pub struct LinkVisit<'a> {
 pub fn for_each_link(robot: &Robot, q: &[f64], mut visit: impl FnMut(usize, &LinkVisit)) -> Frame {
     debug_assert_eq!(q.len(), robot.dof());
     let modified = robot.convention == Convention::Modified;
+    // All sines and cosines first: no libm call inside the chain loop, whose accumulators
+    // would otherwise be spilled around every call.
+    const STACK: usize = 16;
+    let n = robot.joints.len();
+    let mut on_stack = [(0.0, 0.0); STACK];
+    let mut on_heap = Vec::new();
+    let sc: &mut [(f64, f64)] = if n <= STACK {
+        &mut on_stack[..n]
+    } else {
+        on_heap.resize(n, (0.0, 0.0));
+        &mut on_heap[..]
+    };
+    for ((v, j), qk) in sc.iter_mut().zip(&robot.joints).zip(q) {
+        *v = (qk + j.offset).sin_cos();
+    }
     let mut f = robot.mount;
     for (k, j) in robot.joints.iter().enumerate() {
-        let (s, c) = (q[k] + j.offset).sin_cos();
+        let (s, c) = sc[k];
         let (axis, axis_point);
         if modified {
             // {k} = {k−1} · RotX(α_{k−1}) · TransX(a_{k−1}) · RotZ(θ_k) · TransZ(d_k)

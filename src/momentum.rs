@@ -42,7 +42,18 @@ pub fn base_velocity(robot: &Robot, q: &[f64], dq: &[f64]) -> BaseTwist {
         s += wz.cross(&l.axis_point);
         let rho = l.com;
         let v = w_rel.cross(&rho) - s;
-        let ib = l.frame.r * j.inertia * l.frame.r.transpose();
+        let r = &l.frame.r;
+        // The link inertia in the base frame, R I Rᵀ.
+        let ib = match &j.inertia_diagonal {
+            Some(d) => {
+                let mut rd = *r;
+                for c in 0..3 {
+                    rd.column_mut(c).scale_mut(d[c]);
+                }
+                rd * r.transpose()
+            }
+            None => r * j.inertia * r.transpose(),
+        };
         let m_r = j.mass * rho;
         m_rho += m_r;
         p_rel += j.mass * v;

@@ -192,6 +192,9 @@ pub struct JointModel {
     pub mass: f64,
     pub com: Vector3<f64>,
     pub inertia: Matrix3<f64>,
+    /// The principal moments when the inertia is diagonal in the link frame (the common case),
+    /// which lets R I Rᵀ be formed with a third fewer products.
+    pub inertia_diagonal: Option<Vector3<f64>>,
 }
 
 /// A validated robot: its description plus the constants the physics uses.
@@ -346,6 +349,13 @@ impl Robot {
                 mass: j.link.mass,
                 com: Vector3::from(j.link.com),
                 inertia: mat3(&j.link.inertia),
+                inertia_diagonal: {
+                    let m = &j.link.inertia;
+                    let off = [m[0][1], m[0][2], m[1][0], m[1][2], m[2][0], m[2][1]];
+                    off.iter()
+                        .all(|v| *v == 0.0)
+                        .then(|| Vector3::new(m[0][0], m[1][1], m[2][2]))
+                },
             })
             .collect::<Vec<_>>();
         let total_mass = spec.base.mass + joints.iter().map(|j| j.mass).sum::<f64>();
