@@ -308,3 +308,11 @@ def test_cli_run_interrupted_saves_the_best_so_far(tmp_path):
     result = json.loads((out / "result.json").read_text())
     assert "interrupted" in result["message"] and 0 < result["nit"] < 1000000
     assert np.isfinite(result["fitness"])
+
+
+def test_summary_warns_when_a_plan_breaks_the_limits_or_misses_the_target():
+    bad = fb.plan(fb.PlanningProblem("cartesian"), seed=1, popsize=10, maxiter=5, polish=False)
+    text = bad.text()
+    assert "exceeds the joint-rate limits" in text and "target is missed" in text
+    good = fb.plan(fb.PlanningProblem("joint"), seed=1)
+    assert good.warnings() == []

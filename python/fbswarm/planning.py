@@ -211,7 +211,18 @@ class PlanResult:
             f"{np.degrees(t['ee_attitude_error_rad']):.5f} deg",
             f"  final joint angles     {th} rad",
             f"  evaluations            {self.result.nfev} in {self.result.elapsed:.3f} s",
-        ])
+        ] + self.warnings())
+
+    def warnings(self) -> list[str]:
+        """Lines that flag a plan the user should not take at face value."""
+        t, out = self.terms, []
+        if t["velocity_penalty"] > 1e-9 or t["acceleration_penalty"] > 1e-9:
+            out.append("  warning: the plan exceeds the joint-rate limits (see the penalties); the "
+                       "task may be infeasible within them at this t_f")
+        if self.problem.kind == "cartesian" and (t["ee_position_error_m"] > 1e-3
+                                                 or t["ee_attitude_error_rad"] > np.radians(0.1)):
+            out.append("  warning: the end-effector target is missed by more than 1 mm or 0.1°")
+        return out
 
     def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
         """Writes result.json, trajectory.csv and (with ``plots``) PNGs into ``out_dir``.
