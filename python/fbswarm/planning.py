@@ -295,13 +295,14 @@ def plan(
     best by Levenberg–Marquardt on the pose residuals, kept only if it lowers the fitness;
     ``result.swarm_fun`` keeps the swarm's own best.
     """
-    cfg = None
+    recorded: _config.Config | None = None  # the config result.json records, if there was one
     if isinstance(problem, PlanningProblem):
         prob = problem
-        cfg = _config.Config(problem=prob.kind)
+        cfg = _config.Config(problem=prob.kind)  # the optimizer defaults only
     else:
         cfg = _config.Config() if problem is None else _as_config(problem)
         prob = PlanningProblem.from_config(cfg)
+        recorded = cfg
     method = (method or cfg.method).lower()
     if method not in _config.METHODS:
         raise ValueError(f"method: must be one of {', '.join(_config.METHODS)}; got {method!r}")
@@ -342,4 +343,4 @@ def plan(
     traj = prob.trajectory(res.x)
     roll = _core.rollout(prob.robot, traj, steps=record_steps or max(prob.steps, RECORD_STEPS))
     return PlanResult(problem=prob, method=method, seed=int(res.seed), result=res,
-                      trajectory=traj, rollout=roll, terms=prob.terms(res.x), config=cfg)
+                      trajectory=traj, rollout=roll, terms=prob.terms(res.x), config=recorded)
