@@ -81,6 +81,20 @@ def _int(name: str, value: Any) -> int:
     return int(value)
 
 
+def _check_run(bounds: Any, method: Any, popsize: Any, maxiter: Any) -> tuple[list[float], list[float], int, int]:
+    """The checks every run shares: the box, the method name and the budget."""
+    lo, hi = _parse_bounds(bounds)
+    if not isinstance(method, str):
+        raise ValueError(f"method: expected a string, got {method!r}")
+    popsize = _int("popsize", popsize)
+    maxiter = _int("maxiter", maxiter)
+    if popsize < 2:
+        raise ValueError(f"popsize: need at least 2 particles, got {popsize}")
+    if maxiter < 1:
+        raise ValueError(f"maxiter: need at least 1 iteration, got {maxiter}")
+    return lo, hi, popsize, maxiter
+
+
 def minimize(
     fun: Callable[..., Any] | _core.TestFunction | _core.Objective,
     bounds: Sequence[tuple[float, float]] | tuple[Sequence[float], Sequence[float]],
@@ -136,15 +150,7 @@ def minimize(
     keep_positions
         Keep every iteration's swarm in ``res.history["positions"]``.
     """
-    lo, hi = _parse_bounds(bounds)
-    if not isinstance(method, str):
-        raise ValueError(f"method: expected a string, got {method!r}")
-    popsize = _int("popsize", popsize)
-    maxiter = _int("maxiter", maxiter)
-    if popsize < 2:
-        raise ValueError(f"popsize: need at least 2 particles, got {popsize}")
-    if maxiter < 1:
-        raise ValueError(f"maxiter: need at least 1 iteration, got {maxiter}")
+    lo, hi, popsize, maxiter = _check_run(bounds, method, popsize, maxiter)
     if seed is None:
         seed = secrets.randbits(63)
     seed = _int("seed", seed)
@@ -225,15 +231,7 @@ def minimize_runs(
     if not isinstance(fun, (_core.TestFunction, _core.Objective)):
         kw = dict(init=init, boundary=boundary, target=target, max_time=max_time, keep_positions=keep_positions)
         return [minimize(fun, bounds, method, popsize, maxiter, s, None, options, **kw) for s in seeds]
-    lo, hi = _parse_bounds(bounds)
-    if not isinstance(method, str):
-        raise ValueError(f"method: expected a string, got {method!r}")
-    popsize = _int("popsize", popsize)
-    maxiter = _int("maxiter", maxiter)
-    if popsize < 2:
-        raise ValueError(f"popsize: need at least 2 particles, got {popsize}")
-    if maxiter < 1:
-        raise ValueError(f"maxiter: need at least 1 iteration, got {maxiter}")
+    lo, hi, popsize, maxiter = _check_run(bounds, method, popsize, maxiter)
     if options is not None and not isinstance(options, dict):
         raise ValueError(f"options: expected a dict, got {type(options).__name__}")
     raws = _core._minimize_runs(
