@@ -70,16 +70,22 @@ impl Weights {
         }
     }
 
+    /// Each weight by its name in configs and dicts.
+    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 6] {
+        [
+            ("attitude", &mut self.attitude),
+            ("position", &mut self.position),
+            ("velocity", &mut self.velocity),
+            ("acceleration", &mut self.acceleration),
+            ("ee_position", &mut self.ee_position),
+            ("ee_attitude", &mut self.ee_attitude),
+        ]
+    }
+
     fn validate(&self) -> Result<()> {
-        for (name, v) in [
-            ("attitude", self.attitude),
-            ("position", self.position),
-            ("velocity", self.velocity),
-            ("acceleration", self.acceleration),
-            ("ee_position", self.ee_position),
-            ("ee_attitude", self.ee_attitude),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
+        let mut w = *self;
+        for (name, v) in w.fields_mut() {
+            if !(v.is_finite() && *v >= 0.0) {
                 return Err(Error::invalid(
                     format!("weights.{name}"),
                     format!("must be a finite number >= 0, got {v}"),

@@ -37,21 +37,14 @@ fn weights_from(kind: Kind, d: Option<&Bound<'_, PyDict>>) -> PyResult<Weights> 
                     "expected a number",
                 ))
             })?;
-            let slot = match key.as_str() {
-                "attitude" => &mut w.attitude,
-                "position" => &mut w.position,
-                "velocity" => &mut w.velocity,
-                "acceleration" => &mut w.acceleration,
-                "ee_position" => &mut w.ee_position,
-                "ee_attitude" => &mut w.ee_attitude,
-                _ => {
-                    return Err(to_py_err(Error::invalid(
-                        format!("weights.{key}"),
-                        "unknown weight; expected attitude, position, velocity, acceleration, ee_position or ee_attitude",
-                    )))
-                }
+            let mut fields = w.fields_mut();
+            let Some((_, slot)) = fields.iter_mut().find(|(name, _)| *name == key) else {
+                return Err(to_py_err(Error::invalid(
+                    format!("weights.{key}"),
+                    "unknown weight; expected attitude, position, velocity, acceleration, ee_position or ee_attitude",
+                )));
             };
-            *slot = value;
+            **slot = value;
         }
     }
     Ok(w)
@@ -236,14 +229,11 @@ impl PyProblem {
     /// The weights in force, as a dict.
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let w = &self.inner.weights;
+        let mut w = self.inner.weights;
         let d = PyDict::new(py);
-        d.set_item("attitude", w.attitude)?;
-        d.set_item("position", w.position)?;
-        d.set_item("velocity", w.velocity)?;
-        d.set_item("acceleration", w.acceleration)?;
-        d.set_item("ee_position", w.ee_position)?;
-        d.set_item("ee_attitude", w.ee_attitude)?;
+        for (name, v) in w.fields_mut() {
+            d.set_item(name, *v)?;
+        }
         Ok(d)
     }
 
