@@ -126,3 +126,51 @@ impl Kinematics {
         }
     }
 }
+
+/// The end configuration's kinematics and its θ-derivatives, base frame: what the final
+/// outputs of a rollout (base position, end-effector pose) need for their Jacobians.
+#[derive(Clone, Debug)]
+pub struct EndJacobians {
+    /// Σ m_k ρ_k / M (see [`com_offset`]) and its derivative per joint, ∂/∂θ_i.
+    pub com_offset: Vector3<f64>,
+    pub d_com_offset: Vec<Vector3<f64>>,
+    /// The end-effector frame and its geometric Jacobian columns: ∂p_e/∂θ_i = z_i × (p_e − a_i)
+    /// and the angular velocity z_i per unit θ̇_i.
+    pub end_effector: Frame,
+    pub d_position: Vec<Vector3<f64>>,
+    pub d_rotation: Vec<Vector3<f64>>,
+}
+
+impl EndJacobians {
+    /// Turning joint i moves every link beyond it about the axis line (z_i, a_i), so
+    /// ∂ρ_k/∂θ_i = z_i × (ρ_k − a_i) for k ≥ i and the CoM offset moves by the mass-weighted
+    /// sum of those.
+    pub fn compute(robot: &Robot, q: &[f64]) -> EndJacobians {
+        let n = robot.dof();
+        let mut axes = Vec::with_capacity(n);
+        let mut points = Vec::with_capacity(n);
+        let mut m_rho = Vec::with_capacity(n);
+        let last = for_each_link(robot, q, |k, l| {
+            axes.push(l.axis);
+            points.push(l.axis_point);
+            m_rho.push((robot.joints[k].mass, robot.joints[k].mass * l.com));
+        });
+        let ee = last.compose(&robot.tool);
+        // Suffix sums of mass and mass-weighted CoM beyond each joint.
+        let (mut m_beyond, mut mr_beyond) = (0.0, Vector3::zeros());
+        let mut d_com_offset = vec![Vector3::zeros(); n];
+        for i in (0..n).rev() {
+            m_beyond += m_rho[i].0;
+            mr_beyond += m_rho[i].1;
+            d_com_offset[i] = axes[i].cross(&(mr_beyond - points[i] * m_beyond)) / robot.total_mass;
+        }
+        let com = m_rho.iter().map(|(_, mr)| mr).sum::<Vector3<f64>>() / robot.total_mass;
+        EndJacobians {
+            com_offset: com,
+            d_com_offset,
+            d_position: (0..n).map(|i| axes[i].cross(&(ee.p - points[i]))).collect(),
+            d_rotation: axes,
+            end_effector: ee,
+        }
+    }
+}

@@ -13,6 +13,7 @@ pub mod problem;
 pub mod quat;
 pub mod robot;
 pub mod rollout;
+pub mod sensitivity;
 pub mod swarm;
 pub mod trajectory;
 

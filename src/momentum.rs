@@ -114,3 +114,168 @@ pub fn generalized_jacobian(robot: &Robot, q: &[f64], base: &Frame) -> DMatrix<f
     }
     jac
 }
+
+/// Per-link values of one chain pass that the derivatives of eq 9 reuse.
+#[derive(Clone, Debug, Default)]
+struct LinkState {
+    z: Vector3<f64>,
+    a: Vector3<f64>,
+    rho: Vector3<f64>,
+    ib: Matrix3<f64>,
+    w_rel: Vector3<f64>,
+    s: Vector3<f64>,
+    v: Vector3<f64>,
+    mass: f64,
+}
+
+/// Reusable buffers of [`base_rate_derivatives`], so the rollout's derivative pass does not
+/// allocate per node.
+#[derive(Clone, Debug, Default)]
+pub struct RateScratch {
+    links: Vec<LinkState>,
+}
+
+/// Derivatives of the base angular velocity of eq 9 (base frame): returns ω0 and writes
+/// ∂ω0/∂θ_i into `d_theta[i]` and ∂ω0/∂θ̇_i into `d_rate[i]` (ω0 is linear in θ̇, so the
+/// latter are the angular rows of −H_b⁻¹ H_bm).
+///
+/// Exact forward sensitivities, O(n²): turning joint i rotates every body beyond it rigidly
+/// about the joint's axis line (z_i, a_i), so a distal point x moves by z_i × (x − a_i), a
+/// distal direction u by z_i × u and a distal inertia I by [z_i]× I − I [z_i]×; the sums that
+/// make A and b of [`base_velocity`] follow by the product rule, and
+/// ∂ω0 = −A⁻¹ (∂b + ∂A ω0).
+pub fn base_rate_derivatives(
+    robot: &Robot,
+    q: &[f64],
+    dq: &[f64],
+    scratch: &mut RateScratch,
+    d_theta: &mut [Vector3<f64>],
+    d_rate: &mut [Vector3<f64>],
+) -> Vector3<f64> {
+    let n = robot.dof();
+    let links = &mut scratch.links;
+    links.resize(n, LinkState::default());
+    let (mut w_rel, mut s) = (Vector3::zeros(), Vector3::zeros());
+    let mut m_rho = Vector3::zeros();
+    let mut p_rel = Vector3::zeros();
+    let mut l_rel = Vector3::zeros();
+    let mut inertia = robot.base_inertia;
+    let mut second = Matrix3::zeros();
+    let mut m_rho_sq = 0.0;
+    for_each_link(robot, q, |k, l| {
+        let j = &robot.joints[k];
+        let wz = l.axis * dq[k];
+        w_rel += wz;
+        s += wz.cross(&l.axis_point);
+        let rho = l.com;
+        let v = w_rel.cross(&rho) - s;
+        let r = &l.frame.r;
+        let ib = r * j.inertia * r.transpose();
+        let m_r = j.mass * rho;
+        m_rho += m_r;
+        p_rel += j.mass * v;
+        l_rel += ib * w_rel + m_r.cross(&v);
+        inertia += ib;
+        second += m_r * rho.transpose();
+        m_rho_sq += m_r.dot(&rho);
+        links[k] = LinkState {
+            z: l.axis,
+            a: l.axis_point,
+            rho,
+            ib,
+            w_rel,
+            s,
+            v,
+            mass: j.mass,
+        };
+    });
+    let mass = robot.total_mass;
+    let rg = m_rho / mass;
+    let a = inertia - second
+        + m_rho * rg.transpose()
+        + Matrix3::from_diagonal_element(m_rho_sq - mass * rg.norm_squared());
+    let b = l_rel - rg.cross(&p_rel);
+    let chol = a.cholesky();
+    let solve = |x: &Vector3<f64>| match &chol {
+        Some(c) => c.solve(x),
+        None => a.lu().solve(x).unwrap_or_else(Vector3::zeros),
+    };
+    let w = -solve(&b);
+    for i in 0..n {
+        let li = &links[i];
+        let (zi, ai) = (li.z, li.a);
+        // Derivatives with respect to θ_i (prefix d) and to θ̇_i (prefix r).
+        let mut d_m_rho = Vector3::zeros();
+        let mut d_p = Vector3::zeros();
+        let mut d_l = Vector3::zeros();
+        let mut d_inertia = Matrix3::zeros();
+        let mut d_second = Matrix3::zeros();
+        let mut d_m_rho_sq = 0.0;
+        let mut r_p = Vector3::zeros();
+        let mut r_l = Vector3::zeros();
+        for lk in &links[i..] {
+            let m = lk.mass;
+            let arm = lk.rho - ai;
+            let d_rho = zi.cross(&arm);
+            // [z]× I − I [z]× = C + Cᵀ with C = [z]× I (I symmetric).
+            let c = zi.cross_matrix() * lk.ib;
+            let d_ib = c + c.transpose();
+            let d_w_rel = zi.cross(&(lk.w_rel - li.w_rel));
+            let inner = li.w_rel.cross(&lk.rho) - li.s;
+            let d_v = zi.cross(&(lk.v - inner)) + li.w_rel.cross(&d_rho);
+            d_m_rho += m * d_rho;
+            d_p += m * d_v;
+            d_l +=
+                d_ib * lk.w_rel + lk.ib * d_w_rel + m * (d_rho.cross(&lk.v) + lk.rho.cross(&d_v));
+            d_inertia += d_ib;
+            let m_d_rho = m * d_rho;
+            d_second += m_d_rho * lk.rho.transpose() + lk.rho * m_d_rho.transpose();
+            d_m_rho_sq += 2.0 * m_d_rho.dot(&lk.rho);
+            // θ̇_i moves link k's CoM with z_i × (ρ_k − a_i) and turns it with z_i.
+            let u = zi.cross(&arm);
+            r_p += m * u;
+            r_l += lk.ib * zi + m * lk.rho.cross(&u);
+        }
+        let d_rg = d_m_rho / mass;
+        let d_a = d_inertia - d_second
+            + d_m_rho * rg.transpose()
+            + m_rho * d_rg.transpose()
+            + Matrix3::from_diagonal_element(d_m_rho_sq - 2.0 * mass * rg.dot(&d_rg));
+        let d_b = d_l - d_rg.cross(&p_rel) - rg.cross(&d_p);
+        d_theta[i] = -solve(&(d_b + d_a * w));
+        d_rate[i] = -solve(&(r_l - rg.cross(&r_p)));
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn central<F: Fn(&[f64]) -> Vector3<f64>>(f: F, x: &[f64], i: usize, h: f64) -> Vector3<f64> {
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[i] += h;
+        xm[i] -= h;
+        (f(&xp) - f(&xm)) / (2.0 * h)
+    }
+
+    #[test]
+    fn base_rate_derivatives_match_central_differences() {
+        let robot = Robot::default_robot();
+        let q = [0.3, 0.7, -0.4, 1.1, 0.2, -0.6, 0.5];
+        let dq = [0.05, -0.1, 0.07, 0.12, -0.03, 0.09, -0.11];
+        let mut sc = RateScratch::default();
+        let (mut dt, mut dr) = (vec![Vector3::zeros(); 7], vec![Vector3::zeros(); 7]);
+        let w = base_rate_derivatives(&robot, &q, &dq, &mut sc, &mut dt, &mut dr);
+        assert!((w - base_velocity(&robot, &q, &dq).w).norm() < 1e-15);
+        for i in 0..7 {
+            let fd = central(|x| base_velocity(&robot, x, &dq).w, &q, i, 1e-6);
+            assert!(
+                (dt[i] - fd).norm() < 1e-8 * (1.0 + fd.norm()),
+                "θ_{i}: {dt:?} vs {fd}"
+            );
+            let fr = central(|x| base_velocity(&robot, &q, x).w, &dq, i, 1e-6);
+            assert!((dr[i] - fr).norm() < 1e-8 * (1.0 + fr.norm()), "θ̇_{i}");
+        }
+    }
+}

@@ -66,3 +66,18 @@ pub fn rotation_angle(q0: &Quaternion<f64>, qf: &Quaternion<f64>) -> f64 {
 pub fn norm(q: &Quaternion<f64>) -> f64 {
     Vector4::new(q.w, q.i, q.j, q.k).norm()
 }
+
+/// The right Jacobian of the rotation exponential: Exp(φ + δ) ≈ Exp(φ) · Exp(J_r(φ) δ), with
+/// Exp(φ) the rotation by |φ| about φ/|φ|:
+/// J_r = E − (1 − cos θ)/θ² [φ]× + (θ − sin θ)/θ³ [φ]×², θ = |φ| (series near 0).
+pub fn right_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let t2 = phi.norm_squared();
+    let (c1, c2) = if t2 < 1e-8 {
+        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        let t = t2.sqrt();
+        ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
+    };
+    let k = phi.cross_matrix();
+    Matrix3::identity() - k * c1 + k * k * c2
+}

@@ -147,8 +147,8 @@ pub struct Outcome {
 }
 
 /// Gauss–Legendre nodes on [0, 1] for three points.
-const SQRT15: f64 = 3.872_983_346_207_417;
-const GAUSS3: [f64; 3] = [0.5 - SQRT15 / 10.0, 0.5, 0.5 + SQRT15 / 10.0];
+pub(crate) const SQRT15: f64 = 3.872_983_346_207_417;
+pub(crate) const GAUSS3: [f64; 3] = [0.5 - SQRT15 / 10.0, 0.5, 0.5 + SQRT15 / 10.0];
 
 /// The pure-quaternion commutator [(0,a), (0,b)] = (0, 2 a × b), on vector parts.
 #[inline(always)]
@@ -156,21 +156,48 @@ fn comm(a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
     2.0 * a.cross(b)
 }
 
-/// One sixth-order Magnus step (Blanes, Casas & Ros) for dQ/dt = Q ⊗ (0, ½ω(t)) given the
-/// body rates at the three Gauss nodes: Q(t + h) = Q(t) ⊗ exp(−Ω), where Ω is the Magnus
-/// exponent of the conjugate equation dP/dt = (0, −½ω) ⊗ P, P = Q⁻¹.
+/// The sixth-order Magnus exponent (Blanes, Casas & Ros) of one step of length h for
+/// dQ/dt = Q ⊗ (0, ½ω(t)) given the body rates at the three Gauss nodes: Q(t + h) =
+/// Q(t) ⊗ exp(−Ω), where Ω is the Magnus exponent of the conjugate equation
+/// dP/dt = (0, −½ω) ⊗ P, P = Q⁻¹. With `dw`, returns instead the directional derivative of Ω
+/// along the node rates' change `dw` (the product rule through the same formula).
 #[inline(always)]
-fn magnus6_increment(h: f64, w: &[Vector3<f64>; 3]) -> Quaternion<f64> {
-    let a1 = w[0] * -0.5;
-    let a2 = w[1] * -0.5;
-    let a3 = w[2] * -0.5;
-    let al1 = a2 * h;
-    let al2 = (a3 - a1) * (SQRT15 * h / 3.0);
-    let al3 = (a3 - a2 * 2.0 + a1) * (10.0 * h / 3.0);
+pub(crate) fn magnus6_exponent(
+    h: f64,
+    w: &[Vector3<f64>; 3],
+    dw: Option<&[Vector3<f64>; 3]>,
+) -> Vector3<f64> {
+    let alphas = |w: &[Vector3<f64>; 3]| {
+        let (a1, a2, a3) = (w[0] * -0.5, w[1] * -0.5, w[2] * -0.5);
+        (
+            a2 * h,
+            (a3 - a1) * (SQRT15 * h / 3.0),
+            (a3 - a2 * 2.0 + a1) * (10.0 * h / 3.0),
+        )
+    };
+    let (al1, al2, al3) = alphas(w);
     let c1 = comm(&al1, &al2);
     let c2 = comm(&al1, &(al3 * 2.0 + c1)) * (-1.0 / 60.0);
-    let omega = al1 + al3 / 12.0 + comm(&(al1 * -20.0 - al3 + c1), &(al2 + c2)) / 240.0;
-    quat::exp_pure(&-omega)
+    let x = al1 * -20.0 - al3 + c1;
+    let y = al2 + c2;
+    match dw {
+        None => al1 + al3 / 12.0 + comm(&x, &y) / 240.0,
+        Some(dw) => {
+            let (d1, d2, d3) = alphas(dw);
+            let dc1 = comm(&d1, &al2) + comm(&al1, &d2);
+            let dc2 =
+                (comm(&d1, &(al3 * 2.0 + c1)) + comm(&al1, &(d3 * 2.0 + dc1))) * (-1.0 / 60.0);
+            let dx = d1 * -20.0 - d3 + dc1;
+            let dy = d2 + dc2;
+            d1 + d3 / 12.0 + (comm(&dx, &y) + comm(&x, &dy)) / 240.0
+        }
+    }
+}
+
+/// One sixth-order Magnus step: exp(−Ω) of [`magnus6_exponent`].
+#[inline(always)]
+fn magnus6_increment(h: f64, w: &[Vector3<f64>; 3]) -> Quaternion<f64> {
+    quat::exp_pure(&-magnus6_exponent(h, w, None))
 }
 
 /// Integrates along `traj` with `steps` equal steps and returns the final base state. With

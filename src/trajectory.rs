@@ -276,3 +276,44 @@ impl Trajectory {
         (vmax, amax)
     }
 }
+
+impl Trajectory {
+    /// Derivatives of (θ_i, θ̇_i, θ̈_i) at time t in [0, t_f] with respect to joint i's own
+    /// parameters [p_i, c_i1, …, c_iK] (p_i = β_i for the paper family, θf_i for the joint
+    /// family; nothing else moves joint i), into `out` (length 1 + K).
+    pub fn joint_sensitivity(&self, i: usize, t: f64, out: &mut [(f64, f64, f64)]) {
+        let tau = (t / self.tf).clamp(0.0, 1.0);
+        let (s, ds, dds) = blend(tau);
+        let k = self.k;
+        let mut b = vec![(0.0, 0.0, 0.0); k];
+        shapes(tau, &mut b);
+        let c = &self.coeffs[i * k..(i + 1) * k];
+        let mut u = self.u0[i] + self.du[i] * s;
+        let mut du = self.du[i] * ds;
+        let mut ddu = self.du[i] * dds;
+        for (cm, (bv, db, ddb)) in c.iter().zip(&b) {
+            u += cm * bv;
+            du += cm * db;
+            ddu += cm * ddb;
+        }
+        let (su, cu) = u.sin_cos();
+        let a1 = self.alpha1[i];
+        let inv = 1.0 / self.tf;
+        // ∂u, ∂u', ∂u'' per unit parameter → ∂θ, ∂θ̇, ∂θ̈.
+        let chain = |e: f64, de: f64, dde: f64| {
+            (
+                a1 * cu * e,
+                a1 * (cu * de - su * e * du) * inv,
+                a1 * (cu * dde - su * e * ddu - cu * e * du * du - 2.0 * su * du * de) * inv * inv,
+            )
+        };
+        let scale = match &self.family {
+            Family::Paper { .. } => self.tf.powi(5) / 6.0,
+            Family::Joint { .. } => 1.0 / (a1 * (self.u0[i] + self.du[i]).cos()),
+        };
+        out[0] = chain(scale * s, scale * ds, scale * dds);
+        for (o, (bv, db, ddb)) in out[1..].iter_mut().zip(&b) {
+            *o = chain(*bv, *db, *ddb);
+        }
+    }
+}

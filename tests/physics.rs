@@ -5,71 +5,12 @@ use fbswarm::quat;
 use fbswarm::robot::{Base, Convention, Frame, Joint, Link, Placement, Robot, RobotSpec};
 use fbswarm::rollout::{final_state, record, Method, DEFAULT_STEPS};
 use fbswarm::trajectory::Trajectory;
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Vector3};
+
+mod common;
+use common::{random_robot, to_arr};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-
-fn random_rotation(rng: &mut impl Rng) -> Matrix3<f64> {
-    let axis = Vector3::new(
-        rng.random_range(-1.0..1.0),
-        rng.random_range(-1.0..1.0),
-        rng.random_range(-1.0..1.0),
-    );
-    Rotation3::from_scaled_axis(axis * 2.0).into_inner()
-}
-
-fn to_arr(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
-    [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[(i, j)]))
-}
-
-/// An inertia tensor R diag(p) Rᵀ whose principal moments satisfy the triangle inequality.
-fn random_inertia(rng: &mut impl Rng, scale: f64) -> [[f64; 3]; 3] {
-    let a: f64 = rng.random_range(0.5..1.0) * scale;
-    let b: f64 = rng.random_range(0.5..1.0) * scale;
-    let c: f64 = rng.random_range((a - b).abs() + 0.01 * scale..a + b);
-    let r = random_rotation(rng);
-    to_arr(&(r * Matrix3::from_diagonal(&Vector3::new(a, b, c)) * r.transpose()))
-}
-
-fn random_robot(rng: &mut impl Rng, n: usize, convention: Convention) -> Robot {
-    let v3 = |rng: &mut Xoshiro256PlusPlus, s: f64| [0; 3].map(|_| rng.random_range(-s..s));
-    let mut r2 = Xoshiro256PlusPlus::seed_from_u64(rng.random());
-    let joints = (0..n)
-        .map(|_| Joint {
-            name: String::new(),
-            alpha: r2.random_range(-3.0..3.0),
-            a: r2.random_range(-0.5..0.5),
-            d: r2.random_range(-0.8..0.8),
-            offset: r2.random_range(-1.0..1.0),
-            limits: [-3.0, 3.0],
-            max_velocity: f64::INFINITY,
-            max_acceleration: f64::INFINITY,
-            link: Link {
-                mass: r2.random_range(1.0..50.0),
-                com: v3(&mut r2, 0.5),
-                inertia: random_inertia(&mut r2, 2.0),
-            },
-        })
-        .collect();
-    let spec = RobotSpec {
-        name: String::new(),
-        convention,
-        base: Base {
-            mass: r2.random_range(50.0..500.0),
-            inertia: random_inertia(&mut r2, 100.0),
-        },
-        mount: Placement {
-            position: v3(&mut r2, 0.8),
-            rotation: to_arr(&random_rotation(&mut r2)),
-        },
-        joints,
-        tool: Placement {
-            position: v3(&mut r2, 0.3),
-            rotation: to_arr(&random_rotation(&mut r2)),
-        },
-    };
-    Robot::new(spec).unwrap()
-}
 
 #[test]
 fn momentum_stays_zero_body_by_body() {
