@@ -9,6 +9,7 @@ use criterion::{criterion_group, Criterion};
 use fbswarm::quat;
 use fbswarm::robot::Robot;
 use fbswarm::rollout::{final_state, record, Method, DEFAULT_STEPS};
+use fbswarm::sensitivity::rollout_sensitivity;
 use fbswarm::trajectory::Trajectory;
 
 const THETA0: [f64; 7] = [0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0];
@@ -95,6 +96,41 @@ fn work_precision() {
     println!();
 }
 
+/// The cost of every final output's Jacobian (exact, 21 parameters: free final angles and
+/// two shape terms per joint) against one rollout, measured in the same run; finite
+/// differences would cost 22 (forward) to 43 (central) rollouts.
+fn jacobian_cost() {
+    let robot = Robot::default_robot();
+    let coeffs = [
+        0.3, -0.2, 0.1, 0.25, -0.15, 0.2, 0.05, -0.1, 0.2, 0.1, -0.3, 0.15, 0.1, -0.05,
+    ];
+    let traj = Trajectory::joint(&robot, &THETA0, &THETAF, &coeffs, 2, 30.0).unwrap();
+    let time = |f: &dyn Fn()| {
+        let reps = 3000;
+        for _ in 0..100 {
+            f();
+        }
+        let start = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        start.elapsed().as_secs_f64() / reps as f64
+    };
+    let one = time(&|| {
+        black_box(final_state(&robot, black_box(&traj), DEFAULT_STEPS, Method::Magnus6).unwrap());
+    });
+    let jac = time(&|| {
+        black_box(rollout_sensitivity(&robot, black_box(&traj), DEFAULT_STEPS).unwrap());
+    });
+    println!(
+        "jacobian of all final outputs, 21 parameters, {DEFAULT_STEPS} steps: {:.1} µs; one rollout \
+         {:.1} µs; ratio {:.2} (target <= 10; forward differences 22, central 43)\n",
+        jac * 1e6,
+        one * 1e6,
+        jac / one
+    );
+}
+
 fn bench(c: &mut Criterion) {
     let robot = Robot::default_robot();
     let traj = Trajectory::joint(&robot, &THETA0, &THETAF, &[0.0; 7], 1, 10.0).unwrap();
@@ -108,12 +144,18 @@ fn bench(c: &mut Criterion) {
     g.bench_function("magnus6 default steps, recorded", |b| {
         b.iter(|| record(&robot, black_box(&traj), DEFAULT_STEPS, Method::Magnus6).unwrap())
     });
+    let coeffs = [0.1; 14];
+    let shaped = Trajectory::joint(&robot, &THETA0, &THETAF, &coeffs, 2, 30.0).unwrap();
+    g.bench_function("magnus6 default steps, jacobian of 21 parameters", |b| {
+        b.iter(|| rollout_sensitivity(&robot, black_box(&shaped), DEFAULT_STEPS).unwrap())
+    });
     g.finish();
 }
 
 criterion_group!(benches, bench);
 
 fn main() {
+    jacobian_cost();
     work_precision();
     benches();
     Criterion::default().configure_from_args().final_summary();
