@@ -6,27 +6,40 @@
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 
-/// The quintic blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its first two derivatives.
+/// The quintic blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its derivatives of order 1 to 4.
 #[inline(always)]
-fn blend(tau: f64) -> (f64, f64, f64) {
+fn blend(tau: f64) -> [f64; 5] {
     let t2 = tau * tau;
     let t3 = t2 * tau;
-    (
+    [
         t3 * (10.0 + tau * (-15.0 + 6.0 * tau)),
         30.0 * t2 * (1.0 - tau) * (1.0 - tau),
         60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau),
-    )
+        60.0 * (1.0 - 6.0 * tau * (1.0 - tau)),
+        360.0 * (2.0 * tau - 1.0),
+    ]
+}
+
+/// The bump g(τ) = 64 τ³(1−τ)³ = 64 w³, w = τ(1−τ), that every shape function carries, and
+/// its derivatives of order 1 to 4 (with w' = 1 − 2τ, w'' = −2).
+#[inline(always)]
+fn bump(tau: f64) -> [f64; 5] {
+    let w = tau * (1.0 - tau);
+    let dw = 1.0 - 2.0 * tau;
+    [
+        64.0 * w * w * w,
+        64.0 * 3.0 * w * w * dw,
+        64.0 * (6.0 * w * dw * dw - 6.0 * w * w),
+        384.0 * dw * (dw * dw - 6.0 * w),
+        4608.0 * (w - dw * dw),
+    ]
 }
 
 /// Shape functions b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1} of the `joint` family, k = 1..K, with
 /// their first two derivatives, written into `out` as (b, b', b'') per k.
 #[inline(always)]
 fn shapes(tau: f64, out: &mut [(f64, f64, f64)]) {
-    let w = tau * (1.0 - tau);
-    let dw = 1.0 - 2.0 * tau;
-    let g = 64.0 * w * w * w;
-    let dg = 64.0 * 3.0 * w * w * dw;
-    let ddg = 64.0 * (6.0 * w * dw * dw - 6.0 * w * w);
+    let [g, dg, ddg, ..] = bump(tau);
     let x = 2.0 * tau - 1.0;
     // h = x^m, h' = 2 m x^{m−1}, h'' = 4 m (m−1) x^{m−2}
     let (mut h, mut hm1, mut hm2) = (1.0, 0.0, 0.0); // x^m, x^{m-1}, x^{m-2}
@@ -223,7 +236,7 @@ impl Trajectory {
     pub fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
         let inside = (0.0..=self.tf).contains(&t);
         let tau = (t / self.tf).clamp(0.0, 1.0);
-        let (s, ds, dds) = blend(tau);
+        let [s, ds, dds, ..] = blend(tau);
         let inv = 1.0 / self.tf;
         let mut b = [(0.0, 0.0, 0.0); 8];
         let (coeffs, k) = (&self.coeffs[..], self.k);
