@@ -114,6 +114,11 @@ fn check_coeffs(coeffs: &[f64], n: usize, k: usize) -> Result<()> {
     Ok(())
 }
 
+/// ∂Δ_i/∂β_i = t_f⁵/6 of the paper family (eq 24: Δ_i = β_i5 t_f⁵ / 6).
+fn sweep_per_beta(tf: f64) -> f64 {
+    tf.powi(5) / 6.0
+}
+
 /// u = asin((θ − α2)/α1), the start (or end) of the sine argument; θ must be within limits.
 fn sine_argument(robot: &Robot, field: &str, theta: &[f64]) -> Result<Vec<f64>> {
     let (lo, hi) = (robot.lower_limits(), robot.upper_limits());
@@ -173,7 +178,7 @@ impl Trajectory {
         let (alpha1, alpha2, u0) = Self::base(robot, theta0, tf)?;
         check_len("beta", beta, robot.dof())?;
         check_coeffs(coeffs, robot.dof(), k)?;
-        let du = beta.iter().map(|b| b * tf.powi(5) / 6.0).collect();
+        let du = beta.iter().map(|b| b * sweep_per_beta(tf)).collect();
         Ok(Trajectory {
             theta0: theta0.to_vec(),
             tf,
@@ -272,7 +277,8 @@ impl Trajectory {
         }
     }
 
-    /// Largest |θ̇_i| and |θ̈_i| over [0, t_f], sampled on `samples` + 1 evenly spaced times.
+    /// Largest |θ̇_i| and |θ̈_i| over [0, t_f], sampled on `samples` + 1 evenly spaced times
+    /// ([`Self::rate_peaks`] finds them exactly).
     pub fn peak_rates(&self, samples: usize) -> (Vec<f64>, Vec<f64>) {
         let n = self.dof();
         let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -287,5 +293,727 @@ impl Trajectory {
             }
         }
         (vmax, amax)
+    }
+}
+
+/// The peak of |x(t)| over [0, t_f] for one joint's velocity or acceleration x.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Peak {
+    /// max |x| (rad/s or rad/s²).
+    pub value: f64,
+    /// Where it is attained (s).
+    pub t: f64,
+    /// The sign of x there, ±1 (+1 for a joint at rest).
+    pub sign: f64,
+}
+
+impl Peak {
+    fn at(t: f64, x: f64) -> Peak {
+        Peak {
+            value: x.abs(),
+            t,
+            sign: if x < 0.0 { -1.0 } else { 1.0 },
+        }
+    }
+
+    fn keep_larger(&mut self, t: f64, x: f64) {
+        if x.abs() > self.value {
+            *self = Peak::at(t, x);
+        }
+    }
+}
+
+/// One joint's motion at τ: u', u'' and the τ-derivatives θ', θ'', θ''', θ'''' as `d`.
+#[derive(Clone, Copy, Debug)]
+struct Point {
+    tau: f64,
+    du: f64,
+    ddu: f64,
+    d: [f64; 4],
+}
+
+/// For the search of the peak of |θ⁽ʳ⁺¹⁾| (r = 0: velocity, r = 1: acceleration): x =
+/// θ⁽ʳ⁺¹⁾, the function f = θ⁽ʳ⁺²⁾ whose roots are searched, and its derivative θ⁽ʳ⁺³⁾.
+impl Point {
+    fn x(&self, r: usize) -> f64 {
+        self.d[r]
+    }
+
+    fn f(&self, r: usize) -> f64 {
+        self.d[r + 1]
+    }
+
+    fn df(&self, r: usize) -> f64 {
+        self.d[r + 2]
+    }
+}
+
+/// Base cells of the peak search per degree of u_i (5 + K), on Chebyshev points in τ, which
+/// crowd towards the ends as the roots of polynomials do.
+const CELLS_PER_DEGREE: usize = 2;
+/// Base cells added to those per degree.
+const CELLS_EXTRA: usize = 8;
+/// Largest change of u_i across one cell. Once u_i' dominates, θ⁽ʳ⁾ turns sign about every
+/// π/2 of u_i, so a cell holds about one root at most of the derivative after the searched one.
+const CELL_SWEEP: f64 = std::f64::consts::FRAC_PI_4;
+/// Most parts one base cell is cut into for the sweep of u_i.
+const MAX_CUTS: usize = 4096;
+/// Most halvings of a cell that may hide roots.
+const MAX_HALVINGS: u32 = 48;
+/// Most brackets one search holds for refining after the grid pass; more are refined at once.
+const MAX_BRACKETS: usize = 16;
+
+/// A cell with one root of f: its ends, f there, and a bound on |x| at the root.
+#[derive(Clone, Copy, Debug, Default)]
+struct Bracket {
+    a: f64,
+    fa: f64,
+    b: f64,
+    fb: f64,
+    bound: f64,
+}
+
+/// One peak search in progress: the best of the ends and the roots refined so far, the largest
+/// |x| at the grid points (a lower bound on the peak), and the brackets still to refine.
+struct Search {
+    peak: Peak,
+    floor: f64,
+    brackets: [Bracket; MAX_BRACKETS],
+    len: usize,
+}
+
+impl Search {
+    fn new(tau: f64, x: f64) -> Search {
+        Search {
+            peak: Peak::at(tau, x),
+            floor: x.abs(),
+            brackets: [Bracket::default(); MAX_BRACKETS],
+            len: 0,
+        }
+    }
+}
+
+/// Minimum over t ∈ [0, 1] of the cubic Hermite interpolant with values f0, f1 and slopes
+/// m0, m1 (per unit t) at the ends.
+fn hermite_min(f0: f64, f1: f64, m0: f64, m1: f64) -> f64 {
+    let c2 = 3.0 * (f1 - f0) - 2.0 * m0 - m1;
+    let c3 = 2.0 * (f0 - f1) + m0 + m1;
+    let at = |t: f64| f0 + t * (m0 + t * (c2 + t * c3));
+    let mut lo = f0.min(f1);
+    let mut visit = |t: f64| {
+        if t > 0.0 && t < 1.0 {
+            lo = lo.min(at(t));
+        }
+    };
+    // Roots of H'(t) = qa t² + qb t + qc.
+    let (qa, qb, qc) = (3.0 * c3, 2.0 * c2, m0);
+    if qa.abs() <= 1e-12 * (qb.abs() + qc.abs()) {
+        if qb != 0.0 {
+            visit(-qc / qb);
+        }
+    } else {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc >= 0.0 {
+            let q = -0.5 * (qb + disc.sqrt().copysign(qb));
+            visit(q / qa);
+            if q != 0.0 {
+                visit(qc / q);
+            }
+        }
+    }
+    lo
+}
+
+impl Trajectory {
+    /// u_i and its τ-derivatives of order 1 to 4 at τ. The shape part is g(τ) P(2τ − 1) with
+    /// the bump g and P(x) = Σ_k c_ik x^{k−1}: Horner's scheme run for five orders at once
+    /// gives P's Taylor coefficients at x (stable for |x| ≤ 1 at any K), and the Leibniz rule
+    /// the derivatives of the product.
+    #[inline]
+    fn sine_argument_derivatives(&self, i: usize, tau: f64) -> [f64; 5] {
+        let s = blend(tau);
+        let du = self.du[i];
+        let mut u = [
+            self.u0[i] + du * s[0],
+            du * s[1],
+            du * s[2],
+            du * s[3],
+            du * s[4],
+        ];
+        let c = &self.coeffs[i * self.k..(i + 1) * self.k];
+        if !c.is_empty() {
+            let x = 2.0 * tau - 1.0;
+            let mut p = [0.0; 5];
+            for &ck in c.iter().rev() {
+                p[4] = p[4] * x + p[3];
+                p[3] = p[3] * x + p[2];
+                p[2] = p[2] * x + p[1];
+                p[1] = p[1] * x + p[0];
+                p[0] = p[0] * x + ck;
+            }
+            // d^j/dτ^j P(2τ − 1) = 2^j j! p_j
+            let h = [p[0], 2.0 * p[1], 8.0 * p[2], 48.0 * p[3], 384.0 * p[4]];
+            let g = bump(tau);
+            u[0] += g[0] * h[0];
+            u[1] += g[0] * h[1] + g[1] * h[0];
+            u[2] += g[0] * h[2] + 2.0 * g[1] * h[1] + g[2] * h[0];
+            u[3] += g[0] * h[3] + 3.0 * (g[1] * h[2] + g[2] * h[1]) + g[3] * h[0];
+            u[4] +=
+                g[0] * h[4] + 4.0 * (g[1] * h[3] + g[3] * h[1]) + 6.0 * g[2] * h[2] + g[4] * h[0];
+        }
+        u
+    }
+
+    /// Joint i's τ-derivatives of θ_i = α_i1 sin u_i + α_i2 up to order 4 at τ.
+    #[inline]
+    fn point(&self, i: usize, tau: f64) -> Point {
+        let [u, u1, u2, u3, u4] = self.sine_argument_derivatives(i, tau);
+        let (su, cu) = u.sin_cos();
+        let a = self.alpha1[i];
+        let u1s = u1 * u1;
+        Point {
+            tau,
+            du: u1,
+            ddu: u2,
+            d: [
+                a * cu * u1,
+                a * (cu * u2 - su * u1s),
+                a * (cu * (u3 - u1s * u1) - 3.0 * su * u1 * u2),
+                a * (cu * (u4 - 6.0 * u1s * u2) - su * (4.0 * u1 * u3 + 3.0 * u2 * u2 - u1s * u1s)),
+            ],
+        }
+    }
+
+    /// Joint i's peaks of |θ'_i| and |θ''_i| over τ ∈ [0, 1] (τ-derivatives, `t` in τ).
+    ///
+    /// The peak of |x| = |θ⁽ʳ⁺¹⁾| is the largest value at the ends and at the roots of
+    /// f = θ⁽ʳ⁺²⁾. A base grid of N = CELLS_PER_DEGREE · (5 + K) + CELLS_EXTRA cells on the
+    /// Chebyshev points τ_j = sin²(π j / 2N) resolves the polynomial u_i; each base cell is cut
+    /// into equal parts so that u_i changes by at most CELL_SWEEP across each, judged from u_i'
+    /// and u_i'' at its ends. One grid serves both searches. [`Self::scan`] brackets the roots
+    /// in every part, each with a bound on |x| there; after the pass the brackets are refined
+    /// from the highest bound down while it exceeds the peak found so far.
+    fn joint_peaks(&self, i: usize) -> [Peak; 2] {
+        let c = &self.coeffs[i * self.k..(i + 1) * self.k];
+        if self.du[i] == 0.0 && c.iter().all(|&c| c == 0.0) {
+            // At rest: θ' and θ'' vanish everywhere (and so would the f searched).
+            return [Peak::at(0.0, 0.0); 2];
+        }
+        let cells = CELLS_PER_DEGREE * (5 + self.k) + CELLS_EXTRA;
+        let (sd, cd) = (std::f64::consts::FRAC_PI_2 / cells as f64).sin_cos();
+        let (mut sj, mut cj) = (0.0f64, 1.0f64);
+        let mut a = self.point(i, 0.0);
+        let mut searches = [Search::new(0.0, a.x(0)), Search::new(0.0, a.x(1))];
+        for j in 1..=cells {
+            (sj, cj) = (sj * cd + cj * sd, cj * cd - sj * sd);
+            let tb = if j == cells { 1.0 } else { sj * sj };
+            let b = self.point(i, tb);
+            let h = tb - a.tau;
+            let rate = a.du.abs().max(b.du.abs()) + 0.5 * h * a.ddu.abs().max(b.ddu.abs());
+            let cuts = ((rate * h / CELL_SWEEP).ceil() as usize).clamp(1, MAX_CUTS);
+            let mut prev = a;
+            for q in 1..=cuts {
+                let cur = if q == cuts {
+                    b
+                } else {
+                    self.point(i, a.tau + h * q as f64 / cuts as f64)
+                };
+                for (r, search) in searches.iter_mut().enumerate() {
+                    search.floor = search.floor.max(cur.x(r).abs());
+                    self.scan(i, r, &prev, &cur, 0, search);
+                    if cur.f(r) == 0.0 || cur.tau == 1.0 {
+                        search.peak.keep_larger(cur.tau, cur.x(r));
+                    }
+                }
+                prev = cur;
+            }
+            a = b;
+        }
+        for (r, search) in searches.iter_mut().enumerate() {
+            let brackets = &mut search.brackets[..search.len];
+            brackets.sort_unstable_by(|p, q| q.bound.total_cmp(&p.bound));
+            for bracket in brackets.iter() {
+                if bracket.bound <= search.peak.value {
+                    break;
+                }
+                let root = self.refine(i, r, bracket);
+                search.peak.keep_larger(root.tau, root.x(r));
+            }
+        }
+        searches.map(|s| s.peak)
+    }
+
+    /// Finds the roots of f = θ⁽ʳ⁺²⁾ inside the cell (a, b) for `search`.
+    ///
+    /// A sign change with |f| falling into the cell from both ends holds one root; f is
+    /// monotone there, so |x| at the root is at most |x| + |f| h from either end (bounded with
+    /// 2 |f| h for a margin). Unless that is below the largest |x| seen on the grid (then the
+    /// root is not the peak), the cell is kept as a bracket for [`Self::refine`]. The cell is halved instead (at most MAX_HALVINGS
+    /// times deep) when it may hide more roots: a sign change with |f| rising into the cell
+    /// from an end (a hump there), an end where f = 0 (the halving tells its own root from one
+    /// beside it) or where f and f' both vanish, or no sign change but a valley of |f| whose
+    /// cubic Hermite interpolant dips below half the smaller end value (two close roots, or
+    /// none).
+    fn scan(&self, i: usize, r: usize, a: &Point, b: &Point, depth: u32, search: &mut Search) {
+        let (fa, dfa, fb, dfb) = (a.f(r), a.df(r), b.f(r), b.df(r));
+        let h = b.tau - a.tau;
+        let crossing = fa != 0.0 && fb != 0.0 && (fa < 0.0) != (fb < 0.0);
+        let split = if (fa == 0.0 && dfa == 0.0) || (fb == 0.0 && dfb == 0.0) {
+            // f vanishes to second order at an end: the sign beside it is unknown.
+            true
+        } else {
+            // The sign of f just inside the cell at either end.
+            let sa = if fa != 0.0 { fa.signum() } else { dfa.signum() };
+            let sb = if fb != 0.0 {
+                fb.signum()
+            } else {
+                -dfb.signum()
+            };
+            if sa != sb {
+                !crossing || sa * dfa > 0.0 || sb * dfb < 0.0
+            } else {
+                sa * dfa < 0.0
+                    && sb * dfb > 0.0
+                    && hermite_min(sa * fa, sb * fb, sa * dfa * h, sb * dfb * h)
+                        < 0.5 * fa.abs().min(fb.abs())
+            }
+        };
+        if split && depth < MAX_HALVINGS {
+            let m = self.point(i, a.tau + 0.5 * h);
+            search.floor = search.floor.max(m.x(r).abs());
+            if m.f(r) == 0.0 {
+                search.peak.keep_larger(m.tau, m.x(r));
+            }
+            self.scan(i, r, a, &m, depth + 1, search);
+            self.scan(i, r, &m, b, depth + 1, search);
+        } else if crossing {
+            let bound = if split {
+                f64::INFINITY
+            } else {
+                (a.x(r).abs() + 2.0 * fa.abs() * h).min(b.x(r).abs() + 2.0 * fb.abs() * h)
+            };
+            if bound < search.floor {
+                return;
+            }
+            let bracket = Bracket {
+                a: a.tau,
+                fa,
+                b: b.tau,
+                fb,
+                bound,
+            };
+            if search.len < MAX_BRACKETS {
+                search.brackets[search.len] = bracket;
+                search.len += 1;
+            } else {
+                let root = self.refine(i, r, &bracket);
+                search.peak.keep_larger(root.tau, root.x(r));
+            }
+        }
+    }
+
+    /// The root of f = θ⁽ʳ⁺²⁾ in a bracket (f(a) f(b) < 0) to machine precision: Newton steps
+    /// with f' = θ⁽ʳ⁺³⁾ from the secant point, and a bisection of the bracket instead whenever
+    /// a step would leave it or fails to halve the step before the last.
+    fn refine(&self, i: usize, r: usize, bracket: &Bracket) -> Point {
+        let Bracket { a, fa, b, fb, .. } = *bracket;
+        // f(neg) < 0 < f(pos)
+        let (mut neg, mut pos) = if fa < 0.0 { (a, b) } else { (b, a) };
+        let mut x = (a + (b - a) * (fa / (fa - fb))).clamp(a, b);
+        let (mut step, mut last) = (b - a, b - a);
+        loop {
+            let p = self.point(i, x);
+            let (f, df) = (p.f(r), p.df(r));
+            if f == 0.0 {
+                return p;
+            }
+            if f < 0.0 {
+                neg = x;
+            } else {
+                pos = x;
+            }
+            let newton = f / df;
+            if newton.abs() <= 2.0 * f64::EPSILON * x {
+                return p;
+            }
+            let (lo, hi) = (neg.min(pos), neg.max(pos));
+            let next = x - newton;
+            let next = if (lo..=hi).contains(&next) && 2.0 * newton.abs() <= last.abs() {
+                next
+            } else {
+                0.5 * (lo + hi)
+            };
+            if hi - lo <= 4.0 * f64::EPSILON * hi {
+                return p;
+            }
+            (last, step) = (step, x - next);
+            x = next;
+        }
+    }
+
+    /// Peaks of |θ̇_i| and |θ̈_i| per joint over [0, t_f], exact: the largest value at the ends
+    /// and at the roots of θ̈_i (of θ⃛_i), bracketed on a grid in τ and refined by Newton's
+    /// method (see [`Self::joint_peaks`]).
+    pub fn rate_peaks(&self) -> (Vec<Peak>, Vec<Peak>) {
+        let n = self.dof();
+        let inv = 1.0 / self.tf;
+        let (mut v, mut a) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            let [pv, pa] = self.joint_peaks(i);
+            v.push(Peak {
+                value: pv.value * inv,
+                t: pv.t * self.tf,
+                sign: pv.sign,
+            });
+            a.push(Peak {
+                value: pa.value * inv * inv,
+                t: pa.t * self.tf,
+                sign: pa.sign,
+            });
+        }
+        (v, a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::default_spec;
+    use rand::{Rng, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// The default robot, one with asymmetric limits of varied width, and a 3-joint arm with
+    /// narrow limits.
+    fn robots() -> Vec<Robot> {
+        let mut asym = default_spec();
+        for (k, j) in asym.joints.iter_mut().enumerate() {
+            j.limits = [-2.5 + 0.2 * k as f64, 1.0 + 0.3 * k as f64];
+        }
+        let mut short = default_spec();
+        short.joints.truncate(3);
+        for j in &mut short.joints {
+            j.limits = [-0.4, 0.9];
+        }
+        vec![
+            Robot::default_robot(),
+            Robot::new(asym).unwrap(),
+            Robot::new(short).unwrap(),
+        ]
+    }
+
+    /// One trajectory's parameters: p (β or θf) per joint and c (n × K).
+    #[derive(Clone, Debug)]
+    struct Case {
+        paper: bool,
+        theta0: Vec<f64>,
+        p: Vec<f64>,
+        c: Vec<f64>,
+        k: usize,
+        tf: f64,
+    }
+
+    impl Case {
+        fn random(robot: &Robot, rng: &mut Xoshiro256PlusPlus, paper: bool, k: usize) -> Case {
+            Case::random_scaled(robot, rng, paper, k, 2.0, 0.8)
+        }
+
+        /// θ0 (and θf) inside the limits, t_f in 5..40 s; for the paper family Δ_i within
+        /// ±`sweep`; c within ±`shape`.
+        fn random_scaled(
+            robot: &Robot,
+            rng: &mut Xoshiro256PlusPlus,
+            paper: bool,
+            k: usize,
+            sweep: f64,
+            shape: f64,
+        ) -> Case {
+            let n = robot.dof();
+            let (lo, hi) = (robot.lower_limits(), robot.upper_limits());
+            let tf = rng.random_range(5.0..40.0);
+            let inside = |rng: &mut Xoshiro256PlusPlus, i: usize| {
+                lo[i] + (hi[i] - lo[i]) * rng.random_range(0.05..0.95)
+            };
+            let theta0 = (0..n).map(|i| inside(rng, i)).collect();
+            let p = if paper {
+                (0..n)
+                    .map(|_| rng.random_range(-sweep..sweep) / sweep_per_beta(tf))
+                    .collect()
+            } else {
+                (0..n).map(|i| inside(rng, i)).collect()
+            };
+            let c = (0..n * k)
+                .map(|_| rng.random_range(-shape..shape))
+                .collect();
+            Case {
+                paper,
+                theta0,
+                p,
+                c,
+                k,
+                tf,
+            }
+        }
+
+        fn build(&self, robot: &Robot) -> Trajectory {
+            if self.paper {
+                Trajectory::paper_shaped(robot, &self.theta0, &self.p, &self.c, self.k, self.tf)
+            } else {
+                Trajectory::joint(robot, &self.theta0, &self.p, &self.c, self.k, self.tf)
+            }
+            .unwrap()
+        }
+    }
+
+    /// The fourth-order central difference from values at −2h, −h, h and 2h.
+    fn central(v: [f64; 4], h: f64) -> f64 {
+        (8.0 * (v[2] - v[1]) - (v[3] - v[0])) / (12.0 * h)
+    }
+
+    /// Steps of the differences: ±h and ±2h.
+    const STEPS: [f64; 4] = [-2.0, -1.0, 1.0, 2.0];
+
+    /// Largest change of u_i over [0, t_f] among the joints, sampled.
+    fn largest_sweep(traj: &Trajectory) -> f64 {
+        (0..traj.dof())
+            .map(|i| {
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for s in 0..=2000 {
+                    let u = traj.sine_argument_derivatives(i, s as f64 / 2000.0)[0];
+                    (lo, hi) = (lo.min(u), hi.max(u));
+                }
+                hi - lo
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Checks the peaks against `samples` + 1 evenly spaced evaluations. A sample δ from a peak
+    /// falls short of it by ½ |x''| δ² (in τ), relative 1.7e-9 at 200k samples for a sharp
+    /// acceleration peak with |x''/x| ≈ 550, so these checks take 500k.
+    fn assert_peaks_match_dense(traj: &Trajectory, samples: usize, what: &str) {
+        let (pv, pa) = traj.rate_peaks();
+        let (dv, da) = traj.peak_rates(samples);
+        for i in 0..traj.dof() {
+            for (kind, peak, dense) in [("velocity", pv[i], dv[i]), ("acceleration", pa[i], da[i])]
+            {
+                assert!(
+                    dense <= peak.value * (1.0 + 1e-9),
+                    "{what}: joint {i} {kind}: a sample {dense} exceeds the peak {}",
+                    peak.value
+                );
+                assert!(
+                    peak.value - dense <= 1e-9 * peak.value,
+                    "{what}: joint {i} {kind}: peak {} vs dense max {dense} (rel {:e})",
+                    peak.value,
+                    (peak.value - dense) / peak.value
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn peaks_match_dense_sampling() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+        for (r, robot) in robots().iter().enumerate() {
+            for paper in [false, true] {
+                for k in 0..=4 {
+                    let case = Case::random(robot, &mut rng, paper, k);
+                    let what = format!("robot {r}, paper {paper}, K {k}, tf {:.2}", case.tf);
+                    assert_peaks_match_dense(&case.build(robot), 500_000, &what);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn peaks_match_dense_sampling_when_u_sweeps_past_pi() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(12);
+        for (r, robot) in robots().iter().take(2).enumerate() {
+            for paper in [false, true] {
+                for k in [1, 3] {
+                    let case = Case::random_scaled(robot, &mut rng, paper, k, 6.0, 4.0);
+                    let traj = case.build(robot);
+                    let sweep = largest_sweep(&traj);
+                    assert!(sweep > std::f64::consts::PI, "sweep {sweep}");
+                    let what = format!("robot {r}, paper {paper}, K {k}, sweep {sweep:.2}");
+                    assert_peaks_match_dense(&traj, 500_000, &what);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn peaks_match_dense_sampling_with_64_shape_terms() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
+        let robot = Robot::default_robot();
+        for paper in [false, true] {
+            let case = Case::random_scaled(&robot, &mut rng, paper, 64, 2.0, 0.3);
+            let what = format!("paper {paper}, K 64");
+            assert_peaks_match_dense(&case.build(&robot), 500_000, &what);
+        }
+    }
+
+    #[test]
+    fn a_joint_at_rest_has_zero_peaks() {
+        let robot = Robot::default_robot();
+        let th0 = [0.1, -0.2, 0.3, 0.4, -0.5, 0.6, 0.0];
+        let mut thf = th0;
+        thf[2] = 1.0;
+        let traj = Trajectory::joint(&robot, &th0, &thf, &[0.0; 14], 2, 10.0).unwrap();
+        let (v, a) = traj.rate_peaks();
+        for i in (0..7).filter(|&i| i != 2) {
+            assert_eq!(v[i], Peak::at(0.0, 0.0));
+            assert_eq!(a[i], Peak::at(0.0, 0.0));
+        }
+        assert!(v[2].value > 0.0 && a[2].value > 0.0);
+    }
+
+    #[test]
+    fn jets_match_evaluate_and_differences() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(14);
+        let robot = Robot::default_robot();
+        let (mut q, mut dq, mut ddq) = ([0.0; 7], [0.0; 7], [0.0; 7]);
+        for k in [0, 3, 64] {
+            for paper in [false, true] {
+                let shape = if k == 64 { 0.3 } else { 0.8 };
+                let traj =
+                    Case::random_scaled(&robot, &mut rng, paper, k, 2.0, shape).build(&robot);
+                let tf = traj.tf;
+                for tau in [1e-3, 0.02, 0.31, 0.5, 0.77, 0.995] {
+                    traj.evaluate(tau * tf, &mut q, &mut dq, &mut ddq);
+                    let h = 1e-4;
+                    for i in 0..7 {
+                        let p = traj.point(i, tau);
+                        let near = STEPS.map(|m| traj.point(i, tau + m * h));
+                        let close = |a: f64, b: f64, scale: f64| {
+                            (a - b).abs() <= 1e-6 * (a.abs() + b.abs()) + 1e-9 * scale
+                        };
+                        let scale = traj.alpha1[i] * (1.0 + traj.du[i].abs());
+                        let pairs = [
+                            (p.d[0], dq[i] * tf),
+                            (p.d[1], ddq[i] * tf * tf),
+                            (p.d[2], central(near.map(|p| p.d[1]), h)),
+                            (p.d[3], central(near.map(|p| p.d[2]), h)),
+                        ];
+                        for (order, (jet, other)) in pairs.into_iter().enumerate() {
+                            assert!(
+                                close(jet, other, scale),
+                                "K {k}, paper {paper}, τ {tau}, joint {i}, order {}: {jet} vs {other}",
+                                order + 1
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn peak_times_are_roots_of_the_next_derivative() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(15);
+        for robot in &robots() {
+            let n = robot.dof();
+            let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            for paper in [false, true] {
+                for k in 0..=4 {
+                    for (sweep, shape) in [(2.0, 0.8), (6.0, 4.0)] {
+                        let case = Case::random_scaled(robot, &mut rng, paper, k, sweep, shape);
+                        let traj = case.build(robot);
+                        let tf = traj.tf;
+                        let (pv, pa) = traj.rate_peaks();
+                        for i in 0..n {
+                            for (r, peak) in [(0, pv[i]), (1, pa[i])] {
+                                let what = format!("paper {paper}, K {k}, joint {i}, r {r}");
+                                assert!(peak.t > 0.0 && peak.t < tf, "{what}: t {}", peak.t);
+                                let tau = peak.t / tf;
+                                // The root to machine precision: a Newton step from it is tiny,
+                                // and f changes sign across it.
+                                let p = traj.point(i, tau);
+                                assert!(
+                                    (p.f(r) / p.df(r)).abs() <= 1e-12,
+                                    "{what}: f {} f' {}",
+                                    p.f(r),
+                                    p.df(r)
+                                );
+                                let (lo, hi) =
+                                    (traj.point(i, tau - 1e-7), traj.point(i, tau + 1e-7));
+                                assert!(lo.f(r) * hi.f(r) < 0.0, "{what}: no sign change");
+                                // The value and sign are those of `evaluate` there.
+                                traj.evaluate(peak.t, &mut q, &mut dq, &mut ddq);
+                                let x = [dq[i], ddq[i]][r];
+                                assert!(
+                                    (x.abs() - peak.value).abs() <= 1e-12 * peak.value,
+                                    "{what}"
+                                );
+                                assert_eq!(x.signum(), peak.sign, "{what}");
+                                if r == 0 {
+                                    assert!(
+                                        ddq[i].abs() <= 1e-9 * pa[i].value,
+                                        "{what}: θ̈ {}",
+                                        ddq[i]
+                                    );
+                                } else {
+                                    for dt in [1e-5 * tf, 1e-3 * tf] {
+                                        for t in [peak.t - dt, peak.t + dt] {
+                                            traj.evaluate(t, &mut q, &mut dq, &mut ddq);
+                                            assert!(
+                                                ddq[i].abs() <= peak.value,
+                                                "{what}: not a maximum"
+                                            );
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Wild trajectories (K up to 64, sweeps of u up to ~12 rad, θ0, θf near the limits): no
+    /// sample of 20k exceeds a peak, so no root is missed. Takes a while in a debug build:
+    /// `cargo test --release --lib peaks_hold_on_wild_trajectories -- --ignored`.
+    #[test]
+    #[ignore]
+    fn peaks_hold_on_wild_trajectories() {
+        let robot = Robot::default_robot();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(20);
+        let (lo, hi) = (robot.lower_limits(), robot.upper_limits());
+        for case in 0..3000 {
+            let k = [0, 1, 2, 3, 4, 5, 6, 8, 12, 16, 32, 64][case % 12];
+            let paper = case % 2 == 0;
+            let tf = rng.random_range(5.0..40.0);
+            let sweep = rng.random_range(0.01..12.0);
+            let shape = rng.random_range(0.0..5.0) / (1.0 + k as f64 / 8.0);
+            let mut near_limits = || -> Vec<f64> {
+                (0..7)
+                    .map(|i| lo[i] + (hi[i] - lo[i]) * rng.random_range(0.001..0.999))
+                    .collect()
+            };
+            let (theta0, thetaf) = (near_limits(), near_limits());
+            let c: Vec<f64> = (0..7 * k)
+                .map(|_| rng.random_range(-shape..shape))
+                .collect();
+            let traj = if paper {
+                let beta: Vec<f64> = (0..7)
+                    .map(|_| rng.random_range(-sweep..sweep) / sweep_per_beta(tf))
+                    .collect();
+                Trajectory::paper_shaped(&robot, &theta0, &beta, &c, k, tf)
+            } else {
+                Trajectory::joint(&robot, &theta0, &thetaf, &c, k, tf)
+            }
+            .unwrap();
+            let (pv, pa) = traj.rate_peaks();
+            let (dv, da) = traj.peak_rates(20_000);
+            for i in 0..7 {
+                for (peak, dense) in [(pv[i], dv[i]), (pa[i], da[i])] {
+                    assert!(
+                        dense <= peak.value * (1.0 + 1e-12),
+                        "case {case}, K {k}, paper {paper}, joint {i}: sample {dense} above peak {}",
+                        peak.value
+                    );
+                }
+            }
+        }
     }
 }
