@@ -673,6 +673,25 @@ impl Trajectory {
         }
         (v, a)
     }
+
+    /// The shortest duration at which this path (the same u_i(τ)) keeps the limits:
+    /// max_i max(max|θ'_i(τ)| / vmax_i, sqrt(max|θ''_i(τ)| / amax_i)), τ-derivatives, since
+    /// retimed to T its peaks are max|θ'_i| / T and max|θ''_i| / T². Infinite limits
+    /// contribute 0. In the paper family the same path at T has β_i (t_f / T)⁵.
+    pub fn tf_min(&self, vmax: &[f64], amax: &[f64]) -> f64 {
+        let n = self.dof();
+        assert_eq!(vmax.len(), n, "vmax needs one limit per joint");
+        assert_eq!(amax.len(), n, "amax needs one limit per joint");
+        let mut tf = 0.0f64;
+        for i in 0..n {
+            if vmax[i] == f64::INFINITY && amax[i] == f64::INFINITY {
+                continue;
+            }
+            let [pv, pa] = self.joint_peaks(i);
+            tf = tf.max(pv.value / vmax[i]).max((pa.value / amax[i]).sqrt());
+        }
+        tf
+    }
 }
 
 #[cfg(test)]
@@ -761,6 +780,17 @@ mod tests {
                 Trajectory::joint(robot, &self.theta0, &self.p, &self.c, self.k, self.tf)
             }
             .unwrap()
+        }
+
+        /// The same path u(τ) over `tf`.
+        fn retimed(&self, tf: f64) -> Case {
+            let mut c = self.clone();
+            if self.paper {
+                let scale = (self.tf / tf).powi(5);
+                c.p.iter_mut().for_each(|b| *b *= scale);
+            }
+            c.tf = tf;
+            c
         }
     }
 
@@ -865,6 +895,8 @@ mod tests {
             assert_eq!(a[i], Peak::at(0.0, 0.0));
         }
         assert!(v[2].value > 0.0 && a[2].value > 0.0);
+        let none = [f64::INFINITY; 7];
+        assert_eq!(traj.tf_min(&none, &none), 0.0);
     }
 
     #[test]
@@ -964,6 +996,52 @@ mod tests {
                                 }
                             }
                         }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tf_min_puts_the_binding_peak_at_its_limit() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(16);
+        for robot in &robots() {
+            let n = robot.dof();
+            for paper in [false, true] {
+                for k in 0..=3 {
+                    let case = Case::random(robot, &mut rng, paper, k);
+                    let traj = case.build(robot);
+                    let limits: Vec<(Vec<f64>, Vec<f64>)> = vec![
+                        (robot.max_velocity(), robot.max_acceleration()),
+                        (
+                            (0..n).map(|_| rng.random_range(0.05..1.0)).collect(),
+                            (0..n).map(|_| rng.random_range(0.01..0.5)).collect(),
+                        ),
+                        (vec![f64::INFINITY; n], robot.max_acceleration()),
+                        (
+                            robot.max_velocity(),
+                            (0..n)
+                                .map(|i| if i % 2 == 0 { f64::INFINITY } else { 0.05 })
+                                .collect(),
+                        ),
+                    ];
+                    for (vmax, amax) in &limits {
+                        let what = format!("paper {paper}, K {k}, limits {vmax:?} {amax:?}");
+                        let tmin = traj.tf_min(vmax, amax);
+                        assert!(tmin > 0.0 && tmin.is_finite(), "{what}: {tmin}");
+                        let (pv, pa) = case.retimed(tmin).build(robot).rate_peaks();
+                        let ratios: Vec<f64> = (0..n)
+                            .flat_map(|i| [pv[i].value / vmax[i], pa[i].value / amax[i]])
+                            .collect();
+                        let worst = ratios.iter().cloned().fold(0.0, f64::max);
+                        assert!((worst - 1.0).abs() <= 1e-9, "{what}: binding ratio {worst}");
+                        assert!(
+                            ratios.iter().all(|&r| r <= 1.0 + 1e-9),
+                            "{what}: {ratios:?}"
+                        );
+                        // Shorter breaks a limit, longer keeps them all with room.
+                        let (sv, sa) = case.retimed(tmin * 0.999).build(robot).rate_peaks();
+                        assert!((0..n).any(|i| sv[i].value > vmax[i] || sa[i].value > amax[i]));
                     }
                 }
             }
