@@ -692,6 +692,69 @@ impl Trajectory {
         }
         tf
     }
+
+    /// ∂Δ_i/∂p_i: t_f⁵/6 for β_i (paper family); for θf_i (joint family) du_if/dθf_i =
+    /// 1/(α_i1 cos u_if), cos u_if = sqrt(1 − ((θf_i − α_i2)/α_i1)²), finite strictly inside
+    /// the limits.
+    fn sweep_per_parameter(&self, i: usize) -> f64 {
+        match &self.family {
+            Family::Paper { .. } => sweep_per_beta(self.tf),
+            Family::Joint { thetaf } => {
+                let x = ((thetaf[i] - self.alpha2[i]) / self.alpha1[i]).clamp(-1.0, 1.0);
+                1.0 / (self.alpha1[i] * ((1.0 - x) * (1.0 + x)).sqrt())
+            }
+        }
+    }
+
+    /// out has length 1 + K: (∂θ_i, ∂θ̇_i, ∂θ̈_i) / ∂(p_i, c_i1..c_iK) at time t, with p_i = β_i
+    /// (paper family) or θf_i (joint family). Nothing else depends on joint i's parameters.
+    /// The rate parts are zero outside [0, t_f]; the angle part is that of the angle held
+    /// there: zero before 0, and after t_f that of θ_i(t_f) (1 for θf_i, α_i1 cos u_if t_f⁵/6
+    /// for β_i, 0 for c).
+    ///
+    /// With φ = ∂u_i/∂q for a parameter q (s(τ) ∂Δ_i/∂p_i for p_i, b_k(τ) for c_ik) and
+    /// τ-derivatives:
+    /// ∂θ = α1 cos u φ, ∂θ' = α1 (cos u φ' − sin u u' φ),
+    /// ∂θ'' = α1 (cos u (φ'' − u'² φ) − sin u (u'' φ + 2 u' φ')).
+    pub fn joint_sensitivity(&self, i: usize, t: f64, out: &mut [(f64, f64, f64)]) {
+        let k = self.k;
+        assert!(i < self.dof(), "joint {i} of {}", self.dof());
+        assert_eq!(out.len(), 1 + k, "out needs 1 + K entries");
+        let inside = (0.0..=self.tf).contains(&t);
+        let tau = (t / self.tf).clamp(0.0, 1.0);
+        let [s, ds, dds, ..] = blend(tau);
+        let (head, shape) = out.split_at_mut(1);
+        if k > 0 {
+            shapes(tau, shape);
+        }
+        let du = self.du[i];
+        let (mut u, mut u1, mut u2) = (self.u0[i] + du * s, du * ds, du * dds);
+        for (c, (b, db, ddb)) in self.coeffs[i * k..(i + 1) * k].iter().zip(shape.iter()) {
+            u += c * b;
+            u1 += c * db;
+            u2 += c * ddb;
+        }
+        let (su, cu) = u.sin_cos();
+        let a1 = self.alpha1[i];
+        let (r1, r2) = if inside {
+            let inv = 1.0 / self.tf;
+            (a1 * inv, a1 * inv * inv)
+        } else {
+            (0.0, 0.0)
+        };
+        let chain = |(p, p1, p2): (f64, f64, f64)| {
+            (
+                a1 * cu * p,
+                r1 * (cu * p1 - su * u1 * p),
+                r2 * (cu * (p2 - u1 * u1 * p) - su * (u2 * p + 2.0 * u1 * p1)),
+            )
+        };
+        let sigma = self.sweep_per_parameter(i);
+        head[0] = chain((sigma * s, sigma * ds, sigma * dds));
+        for o in shape.iter_mut() {
+            *o = chain(*o);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -790,6 +853,17 @@ mod tests {
                 c.p.iter_mut().for_each(|b| *b *= scale);
             }
             c.tf = tf;
+            c
+        }
+
+        /// Parameter j of joint i ([p_i, c_i1..c_iK]) moved by `h`.
+        fn moved(&self, i: usize, j: usize, h: f64) -> Case {
+            let mut c = self.clone();
+            if j == 0 {
+                c.p[i] += h;
+            } else {
+                c.c[i * self.k + j - 1] += h;
+            }
             c
         }
     }
@@ -1042,6 +1116,78 @@ mod tests {
                         // Shorter breaks a limit, longer keeps them all with room.
                         let (sv, sa) = case.retimed(tmin * 0.999).build(robot).rate_peaks();
                         assert!((0..n).any(|i| sv[i].value > vmax[i] || sa[i].value > amax[i]));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Checks an analytic derivative against a central difference of values of size `f` with
+    /// step `h`: relative 1e-6 above a floor of the difference's own rounding, 100 ε |f| / h,
+    /// and 1e-12 of the derivative's natural size `size`.
+    fn assert_close(an: f64, fd: f64, f: f64, h: f64, size: f64, what: &str) {
+        let floor = 100.0 * f64::EPSILON * f.abs() / h + 1e-12 * size;
+        assert!(
+            (an - fd).abs() <= 1e-6 * an.abs() + floor,
+            "{what}: analytic {an:e}, central difference {fd:e}"
+        );
+    }
+
+    #[test]
+    fn joint_sensitivity_matches_central_differences() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(17);
+        let robot = Robot::default_robot();
+        let n = robot.dof();
+        let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let taus = [
+            -0.1, 0.0, 1e-4, 1e-3, 0.013, 0.3, 0.5, 0.71, 0.999, 0.9999, 1.0, 1.2,
+        ];
+        for paper in [false, true] {
+            for k in [0, 1, 3, 6] {
+                let case = Case::random(&robot, &mut rng, paper, k);
+                let traj = case.build(&robot);
+                let tf = traj.tf;
+                let mut out = vec![(0.0, 0.0, 0.0); 1 + k];
+                for i in 0..n {
+                    for j in 0..=k {
+                        // Steps that move u_i by about 1e-3.
+                        let per_q = if j == 0 {
+                            traj.sweep_per_parameter(i)
+                        } else {
+                            1.0
+                        };
+                        let h = 1e-3 / per_q;
+                        let moved = STEPS.map(|m| case.moved(i, j, m * h).build(&robot));
+                        for tau in taus {
+                            let t = tau * tf;
+                            let what =
+                                format!("paper {paper}, K {k}, joint {i}, param {j}, τ {tau}");
+                            traj.joint_sensitivity(i, t, &mut out);
+                            traj.evaluate(t, &mut q, &mut dq, &mut ddq);
+                            let (q0, dq0, ddq0) = (q.clone(), dq.clone(), ddq.clone());
+                            let values = moved.each_ref().map(|m| {
+                                m.evaluate(t, &mut q, &mut dq, &mut ddq);
+                                // Nothing else moves with joint i's parameters.
+                                for o in (0..n).filter(|&o| o != i) {
+                                    assert_eq!(
+                                        (q[o], dq[o], ddq[o]),
+                                        (q0[o], dq0[o], ddq0[o]),
+                                        "{what}"
+                                    );
+                                }
+                                [q[i], dq[i], ddq[i]]
+                            });
+                            let size = traj.alpha1[i] * per_q;
+                            let parts = [
+                                ("θ", out[j].0, q0[i], size),
+                                ("θ̇", out[j].1, dq0[i], size / tf),
+                                ("θ̈", out[j].2, ddq0[i], size / (tf * tf)),
+                            ];
+                            for (r, (name, an, f, size)) in parts.into_iter().enumerate() {
+                                let fd = central(values.map(|v| v[r]), h);
+                                assert_close(an, fd, f, h, size, &format!("{what} {name}"));
+                            }
+                        }
                     }
                 }
             }
