@@ -3,7 +3,13 @@
 //! Every family writes θ_i(t) = α_i1 sin(u_i(t)) + α_i2 with α_i1 = (θmax − θmin)/2 and
 //! α_i2 = (θmax + θmin)/2 (eq 19), so the joint limits (eq 17) hold by construction, and
 //! u_i(τ), τ = t/t_f, is a polynomial with u̇ = ü = 0 at both ends (eq 16).
+//!
+//! Besides θ, θ̇, θ̈ a trajectory gives the exact peaks of |θ̇_i| and |θ̈_i|
+//! ([`Trajectory::rate_peaks`]), the shortest duration of its path within rate limits
+//! ([`Trajectory::tf_min`]), and the derivatives of θ_i, θ̇_i, θ̈_i and of the peaks with respect
+//! to joint i's parameters ([`Trajectory::joint_sensitivity`], [`Trajectory::peak_gradient`]).
 use crate::error::{Error, Result};
+use crate::problem::MAX_SHAPE_TERMS;
 use crate::robot::Robot;
 
 /// The quintic blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its derivatives of order 1 to 4.
@@ -755,6 +761,26 @@ impl Trajectory {
             *o = chain(*o);
         }
     }
+
+    /// ∂(peak.value)/∂(p_i, c_i1..c_iK) into `out` (length 1 + K) for a peak of joint i from
+    /// [`Self::rate_peaks`] (`acceleration`: of |θ̈_i|, else of |θ̇_i|). By the envelope theorem
+    /// it is sign · ∂θ̇_i(t*)/∂q (∂θ̈_i for acceleration): at an interior peak the time
+    /// derivative vanishes, and at the ends both rates and their sensitivities are zero.
+    pub fn peak_gradient(&self, i: usize, peak: &Peak, acceleration: bool, out: &mut [f64]) {
+        assert_eq!(out.len(), 1 + self.k, "out needs 1 + K entries");
+        let mut stack = [(0.0, 0.0, 0.0); MAX_SHAPE_TERMS + 1];
+        let mut heap = Vec::new();
+        let sens: &mut [(f64, f64, f64)] = if self.k < stack.len() {
+            &mut stack[..=self.k]
+        } else {
+            heap.resize(self.k + 1, (0.0, 0.0, 0.0));
+            &mut heap[..]
+        };
+        self.joint_sensitivity(i, peak.t, sens);
+        for (o, (_, dv, da)) in out.iter_mut().zip(sens.iter()) {
+            *o = peak.sign * if acceleration { *da } else { *dv };
+        }
+    }
 }
 
 #[cfg(test)]
@@ -1186,6 +1212,52 @@ mod tests {
                             for (r, (name, an, f, size)) in parts.into_iter().enumerate() {
                                 let fd = central(values.map(|v| v[r]), h);
                                 assert_close(an, fd, f, h, size, &format!("{what} {name}"));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn peak_gradient_matches_central_differences() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(18);
+        for robot in robots().iter().take(2) {
+            let n = robot.dof();
+            for paper in [false, true] {
+                for k in [0, 2, 4] {
+                    let case = Case::random(robot, &mut rng, paper, k);
+                    let traj = case.build(robot);
+                    let tf = traj.tf;
+                    let (pv, pa) = traj.rate_peaks();
+                    let mut grad = vec![0.0; 1 + k];
+                    for i in 0..n {
+                        for j in 0..=k {
+                            let per_q = if j == 0 {
+                                traj.sweep_per_parameter(i)
+                            } else {
+                                1.0
+                            };
+                            let h = 1e-3 / per_q;
+                            let moved =
+                                STEPS.map(|m| case.moved(i, j, m * h).build(robot).rate_peaks());
+                            for (acceleration, peak) in [(false, pv[i]), (true, pa[i])] {
+                                let what = format!(
+                                    "paper {paper}, K {k}, joint {i}, acceleration {acceleration}, param {j}"
+                                );
+                                traj.peak_gradient(i, &peak, acceleration, &mut grad);
+                                let peaks =
+                                    moved
+                                        .each_ref()
+                                        .map(|(v, a)| if acceleration { a[i] } else { v[i] });
+                                // The same local maximum throughout (no switch between two).
+                                assert!(
+                                    peaks.iter().all(|p| (p.t - peak.t).abs() < 1e-2 * tf),
+                                    "{what}: switched"
+                                );
+                                let fd = central(peaks.map(|p| p.value), h);
+                                assert_close(grad[j], fd, peak.value, h, peak.value * per_q, &what);
                             }
                         }
                     }
