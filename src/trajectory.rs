@@ -1312,4 +1312,52 @@ mod tests {
             }
         }
     }
+
+    /// Time per call of `rate_peaks`, `tf_min`, `joint_sensitivity` and `evaluate`, 7 joints:
+    /// `cargo test --release --lib rate_peaks_timing -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn rate_peaks_timing() {
+        use std::hint::black_box;
+        use std::time::Instant;
+        let robot = Robot::default_robot();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(19);
+        let (mut q, mut dq, mut ddq) = ([0.0; 7], [0.0; 7], [0.0; 7]);
+        let (vmax, amax) = (robot.max_velocity(), robot.max_acceleration());
+        for (paper, k) in [(false, 1), (false, 4), (true, 0), (true, 2), (false, 16)] {
+            let traj = Case::random(&robot, &mut rng, paper, k).build(&robot);
+            // The best of five rounds, in ns per call.
+            let time = |reps: usize, f: &mut dyn FnMut(usize)| {
+                (0..5)
+                    .map(|_| {
+                        let start = Instant::now();
+                        for r in 0..reps {
+                            f(r);
+                        }
+                        start.elapsed().as_secs_f64() / reps as f64 * 1e9
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let eval = time(200_000, &mut |r| {
+                traj.evaluate(black_box(r as f64 * 1e-4), &mut q, &mut dq, &mut ddq);
+                black_box(&ddq);
+            });
+            let peaks = time(5_000, &mut |_| {
+                black_box(black_box(&traj).rate_peaks());
+            });
+            let tmin = time(5_000, &mut |_| {
+                black_box(black_box(&traj).tf_min(&vmax, &amax));
+            });
+            let mut out = vec![(0.0, 0.0, 0.0); 1 + k];
+            let sens = time(200_000, &mut |r| {
+                traj.joint_sensitivity(r % 7, black_box(r as f64 * 1e-4), &mut out);
+                black_box(&out);
+            });
+            println!(
+                "paper {paper}, K {k:2}: evaluate {eval:7.1} ns, rate_peaks {peaks:9.1} ns \
+                 ({:.0} evaluates), tf_min {tmin:9.1} ns, joint_sensitivity {sens:6.1} ns",
+                peaks / eval
+            );
+        }
+    }
 }
