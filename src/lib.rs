@@ -9,6 +9,7 @@ pub mod error;
 pub mod functions;
 pub mod kinematics;
 pub mod momentum;
+pub mod nlp;
 pub mod problem;
 pub mod quat;
 pub mod robot;
