@@ -249,6 +249,16 @@ struct Step {
     lam_i: Vec<f64>,
     /// L1 violation of the linearised constraints at d.
     lin_viol: f64,
+    /// The active set when the step solves the QP exactly on it.
+    active: Option<ActiveSet>,
+}
+
+/// The inequality rows, upper and lower step bounds held as equalities in an exact QP solve.
+#[derive(Clone, Debug, Default)]
+struct ActiveSet {
+    ineq: Vec<usize>,
+    upper: Vec<usize>,
+    lower: Vec<usize>,
 }
 
 impl Qp<'_> {
@@ -275,14 +285,21 @@ impl Qp<'_> {
         se + si
     }
 
-    /// Solves the elastic QP with penalty rho; None when the solver fails.
-    fn solve(&self, rho: f64) -> Option<Step> {
+    /// Solves the elastic QP with penalty rho; None when the solver fails. With `warm`, first
+    /// tries an exact solve on that active set (corrected a few times), which near a solution
+    /// usually holds and spares the interior-point solve.
+    fn solve(&self, rho: f64, warm: Option<&ActiveSet>) -> Option<Step> {
         let n = self.n();
         let me = self.ce.len();
         let mi = self.ci.len();
         let finite_b = all_finite(self.b.as_slice()) && all_finite(self.g.as_slice());
         if !finite_b || !rho.is_finite() {
             return None;
+        }
+        if let Some(set) = warm {
+            if let Some(step) = self.polish(rho, set.clone(), 10) {
+                return Some(step);
+            }
         }
         let up: Vec<usize> = (0..n).filter(|&j| self.dhi[j].is_finite()).collect();
         let dn: Vec<usize> = (0..n).filter(|&j| self.dlo[j].is_finite()).collect();
@@ -426,10 +443,12 @@ impl Qp<'_> {
         let active = |k: usize| sol.s[k] < sol.z[k];
         let elastic_zero = (r_el..m).all(active);
         if elastic_zero {
-            let act_i: Vec<usize> = (0..mi).filter(|&i| active(r_ineq + i)).collect();
-            let act_up: Vec<usize> = up.iter().copied().filter(|&j| active(up_row[j])).collect();
-            let act_dn: Vec<usize> = dn.iter().copied().filter(|&j| active(dn_row[j])).collect();
-            if let Some(step) = self.polish(rho, act_i, act_up, act_dn) {
+            let set = ActiveSet {
+                ineq: (0..mi).filter(|&i| active(r_ineq + i)).collect(),
+                upper: up.iter().copied().filter(|&j| active(up_row[j])).collect(),
+                lower: dn.iter().copied().filter(|&j| active(dn_row[j])).collect(),
+            };
+            if let Some(step) = self.polish(rho, set, 10) {
                 return Some(step);
             }
         }
@@ -442,6 +461,7 @@ impl Qp<'_> {
             lam_e,
             lam_i,
             lin_viol,
+            active: None,
         })
     }
 
@@ -456,6 +476,7 @@ impl Qp<'_> {
             lam_e: Vec::new(),
             lam_i: Vec::new(),
             lin_viol: 0.0,
+            active: Some(ActiveSet::default()),
         })
     }
 
@@ -464,17 +485,16 @@ impl Qp<'_> {
     /// Accepts the result only when it satisfies the QP's optimality conditions (so it is
     /// the QP's solution, which the interior-point step approximates, poorly in directions
     /// of little curvature).
-    fn polish(
-        &self,
-        rho: f64,
-        mut act_i: Vec<usize>,
-        mut act_up: Vec<usize>,
-        mut act_dn: Vec<usize>,
-    ) -> Option<Step> {
+    fn polish(&self, rho: f64, set: ActiveSet, rounds: usize) -> Option<Step> {
         let n = self.n();
         let me = self.ce.len();
         let mi = self.ci.len();
-        for _round in 0..10 {
+        let ActiveSet {
+            ineq: mut act_i,
+            upper: mut act_up,
+            lower: mut act_dn,
+        } = set;
+        for _round in 0..rounds {
             let k = me + act_i.len() + act_up.len() + act_dn.len();
             // Rows c·d = e with multipliers η (stationarity B d + g − Cᵀη = 0).
             let mut kkt = DMatrix::<f64>::zeros(n + k, n + k);
@@ -590,6 +610,11 @@ impl Qp<'_> {
                 lam_e,
                 lam_i,
                 lin_viol,
+                active: Some(ActiveSet {
+                    ineq: act_i,
+                    upper: act_up,
+                    lower: act_dn,
+                }),
             });
         }
         None
@@ -668,6 +693,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
     const NU_MAX: f64 = 1e12;
     let mut mu_fac: f64 = 1e-6;
     let mut s_mat = DMatrix::<f64>::zeros(n, n);
+    let mut warm: Option<ActiveSet> = None;
     let mut use_gn = true;
     let mut lam_e = vec![0.0; me];
     let mut lam_i = vec![0.0; mi];
@@ -716,7 +742,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
             dhi: &dhi,
         };
         // QP with penalty steering.
-        let Some(mut step) = qp.solve(nu) else {
+        let Some(mut step) = qp.solve(nu, warm.as_ref()) else {
             if mu_fac < 1e6 {
                 mu_fac = (mu_fac * 100.0).max(1e-4);
                 continue;
@@ -727,7 +753,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         let mut best_lin = step.lin_viol;
         if step.lin_viol > viol_tol && nu < NU_MAX {
             let big = (nu * 1e4).min(NU_MAX);
-            if let Some(sb) = qp.solve(big) {
+            if let Some(sb) = qp.solve(big, None) {
                 best_lin = sb.lin_viol.min(step.lin_viol);
                 let want = cur.viol1 - 0.1 * (cur.viol1 - best_lin);
                 let consistent = best_lin <= viol_tol;
@@ -741,7 +767,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
                         break;
                     }
                     nu = (nu * 10.0).min(big);
-                    match qp.solve(nu) {
+                    match qp.solve(nu, None) {
                         Some(s) => step = s,
                         None => {
                             step = sb;
@@ -842,7 +868,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
                         ci: &ci2,
                         ..qp
                     };
-                    if let Some(s2) = qp2.solve(nu) {
+                    if let Some(s2) = qp2.solve(nu, step.active.as_ref()) {
                         if evals < opts.max_eval {
                             let xs = trial_point(&cur.x, &s2.d, 1.0, &lo, &hi);
                             evals += 1;
@@ -903,6 +929,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         } else {
             (mu_fac * (1.0 / accepted_alpha).clamp(2.0, 100.0)).min(1e6)
         };
+        warm.clone_from(&step.active);
         if opts.hessian != Hessian::GaussNewton {
             update_structured(&mut s_mat, &cur, &next, &step.lam_e, &step.lam_i);
             // A step that halved the merit function is the zero-residual regime, where the
