@@ -1719,4 +1719,174 @@ mod tests {
             }
         }
     }
+
+    /// `Nlp` through the `slsqp` crate (NLopt's SLSQP): f = ½‖r‖² with gradient J_rᵀr,
+    /// each equality as the pair c_e ≤ 0, −c_e ≤ 0, each inequality as −c_i ≤ 0, every
+    /// callback served from a cache of the last point. Counts distinct points evaluated and
+    /// gradient requests of the objective (one per SLSQP iteration).
+    struct SlsqpRun {
+        x: Vec<f64>,
+        status: String,
+        evals: usize,
+        iters: usize,
+    }
+
+    fn run_slsqp(nlp: &dyn Nlp, x0: &[f64], tols: slsqp::StopTols, max_eval: usize) -> SlsqpRun {
+        type Cached = Option<(Vec<f64>, Option<Eval>)>;
+        let cache: RefCell<Cached> = RefCell::new(None);
+        let evals = Cell::new(0usize);
+        let iters = Cell::new(0usize);
+        let at = |x: &[f64]| -> Option<Eval> {
+            if let Some((cx, e)) = cache.borrow().as_ref() {
+                if cx.as_slice() == x {
+                    return e.clone();
+                }
+            }
+            evals.set(evals.get() + 1);
+            let e = nlp.eval(x).ok();
+            *cache.borrow_mut() = Some((x.to_vec(), e.clone()));
+            e
+        };
+        let e0 = nlp.eval(x0).expect("start evaluates");
+        let (me, mi) = (e0.ce.len(), e0.ci.len());
+        let objective = |x: &[f64], grad: Option<&mut [f64]>, _: &mut ()| -> f64 {
+            let Some(e) = at(x) else { return f64::INFINITY };
+            if let Some(g) = grad {
+                iters.set(iters.get() + 1);
+                let gv = e.jr.tr_mul(&DVector::from_column_slice(&e.r));
+                g.copy_from_slice(gv.as_slice());
+            }
+            0.5 * e.r.iter().map(|v| v * v).sum::<f64>()
+        };
+        // Constraint k: (kind, index) with kind 0: c_e ≤ 0, 1: −c_e ≤ 0, 2: −c_i ≤ 0.
+        let make = |kind: u8, i: usize| {
+            let at = &at;
+            move |x: &[f64], grad: Option<&mut [f64]>, _: &mut ()| -> f64 {
+                let Some(e) = at(x) else { return f64::INFINITY };
+                let (v, row, sign) = match kind {
+                    0 => (e.ce[i], e.je.row(i).into_owned(), 1.0),
+                    1 => (e.ce[i], e.je.row(i).into_owned(), -1.0),
+                    _ => (e.ci[i], e.ji.row(i).into_owned(), -1.0),
+                };
+                if let Some(g) = grad {
+                    for (gj, rj) in g.iter_mut().zip(row.iter()) {
+                        *gj = sign * rj;
+                    }
+                }
+                sign * v
+            }
+        };
+        let mut closures = Vec::new();
+        for i in 0..me {
+            closures.push(make(0, i));
+            closures.push(make(1, i));
+        }
+        for i in 0..mi {
+            closures.push(make(2, i));
+        }
+        let cons: Vec<&dyn slsqp::Func<()>> =
+            closures.iter().map(|c| c as &dyn slsqp::Func<()>).collect();
+        let (lo, hi) = nlp.bounds();
+        let bounds: Vec<(f64, f64)> = lo.into_iter().zip(hi).collect();
+        let x0: Vec<f64> = x0
+            .iter()
+            .zip(&bounds)
+            .map(|(v, b)| v.clamp(b.0, b.1))
+            .collect();
+        let (status, x) =
+            match slsqp::minimize(objective, &x0, &bounds, &cons, (), max_eval, Some(tols)) {
+                Ok((st, x, _)) => (format!("{st:?}"), x),
+                Err((st, x, _)) => (format!("{st:?}"), x),
+            };
+        SlsqpRun {
+            x,
+            status,
+            evals: evals.get(),
+            iters: iters.get(),
+        }
+    }
+
+    /// The same problems through this module's solver and through `slsqp`, with the
+    /// accuracy of each answer:
+    /// `cargo test --release --lib nlp::tests::compare_with_slsqp -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn compare_with_slsqp() {
+        let mut problems = survey_problems();
+        let errors = Fun {
+            lo: vec![-5.0; 2],
+            hi: vec![10.0; 2],
+            f: |x: &[f64]| {
+                if x[1] <= 0.0 {
+                    return Err("x2 ≤ 0".into());
+                }
+                Ok(ev(
+                    2,
+                    vec![
+                        (x[0] - 2.0, vec![1.0, 0.0]),
+                        (2.5 * (x[1] - x[0] * x[0]), vec![-5.0 * x[0], 2.5]),
+                        (0.1 * (x[1] / 4.0).ln(), vec![0.0, 0.1 / x[1]]),
+                    ],
+                    vec![],
+                    vec![],
+                ))
+            },
+        };
+        problems.push(("eval_error_region", Box::new(errors), vec![-1.0, 5.0]));
+        let report = |nlp: &dyn Nlp, x: &[f64]| -> (f64, f64, f64) {
+            match nlp.eval(x) {
+                Ok(e) => (
+                    0.5 * e.r.iter().map(|v| v * v).sum::<f64>(),
+                    max_abs(&e.ce),
+                    e.ci.iter().fold(0.0_f64, |m, c| m.max(-c)),
+                ),
+                Err(_) => (f64::NAN, f64::NAN, f64::NAN),
+            }
+        };
+        println!(
+            "problem | solver | status | iterations | evaluations | f | max|c_e| | max(0,-c_i) \
+             | |x - x_sqp|inf | ms"
+        );
+        for (name, p, x0) in &problems {
+            let t = std::time::Instant::now();
+            let s = solve(p.as_ref(), x0, &opts());
+            let ms = t.elapsed().as_secs_f64() * 1e3;
+            println!(
+                "{name} | sqp | {:?} | {} | {} | {:.10e} | {:.1e} | {:.1e} | 0 | {ms:.2}",
+                s.status, s.iterations, s.evaluations, s.f, s.eq_violation, s.ineq_violation
+            );
+            for (label, tols) in [
+                (
+                    "slsqp tight",
+                    slsqp::StopTols {
+                        ftol_rel: 1e-14,
+                        xtol_rel: 1e-12,
+                        ..Default::default()
+                    },
+                ),
+                (
+                    "slsqp abs",
+                    slsqp::StopTols {
+                        ftol_rel: 1e-14,
+                        ftol_abs: 1e-22,
+                        xtol_rel: 1e-12,
+                        ..Default::default()
+                    },
+                ),
+            ] {
+                let t = std::time::Instant::now();
+                let r = run_slsqp(p.as_ref(), x0, tols, 300);
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                let (f, eq, ineq) = report(p.as_ref(), &r.x);
+                println!(
+                    "{name} | {label} | {} | {} | {} | {f:.10e} | {eq:.1e} | {ineq:.1e} | {:.1e} \
+                     | {ms:.2}",
+                    r.status,
+                    r.iters,
+                    r.evals,
+                    dist(&r.x, &s.x)
+                );
+            }
+        }
+    }
 }
