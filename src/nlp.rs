@@ -1611,6 +1611,67 @@ mod tests {
     }
 
     #[test]
+    fn unconstrained_and_degenerate_sizes() {
+        // No constraints and an infinite box: plain Gauss–Newton on r = (x1 − 1, x2 + 2).
+        let p = Fun {
+            lo: vec![f64::NEG_INFINITY; 2],
+            hi: vec![f64::INFINITY; 2],
+            f: |x: &[f64]| {
+                Ok(ev(
+                    2,
+                    vec![(x[0] - 1.0, vec![1.0, 0.0]), (x[1] + 2.0, vec![0.0, 1.0])],
+                    vec![],
+                    vec![],
+                ))
+            },
+        };
+        let s = solve(&p, &[5.0, 5.0], &opts());
+        assert_eq!(s.status, Status::Converged, "{s:?}");
+        assert!(dist(&s.x, &[1.0, -2.0]) < 1e-10, "{:?}", s.x);
+        // No variables at all, and an Eval whose sizes change between points.
+        let p = Fun {
+            lo: vec![],
+            hi: vec![],
+            f: |_: &[f64]| Ok(ev(0, vec![], vec![], vec![])),
+        };
+        let s = solve(&p, &[], &opts());
+        assert_eq!(s.status, Status::Converged, "{s:?}");
+        let calls = Cell::new(0usize);
+        let p = Fun {
+            lo: vec![-1.0],
+            hi: vec![1.0],
+            f: |x: &[f64]| {
+                calls.set(calls.get() + 1);
+                let extra = if calls.get() > 1 {
+                    vec![(x[0], vec![1.0])]
+                } else {
+                    vec![]
+                };
+                let mut r = vec![(x[0] - 0.5, vec![1.0])];
+                r.extend(extra);
+                Ok(ev(1, r, vec![], vec![]))
+            },
+        };
+        let s = solve(&p, &[0.0], &opts());
+        assert_eq!(s.status, Status::EvalError, "{s:?}");
+        assert_eq!(s.x, vec![0.0]);
+    }
+
+    #[test]
+    fn every_hessian_reaches_the_same_optima() {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        for hessian in [Hessian::GaussNewton, Hessian::Structured, Hessian::Hybrid] {
+            let o = Options { hessian, ..opts() };
+            let s = solve(&hs071(), &[1.0, 5.0, 5.0, 1.0], &o);
+            assert_eq!(s.status, Status::Converged, "{hessian:?} {s:?}");
+            assert!(dist(&s.x, &HS071_X) < 1e-6, "{hessian:?} {:?}", s.x);
+            let s = solve(&sphere_plane(), &[1.0, 0.0, 0.0], &o);
+            assert_eq!(s.status, Status::Converged, "{hessian:?} {s:?}");
+            assert!(dist(&s.x, &[-h, 0.0, h]) < 1e-8, "{hessian:?} {:?}", s.x);
+        }
+    }
+
+    #[test]
     fn limits_are_honoured() {
         let p = Arm::new(None);
         let o = Options {
