@@ -1787,6 +1787,10 @@ mod tests {
     /// gradient requests of the objective (one per SLSQP iteration).
     struct SlsqpRun {
         x: Vec<f64>,
+        /// The last point SLSQP evaluated (it returns the best one by its own rule).
+        last: Vec<f64>,
+        /// (f, max|c_e|, max(0, −c_i)) of every point evaluated, in order.
+        history: Vec<(f64, f64, f64)>,
         status: String,
         evals: usize,
         iters: usize,
@@ -1797,6 +1801,7 @@ mod tests {
         let cache: RefCell<Cached> = RefCell::new(None);
         let evals = Cell::new(0usize);
         let iters = Cell::new(0usize);
+        let history = RefCell::new(Vec::new());
         let at = |x: &[f64]| -> Option<Eval> {
             if let Some((cx, e)) = cache.borrow().as_ref() {
                 if cx.as_slice() == x {
@@ -1805,6 +1810,15 @@ mod tests {
             }
             evals.set(evals.get() + 1);
             let e = nlp.eval(x).ok();
+            history
+                .borrow_mut()
+                .push(e.as_ref().map_or((f64::NAN, f64::NAN, f64::NAN), |e| {
+                    (
+                        0.5 * e.r.iter().map(|v| v * v).sum::<f64>(),
+                        max_abs(&e.ce),
+                        e.ci.iter().fold(0.0_f64, |m, c| m.max(-c)),
+                    )
+                }));
             *cache.borrow_mut() = Some((x.to_vec(), e.clone()));
             e
         };
@@ -1859,8 +1873,14 @@ mod tests {
                 Ok((st, x, _)) => (format!("{st:?}"), x),
                 Err((st, x, _)) => (format!("{st:?}"), x),
             };
+        let last = cache
+            .borrow()
+            .as_ref()
+            .map_or_else(|| x.clone(), |c| c.0.clone());
         SlsqpRun {
             x,
+            last,
+            history: history.take(),
             status,
             evals: evals.get(),
             iters: iters.get(),
@@ -1906,7 +1926,8 @@ mod tests {
         };
         println!(
             "problem | solver | status | iterations | evaluations | f | max|c_e| | max(0,-c_i) \
-             | |x - x_sqp|inf | ms"
+             | |x - x_sqp|inf | ms | last point: f, max|c_e|, max(0,-c_i) \\
+             | first evaluation as good as sqp's answer"
         );
         for (name, p, x0) in &problems {
             let t = std::time::Instant::now();
@@ -1939,9 +1960,17 @@ mod tests {
                 let r = run_slsqp(p.as_ref(), x0, tols, 300);
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 let (f, eq, ineq) = report(p.as_ref(), &r.x);
+                let (lf, leq, lineq) = report(p.as_ref(), &r.last);
+                // As good: feasible to 1e-9 / 1e-10 and f within 1e-9 (relative) or 1e-18.
+                let good = s.f * (1.0 + 1e-9) + 1e-18;
+                let first = r
+                    .history
+                    .iter()
+                    .position(|&(f, eq, ineq)| f <= good && eq <= 1e-9 && ineq <= 1e-10)
+                    .map_or("never".to_string(), |k| (k + 1).to_string());
                 println!(
                     "{name} | {label} | {} | {} | {} | {f:.10e} | {eq:.1e} | {ineq:.1e} | {:.1e} \
-                     | {ms:.2}",
+                     | {ms:.2} | {lf:.10e}, {leq:.1e}, {lineq:.1e} | {first}",
                     r.status,
                     r.iters,
                     r.evals,
