@@ -588,11 +588,13 @@ impl Qp<'_> {
                 }
                 continue;
             }
-            // An elastic solution would have been cheaper when a multiplier exceeds rho; a
-            // large residual means the KKT matrix was too ill-conditioned to trust.
+            // An elastic solution would have been cheaper when a constraint's multiplier
+            // exceeds rho (bounds have no slack); a large residual means the KKT matrix was
+            // too ill-conditioned to trust.
             let resid = (&kkt * &sol - &rhs).amax();
             let size = 1.0 + rhs.amax() + kkt.amax() * sol.amax();
-            if eta.amax() > rho || resid > 1e-10 * size {
+            let lam_max = eta.rows(0, me + act_i.len()).amax();
+            if lam_max > rho || resid > 1e-10 * size {
                 return None;
             }
             let mut d = d;
@@ -692,8 +694,11 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
     };
     const NU_MAX: f64 = 1e12;
     let mut mu_fac: f64 = 1e-6;
+    // Step bound |d_j| ≤ radius: infinite until a step has to be cut back.
+    let mut radius = f64::INFINITY;
     let mut s_mat = DMatrix::<f64>::zeros(n, n);
     let mut warm: Option<ActiveSet> = None;
+    let mut blind = 0usize;
     let mut use_gn = true;
     let mut lam_e = vec![0.0; me];
     let mut lam_i = vec![0.0; mi];
@@ -729,8 +734,8 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         for j in 0..n {
             b[(j, j)] += mu;
         }
-        let dlo: Vec<f64> = (0..n).map(|j| lo[j] - cur.x[j]).collect();
-        let dhi: Vec<f64> = (0..n).map(|j| hi[j] - cur.x[j]).collect();
+        let dlo: Vec<f64> = (0..n).map(|j| (lo[j] - cur.x[j]).max(-radius)).collect();
+        let dhi: Vec<f64> = (0..n).map(|j| (hi[j] - cur.x[j]).min(radius)).collect();
         let qp = Qp {
             b: &b,
             g: &g,
@@ -807,14 +812,43 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         let gd = g.dot(&step.d);
         let dd = gd - nu * (cur.viol1 - step.lin_viol);
         let small_step = step.d.amax() <= 1e-8 * (1.0 + max_abs(&cur.x));
-        if stuck && (small_step || -dd <= 1e-14 * phi0.abs().max(1.0)) {
+        let nothing_left = small_step || -dd <= 1e-14 * phi0.abs().max(1.0);
+        if stuck && nothing_left && radius.is_finite() {
+            // Judge on the whole box, not on the step bound.
+            radius = f64::INFINITY;
+            continue;
+        }
+        if stuck && nothing_left {
             break Status::Infeasible;
         }
         iters += 1;
 
         // Line search on the L1 merit function.
         let tiny = 4.0 * f64::EPSILON * phi0.abs();
-        if !dd.is_finite() || dd >= -tiny || step.d.amax() <= 1e-15 * (1.0 + max_abs(&cur.x)) {
+        let no_step =
+            !dd.is_finite() || dd >= -tiny || step.d.amax() <= 1e-15 * (1.0 + max_abs(&cur.x));
+        if no_step && radius.is_finite() {
+            radius = f64::INFINITY;
+            continue;
+        }
+        let below_noise =
+            dd.is_finite() && dd >= -tiny && step.d.amax() > 1e-15 * (1.0 + max_abs(&cur.x));
+        if below_noise && blind < 3 && evals < opts.max_eval {
+            // The merit change this step predicts is below round-off, so a line search
+            // cannot judge it: take it untested unless it visibly worsens the merit.
+            let xt = trial_point(&cur.x, &step.d, 1.0, &lo, &hi);
+            evals += 1;
+            if let Some(t) = evaluate(nlp, &xt, n, Some(dims)) {
+                note(&t, &mut best, &mut least);
+                if t.merit(nu) <= phi0 + 100.0 * tiny.max(f64::MIN_POSITIVE) {
+                    blind += 1;
+                    warm.clone_from(&step.active);
+                    cur = t;
+                    continue;
+                }
+            }
+        }
+        if no_step {
             break if feasible && stat <= 1e3 * opts.opt_tol * lam_scale {
                 Status::Converged
             } else if stuck {
@@ -921,15 +955,24 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         // Levenberg term: after a full step, shrink it by the gain ratio of the merit
         // function (Nielsen's rule); after a cut-back step of length α, grow it by about
         // 1/α so the next step comes out about as long as the one taken.
+        let pred = -gd - 0.5 * step.d.dot(&(&b * &step.d)) + nu * (cur.viol1 - step.lin_viol);
+        let ratio = (phi0 - next.merit(nu)) / pred.max(f64::MIN_POSITIVE);
+        // Step bound: twice the step taken after a cut-back step (so the next step starts
+        // near what worked), three times the step after a full step that was not poor.
+        let len = step.d.amax();
+        if !full_step {
+            radius = (2.0 * accepted_alpha * len).max(1e-12 * (1.0 + max_abs(&cur.x)));
+        } else if ratio > 0.1 {
+            radius = radius.max(3.0 * len);
+        }
         mu_fac = if full_step {
-            let pred = -gd - 0.5 * step.d.dot(&(&b * &step.d)) + nu * (cur.viol1 - step.lin_viol);
-            let ratio = (phi0 - next.merit(nu)) / pred.max(f64::MIN_POSITIVE);
             let shrink = (1.0 - (2.0 * ratio - 1.0).powi(3)).max(1.0 / 3.0);
             (mu_fac * shrink).clamp(1e-12, 1e6)
         } else {
             (mu_fac * (1.0 / accepted_alpha).clamp(2.0, 100.0)).min(1e6)
         };
         warm.clone_from(&step.active);
+        blind = 0;
         if opts.hessian != Hessian::GaussNewton {
             update_structured(&mut s_mat, &cur, &next, &step.lam_e, &step.lam_i);
             // A step that halved the merit function is the zero-residual regime, where the
