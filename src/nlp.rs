@@ -22,9 +22,10 @@
 //!   by solving the KKT system of its active set exactly, so that constraints converge to
 //!   round-off rather than to the interior-point tolerance.
 //! - Globalisation: backtracking line search on the L1 merit f + ν‖violation‖₁, with one
-//!   second-order correction when a full step is rejected (against the Maratos effect). The
-//!   penalty ν is steered: raised until the QP step removes a fair share of the linearised
-//!   violation that the largest penalty could remove.
+//!   second-order correction when a full step is rejected (against the Maratos effect), and
+//!   a step bound |d_j| ≤ Δ that a cut-back step sets and good full steps widen. The penalty
+//!   ν is steered: raised until the QP step removes a fair share of the linearised violation
+//!   that the largest penalty could remove.
 //! - Stops: KKT stationarity and feasibility ([`Status::Converged`]); a point where no step
 //!   reduces the linearised violation ([`Status::Infeasible`]); no progress
 //!   ([`Status::Stalled`]); limits.
