@@ -72,8 +72,9 @@ pub enum Hessian {
     /// update. Fast on small problems whose optimum has a large residual or strongly curved
     /// active constraints; can crawl on zero-residual problems with many flat directions.
     Structured,
-    /// Gauss–Newton for the next iteration after a step that halved the merit function (the
-    /// zero-residual regime), J_rᵀJ_r + S after slower steps; S is updated throughout.
+    /// The default: Gauss–Newton for the next iteration after a step that halved the merit
+    /// function (the zero-residual regime), J_rᵀJ_r + S after slower steps; S is updated
+    /// throughout. Of the three, the fewest evaluations and no failures on the tests.
     Hybrid,
 }
 
@@ -144,9 +145,10 @@ pub struct Solution {
     pub eq_violation: f64,
     /// max(0, −c_i(x)).
     pub ineq_violation: f64,
-    /// Multiplier estimates λ_e (stationarity ∇f = A_eᵀλ_e + A_iᵀλ_i + box terms) at x.
+    /// Multiplier estimates λ_e (stationarity ∇f = A_eᵀλ_e + A_iᵀλ_i + box terms) at x,
+    /// when the status is Converged or Infeasible (zeros otherwise).
     pub lambda_e: Vec<f64>,
-    /// Multiplier estimates λ_i ≥ 0 at x.
+    /// Multiplier estimates λ_i ≥ 0 at x, likewise.
     pub lambda_i: Vec<f64>,
     /// Largest component of the projected Lagrangian gradient at x with these multipliers
     /// (NaN when not known).
