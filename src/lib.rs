@@ -8,6 +8,7 @@
 pub mod error;
 pub mod functions;
 pub mod kinematics;
+pub mod local;
 pub mod momentum;
 pub mod nlp;
 pub mod problem;

@@ -135,6 +135,21 @@ pub enum Status {
     InvalidInput,
 }
 
+impl Status {
+    /// The status as users see it in results: `converged`, `stalled`, `max_iter`, …
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::Stalled => "stalled",
+            Status::MaxIter => "max_iter",
+            Status::MaxEval => "max_eval",
+            Status::Infeasible => "infeasible",
+            Status::EvalError => "eval_error",
+            Status::InvalidInput => "invalid_input",
+        }
+    }
+}
+
 /// What [`solve`] returns.
 #[derive(Clone, Debug)]
 pub struct Solution {

@@ -5,8 +5,9 @@
 //!   F = w_q ‖δq_b‖ + w_p ‖δp_b‖ + w_v L_θ̇ + w_a L_θ̈, with w = 1/J. Minimised by β = 0 (no
 //!   motion): reproduced as the paper states it.
 //! - `Joint`: θ0 and θf fixed (eq 15 holds exactly); x = the n × K shape coefficients c.
-//! - `Cartesian`: the paper family with free β plus an end-effector pose term
-//!   w_e ‖p_e(t_f) − p_d‖ + w_o ‖δq_e‖.
+//! - `Cartesian`: an end-effector pose to reach at t_f, with a pose term
+//!   w_e ‖p_e(t_f) − p_d‖ + w_o ‖δq_e‖; x = (θf, c), the joint family with free final angles
+//!   (default), or x = (β, c), the paper family.
 //!
 //! L_θ̇ = Σ_i max(0, max_t |θ̇_i| − θ̇max_i), likewise L_θ̈, with the maxima taken at the times
 //! the rollout evaluates the momentum map.
@@ -125,6 +126,40 @@ impl Kind {
     }
 }
 
+/// Which trajectory family a cartesian problem searches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CartesianFamily {
+    /// x = (θf, c): the joint family with free final angles, smooth and inside the joint
+    /// limits by construction (eq 15 is gone because θf is free).
+    Joint,
+    /// x = (β, c): the paper's family, whose β fix the final angles.
+    Paper,
+}
+
+impl CartesianFamily {
+    pub fn parse(name: &str) -> Result<CartesianFamily> {
+        match name {
+            "joint" => Ok(CartesianFamily::Joint),
+            "paper" => Ok(CartesianFamily::Paper),
+            other => Err(Error::invalid(
+                "family",
+                format!("unknown family {other:?}; use \"joint\" or \"paper\""),
+            )),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            CartesianFamily::Joint => "joint",
+            CartesianFamily::Paper => "paper",
+        }
+    }
+}
+
+/// Free final angles stay this fraction of the half-range inside the joint limits, where
+/// u_f = asin((θf − α2)/α1) and its derivative are finite.
+pub const FINAL_ANGLE_MARGIN: f64 = 1e-3;
+
 /// The task-specific data of a problem.
 #[derive(Clone, Debug)]
 pub enum Task {
@@ -134,11 +169,12 @@ pub enum Task {
         thetaf: Vec<f64>,
         k: usize,
     },
-    /// Target end-effector pose at t_f, inertial frame; K shape terms per joint on top of
-    /// the paper family (K = 0: the paper family alone).
+    /// Target end-effector pose at t_f, inertial frame; the family searched and its K shape
+    /// terms per joint.
     Cartesian {
         target: Frame,
         k: usize,
+        family: CartesianFamily,
     },
 }
 
@@ -218,6 +254,7 @@ impl Problem {
         thetaf: Option<Vec<f64>>,
         target: Option<Frame>,
         k: usize,
+        family: CartesianFamily,
         tf: f64,
         weights: Weights,
         steps: Option<usize>,
@@ -244,7 +281,7 @@ impl Problem {
                     Error::invalid("target", "the cartesian problem needs a target pose")
                 })?;
                 check_shape_terms(k)?;
-                Task::Cartesian { target, k }
+                Task::Cartesian { target, k, family }
             }
         };
         let steps = steps.unwrap_or(DEFAULT_STEPS);
@@ -301,8 +338,17 @@ impl Problem {
             None => {
                 let half: Vec<f64> = match &task {
                     Task::Joint { k, .. } => (0..n * k).map(|j| bump(j / k)).collect(),
-                    Task::Cartesian { k, .. } => (0..n)
+                    Task::Cartesian {
+                        k,
+                        family: CartesianFamily::Paper,
+                        ..
+                    } => (0..n)
                         .map(sweep)
+                        .chain((0..n * k).map(|j| bump(j / k)))
+                        .collect(),
+                    // θf: half-widths around the middle of the limits, see below.
+                    Task::Cartesian { k, .. } => (0..n)
+                        .map(|i| alpha1[i] * (1.0 - FINAL_ANGLE_MARGIN))
                         .chain((0..n * k).map(|j| bump(j / k)))
                         .collect(),
                     Task::Paper => (0..n).map(sweep).collect(),
@@ -317,7 +363,23 @@ impl Problem {
                         ),
                     ));
                 }
-                (half.iter().map(|h| -h).collect(), half)
+                // Boxes are centred on 0, except free final angles: on the limits' middle.
+                let centre: Vec<f64> = match &task {
+                    Task::Cartesian {
+                        family: CartesianFamily::Joint,
+                        ..
+                    } => {
+                        let (lo, hi) = (robot.lower_limits(), robot.upper_limits());
+                        (0..dim)
+                            .map(|j| if j < n { (lo[j] + hi[j]) / 2.0 } else { 0.0 })
+                            .collect()
+                    }
+                    _ => vec![0.0; dim],
+                };
+                (
+                    half.iter().zip(&centre).map(|(h, c)| c - h).collect(),
+                    half.iter().zip(&centre).map(|(h, c)| c + h).collect(),
+                )
             }
         };
         Ok(Problem {
@@ -350,8 +412,13 @@ impl Problem {
         let n = self.robot.dof();
         match &self.task {
             Task::Paper => Trajectory::paper(&self.robot, &self.theta0, x, self.tf),
+            Task::Cartesian {
+                k,
+                family: CartesianFamily::Paper,
+                ..
+            } => Trajectory::paper_shaped(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf),
             Task::Cartesian { k, .. } => {
-                Trajectory::paper_shaped(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf)
+                Trajectory::joint(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf)
             }
             Task::Joint { thetaf, k } => {
                 Trajectory::joint(&self.robot, &self.theta0, thetaf, x, *k, self.tf)
@@ -418,119 +485,6 @@ impl Problem {
     }
 }
 
-impl Problem {
-    /// Pose residuals of the cartesian task at `x`: end-effector position error (m), the
-    /// vector part δq_e of its attitude error, and the joint-rate limit excesses.
-    fn pose_residuals(&self, x: &[f64]) -> Result<Vec<f64>> {
-        let Task::Cartesian { target, .. } = &self.task else {
-            return Err(Error::invalid(
-                "problem",
-                "only the cartesian problem has a pose target",
-            ));
-        };
-        let traj = self.trajectory(x)?;
-        let out = rollout::outcome(&self.robot, &traj, self.steps, self.method)?;
-        let base = Frame {
-            r: quat::rotation(&out.state.quat),
-            p: out.state.pos,
-        };
-        let ee = Kinematics::compute(&self.robot, &traj.final_angles(), &base).end_effector;
-        let q_target = quat::from_rotation(&target.r, &Quaternion::identity());
-        // The end-effector quaternion on the target's side, so δq is continuous in x.
-        let q_ee = quat::from_rotation(&ee.r, &q_target);
-        let (_, dq) = quat::attitude_error(&q_target, &q_ee);
-        let mut r: Vec<f64> = (ee.p - target.p).iter().chain(dq.iter()).copied().collect();
-        let w = &self.weights;
-        for (peaks, limits, weight) in [
-            (&out.peak_velocity, self.robot.max_velocity(), w.velocity),
-            (
-                &out.peak_acceleration,
-                self.robot.max_acceleration(),
-                w.acceleration,
-            ),
-        ] {
-            if weight > 0.0 {
-                r.extend(peaks.iter().zip(limits).map(|(p, l)| (p - l).max(0.0)));
-            }
-        }
-        Ok(r)
-    }
-
-    /// Refines a cartesian solution: Levenberg–Marquardt on the pose residuals (end-effector
-    /// position and attitude errors and the rate-limit excesses) from `x0`, with a
-    /// forward-difference Jacobian, staying in the search box. The swarm picks the
-    /// redundant motion; this drives the pose error to zero next to it. Returns the refined
-    /// point, or `x0` itself when refining does not lower the fitness.
-    pub fn polish(&self, x0: &[f64], max_iter: usize) -> Result<Vec<f64>> {
-        let dim = self.dim();
-        let sq = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>();
-        let mut x = x0.to_vec();
-        let mut r = self.pose_residuals(&x)?;
-        let mut cost = sq(&r);
-        let mut damping = 1e-3;
-        for _ in 0..max_iter {
-            if cost < 1e-26 {
-                break;
-            }
-            // Forward-difference Jacobian (m residuals × dim), columns in parallel.
-            let steps: Vec<f64> = (0..dim)
-                .map(|j| 1e-7 * (self.upper[j] - self.lower[j]))
-                .collect();
-            let cols: Vec<Vec<f64>> = {
-                use rayon::prelude::*;
-                (0..dim)
-                    .into_par_iter()
-                    .map(|j| {
-                        let mut xp = x.clone();
-                        xp[j] += steps[j];
-                        match self.pose_residuals(&xp) {
-                            Ok(rp) => rp.iter().zip(&r).map(|(a, b)| (a - b) / steps[j]).collect(),
-                            Err(_) => vec![0.0; r.len()],
-                        }
-                    })
-                    .collect()
-            };
-            let m = r.len();
-            let jac = nalgebra::DMatrix::from_fn(m, dim, |i, j| cols[j][i]);
-            let res = nalgebra::DVector::from_column_slice(&r);
-            let jtj = jac.transpose() * &jac;
-            let jtr = jac.transpose() * res;
-            let mut improved = false;
-            for _ in 0..10 {
-                let mut a = jtj.clone();
-                for i in 0..dim {
-                    a[(i, i)] += damping * (jtj[(i, i)] + 1e-12);
-                }
-                let Some(step) = a.lu().solve(&(-&jtr)) else {
-                    damping *= 10.0;
-                    continue;
-                };
-                let trial: Vec<f64> = (0..dim)
-                    .map(|i| (x[i] + step[i]).clamp(self.lower[i], self.upper[i]))
-                    .collect();
-                if let Ok(rt) = self.pose_residuals(&trial) {
-                    let ct = sq(&rt);
-                    if ct.is_finite() && ct < cost {
-                        x = trial;
-                        r = rt;
-                        cost = ct;
-                        damping = (damping / 3.0).max(1e-12);
-                        improved = true;
-                        break;
-                    }
-                }
-                damping *= 10.0;
-            }
-            if !improved {
-                break;
-            }
-        }
-        let before = self.terms(x0)?.fitness;
-        let after = self.terms(&x)?.fitness;
-        Ok(if after < before { x } else { x0.to_vec() })
-    }
-}
-
 impl Objective for Problem {
     fn dim(&self) -> usize {
         Problem::dim(self)
@@ -560,6 +514,7 @@ mod tests {
             Some(thf),
             Some(target),
             k,
+            CartesianFamily::Joint,
             10.0,
             Weights::defaults(kind),
             None,
@@ -602,14 +557,5 @@ mod tests {
             .all(|(l, h)| *l == -*h && *h > 0.0));
         let c = problem(Kind::Cartesian, 2);
         assert_eq!(c.dim(), 7 + 14);
-    }
-
-    #[test]
-    fn polish_lowers_the_cartesian_fitness() {
-        let p = problem(Kind::Cartesian, 1);
-        let x0 = vec![0.0; p.dim()];
-        let x = p.polish(&x0, 30).unwrap();
-        let (f0, f1) = (p.evaluate(&x0), p.evaluate(&x));
-        assert!(f1 < 0.5 * f0, "{f0} -> {f1}");
     }
 }

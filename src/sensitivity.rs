@@ -155,9 +155,9 @@ pub fn rollout_sensitivity(
     let kp = r * g.cross_matrix();
     let ke = r * (g - pe_b).cross_matrix();
     let reb_t = end.end_effector.r.transpose();
-    let mut d_pos = &kp * &d_phi;
-    let mut d_ee_pos = &ke * &d_phi;
-    let mut d_ee_rot = &reb_t * &d_phi;
+    let mut d_pos = kp * &d_phi;
+    let mut d_ee_pos = ke * &d_phi;
+    let mut d_ee_rot = reb_t * &d_phi;
     for i in 0..n {
         let dg = r * end.d_com_offset[i];
         let dp = r * (end.d_position[i] - end.d_com_offset[i]);

@@ -30,7 +30,8 @@ def small(path, tmp_path, popsize=8, maxiter=5):
 def test_every_example_plans_on_a_small_budget(example, tmp_path):
     cfg = config.from_dict(small(EXAMPLES / example, tmp_path), source=example, base_dir=EXAMPLES)
     res = fb.plan(cfg)
-    assert res.result.nfev == 8 + 8 * 5
+    local = sum(r["evaluations"] for r in res.local)
+    assert res.result.nfev == (8 + 8 * 5 if cfg.method != "local" else 0) + local
     assert np.isfinite(res.fitness)
     res.save(tmp_path / "out", plots=False)
     assert json.loads((tmp_path / "out" / "result.json").read_text())["problem"] == cfg.problem
@@ -50,7 +51,9 @@ def test_cli_run_writes_results_and_plots(tmp_path):
                 "base_attitude_change_rad", "base_position_change_m", "ee_position_error_m",
                 "ee_attitude_error_rad"):
         assert key in result
-    assert result["seed"] == 7 and result["nfev"] == 6 + 6 * 4
+    local = sum(r["evaluations"] for r in result["local_solves"])
+    assert result["seed"] == 7 and result["nfev"] == 6 + 6 * 4 + local and local > 0
+    assert result["feasible"] is True and result["tf_min_s"] <= 10.0 + 1e-9
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     assert table.shape[1] == len(header) == 1 + 3 * 7 + 7 + 7
@@ -107,7 +110,7 @@ def test_problem_errors_name_the_field():
 
 
 def test_joint_plan_ends_exactly_at_the_goal_at_rest():
-    res = fb.plan(fb.PlanningProblem("joint", shape_terms=2), seed=4, popsize=10, maxiter=10)
+    res = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=2), seed=4, popsize=10, maxiter=10)
     th, dth, ddth = res.trajectory.evaluate([0.0, res.problem.tf])
     np.testing.assert_allclose(th[1], config.THETAF, atol=1e-12)
     np.testing.assert_allclose(th[0], config.THETA0, atol=1e-12)
@@ -125,57 +128,36 @@ def _attitude_factor(problem, seeds, **kw):
     return np.array(out)
 
 
-def test_iqpso_reduces_base_rotation_on_the_default_joint_scenario():
-    # Measured: 19.47° straight, 17.25° planned (factor 1.13) for seeds 1–3; at t_f = 10 s the
-    # joint-rate limits leave little room, so the bound is modest.
-    factors = _attitude_factor(fb.PlanningProblem("joint"), seeds=[1, 2, 3])
+def test_swarm_alone_reduces_base_rotation_on_the_tight_joint_scenario():
+    # The pure swarm (the paper's method). Measured: 19.47° straight, 17.25° planned (factor
+    # 1.13) for seeds 1–3; at t_f = 10 s the joint-rate limits leave little room.
+    factors = _attitude_factor(fb.PlanningProblem("joint", tf=10.0, shape_terms=1), seeds=[1, 2, 3],
+                               refine=False)
     assert np.all(factors > 1.08), factors
 
 
-def test_iqpso_nearly_cancels_base_rotation_when_the_motion_may_be_slow():
+def test_swarm_alone_nearly_cancels_base_rotation_when_the_motion_may_be_slow():
     # examples/joint_slow.toml: t_f = 30 s, K = 2. Measured 19.47° -> 0.003° (factor ~6000).
     problem = fb.PlanningProblem.from_config(EXAMPLES / "joint_slow.toml")
-    factors = _attitude_factor(problem, seeds=[1, 2, 3], maxiter=200)
+    factors = _attitude_factor(problem, seeds=[1, 2, 3], maxiter=200, refine=False)
     assert np.median(factors) > 100, factors
-
-
-def test_cartesian_reaches_the_default_target_without_rate_limits():
-    # With the default rate limits at t_f = 10 s the default target is out of reach of this
-    # family (the README gives the figures). With the limits lifted, IQPSO (30 x 100) plus the
-    # Levenberg–Marquardt polish reaches it to 1e-10 mm in 3 of 4 seeds (0-3).
-    problem = fb.PlanningProblem("cartesian", weights={"velocity": 0.0, "acceleration": 0.0})
-    hits = 0
-    for seed in range(4):
-        t = fb.plan(problem, seed=seed).terms
-        hits += t["ee_position_error_m"] < 1e-3 and np.degrees(t["ee_attitude_error_rad"]) < 0.1
-    assert hits >= 2
 
 
 def test_paper_problem_converges_to_no_motion():
     """Eq 25 as printed is minimised by β = 0 (F = 0): the swarm's fitness falls toward 0 and
     the joints that move the base most (1-4) go to β ≈ 0. The wrist joints (5-7) disturb the
     base far less and are left less resolved (measured: |β|/bound up to 0.5 at 300 iterations)."""
-    problem = fb.PlanningProblem("paper")
+    problem = fb.PlanningProblem("paper", tf=10.0)
     lo, hi = problem.bounds
     assert problem(np.zeros(problem.dim)) == 0.0
     fits, arms = [], []
     for maxiter in (20, 300):
-        runs = [fb.plan(problem, seed=s, maxiter=maxiter) for s in range(3)]
+        runs = [fb.plan(problem, seed=s, maxiter=maxiter, refine=False) for s in range(3)]
         fits.append(np.median([r.fitness for r in runs]))
         arms.append(np.median([np.max(np.abs(r.x[:4]) / hi[:4]) for r in runs]))
     # Measured medians: F 6.4e-3 -> 4.7e-4; joints 1-4 at 0.11 -> 0.048 of the bound.
     assert fits[1] < 0.2 * fits[0] and fits[1] < 2e-3, fits
     assert arms[1] < 0.1, arms
-
-
-def test_polish_never_worsens_the_fitness():
-    problem = fb.PlanningProblem("cartesian")
-    rng = np.random.default_rng(0)
-    lo, hi = problem.bounds
-    for _ in range(3):
-        x = rng.uniform(lo, hi)
-        y = problem.core.polish(x, 20)
-        assert problem(y) <= problem(x)
 
 
 def test_atomic_write_leaves_nothing_half_written(tmp_path, monkeypatch):
@@ -201,7 +183,9 @@ def test_cli_compare_and_reproduce_write_their_reports(tmp_path):
                            "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads((out / "compare.json").read_text())
-    assert [r["method"] for r in rows] == ["QPSO", "PSO", "SAPSO", "IQPSO", "IQPSO (continuous eq 33)"]
+    assert [r["method"] for r in rows] == ["QPSO", "PSO", "SAPSO", "IQPSO", "IQPSO (continuous eq 33)",
+                                           "IQPSO + SQP (hybrid)", "SQP multi-start"]
+    assert all(0 <= r["feasible_runs"] <= 2 for r in rows)
     assert all(r["runs"] == 2 and r["fitness_best"] <= r["fitness_worst"] for r in rows)
     for png in ("compare_attitude.png", "compare_position.png", "compare_convergence.png"):
         assert matplotlib.image.imread(out / png).ndim == 3
@@ -229,7 +213,7 @@ def test_rate_penalties_match_dense_sampling(k, tol):
     """The fitness's L_θ̇, L_θ̈ (Gauss-node samples refined by a parabola at each peak) agree
     with the peaks of a dense sampling of the closed-form rates. Measured worst over 40 random
     points of the box: 2.3e-5 (K = 1), 2.1e-4 (K = 3)."""
-    problem = fb.PlanningProblem("joint", shape_terms=k)
+    problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=k)
     vmax, amax = problem.robot.max_velocity, problem.robot.max_acceleration
     lo, hi = problem.bounds
     rng = np.random.default_rng(11)
@@ -245,15 +229,16 @@ def test_rate_penalties_match_dense_sampling(k, tol):
 
 
 def test_planned_paths_respect_the_rate_limits_between_samples():
-    res = fb.plan(fb.PlanningProblem("joint"), seed=1)
-    v, a = res.trajectory.peak_rates(100000)
-    assert np.all(v <= res.problem.robot.max_velocity * (1 + 1e-3))
-    assert np.all(a <= res.problem.robot.max_acceleration * (1 + 1e-3))
+    res = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=1), seed=1)
+    assert res.feasible
+    v, a = res.trajectory.peak_rates(200000)
+    assert np.all(v <= res.problem.robot.max_velocity * (1 + 1e-9))
+    assert np.all(a <= res.problem.robot.max_acceleration * (1 + 1e-9))
 
 
 def test_shape_coefficient_box_reaches_twice_the_velocity_limit():
     """At the edge of the default box a bump alone drives its joint to about twice the limit."""
-    problem = fb.PlanningProblem("joint", theta0=np.zeros(7), thetaf=np.zeros(7))
+    problem = fb.PlanningProblem("joint", theta0=np.zeros(7), thetaf=np.zeros(7), tf=10.0, shape_terms=1)
     lo, hi = problem.bounds
     traj = fb.JointTrajectory(problem.robot, np.zeros(7), np.zeros(7), hi, 10.0)
     v, _ = traj.peak_rates(20000)
@@ -281,7 +266,7 @@ def test_extreme_inputs_raise_instead_of_hanging_or_aborting():
 
 
 def test_cartesian_without_shape_terms_is_the_plain_paper_family():
-    problem = fb.PlanningProblem("cartesian", shape_terms=0)
+    problem = fb.PlanningProblem("cartesian", shape_terms=0, family="paper", tf=10.0)
     assert problem.dim == 7
     x = np.full(7, 1e-5)
     th = problem.trajectory(x).evaluate([3.0])[0]
@@ -304,15 +289,17 @@ def test_cli_run_interrupted_saves_the_best_so_far(tmp_path):
     time.sleep(4)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 0, stderr
+    # 3: saved, but the interrupted search found no feasible plan.
+    assert proc.returncode in (0, 3), stderr
     result = json.loads((out / "result.json").read_text())
     assert "interrupted" in result["message"] and 0 < result["nit"] < 1000000
     assert np.isfinite(result["fitness"])
 
 
 def test_summary_warns_when_a_plan_breaks_the_limits_or_misses_the_target():
-    bad = fb.plan(fb.PlanningProblem("cartesian"), seed=1, popsize=10, maxiter=5, polish=False)
+    bad = fb.plan(fb.PlanningProblem("cartesian"), seed=1, popsize=10, maxiter=5, refine=False)
+    assert not bad.feasible
     text = bad.text()
-    assert "exceeds the joint-rate limits" in text and "target is missed" in text
-    good = fb.plan(fb.PlanningProblem("joint"), seed=1)
-    assert good.warnings() == []
+    assert "NO FEASIBLE PLAN" in text and f"{bad.tf_min:.4g}" in text
+    good = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=1), seed=1)
+    assert good.feasible and good.warnings() == []

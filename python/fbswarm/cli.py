@@ -1,6 +1,8 @@
 """Command line: ``python -m fbswarm <command>``.
 
 User errors print one line and exit with code 2; ``--debug`` shows the traceback instead.
+``run`` exits with code 3 when no feasible plan was found (the plan is still saved, marked
+infeasible, with the duration its path needs).
 """
 
 from __future__ import annotations
@@ -17,10 +19,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from fbswarm import config, planning
 
     cfg = config.load(args.config) if args.config else config.Config()
-    res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet)
+    res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
+                        refine=False if args.no_refine else None)
     print(res.text())
     out = res.save(args.out or cfg.out_dir, plots=cfg.plots)
     print(f"wrote {out}/result.json, trajectory.csv" + (" and PNGs" if cfg.plots else ""))
+    if not res.feasible:
+        print(f"no feasible plan: the best path needs t_f >= {res.tf_min:.4g} s "
+              f"(t_f = {res.problem.tf:g} s)", file=sys.stderr)
+        return 3
     return 0
 
 
@@ -52,11 +59,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser(
         "run",
-        help="plan one scenario (default: the default robot's joint scenario with IQPSO)",
-        description="Plan one scenario and write result.json, trajectory.csv and PNGs.",
+        help="plan one scenario (default: the default robot's cartesian scenario, IQPSO + SQP)",
+        description="Plan one scenario and write result.json, trajectory.csv and PNGs. Exit code "
+                    "3: no feasible plan was found.",
     )
     run.add_argument("config", nargs="?", help="planning config (.toml); the default scenario if omitted")
-    run.add_argument("--method", choices=("pso", "qpso", "iqpso", "sapso"), help="optimizer (overrides the config)")
+    run.add_argument("--method", choices=("pso", "qpso", "iqpso", "sapso", "local"),
+                     help="swarm optimizer, or local for a multi-start local solve (overrides the config)")
+    run.add_argument("--no-refine", action="store_true",
+                     help="the pure swarm (the paper's method), no local refinement")
     run.add_argument("--seed", type=int, help="random seed (overrides the config)")
     run.add_argument("--out", help="output folder (overrides the config; default out/run)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -64,8 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     cmp = sub.add_parser(
         "compare",
-        help="the four methods on one scenario, several seeds each (Table 5, Figures 5-12)",
-        description="Run PSO, QPSO, SAPSO and IQPSO on one scenario and tabulate time and quality.",
+        help="swarm-only, hybrid and local multi-start on one scenario, several seeds each",
+        description="Run PSO, QPSO, SAPSO and IQPSO alone, IQPSO + SQP (hybrid) and an SQP "
+                    "multi-start on one scenario and tabulate time, quality and feasibility.",
     )
     cmp.add_argument("config", nargs="?", help="planning config (.toml); the default scenario if omitted")
     cmp.add_argument("--runs", type=int, default=10, help="seeds per method (default 10)")

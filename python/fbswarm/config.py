@@ -3,10 +3,11 @@
 A config has four tables, all optional::
 
     [robot]                 # an inline robot (the robot schema), or path = "robot.toml"
-    [scenario]              # problem, theta0, thetaf, tf, shape_terms, steps, bounds,
+    [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
     [scenario.target]       #   position, quat (cartesian; default: the pose thetaf reaches
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
-    [optimizer]             # method, popsize, maxiter, seed, init, boundary, options = {...}
+    [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
+                            #   options = {...}
     [output]                # dir, plots
 
 Every error is a ``ValueError`` naming the file and the field, e.g.
@@ -22,21 +23,29 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-#: The default scenario (DESIGN §3): start and goal configurations (rad) and duration (s).
+#: The default scenario (DESIGN §3): start and goal configurations (rad), duration (s) and
+#: shape terms per joint. The default problem is ``cartesian``: reach the pose THETAF gives
+#: with the base held fixed.
 THETA0 = (0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0)
 THETAF = (0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4)
-TF = 10.0
+TF = 30.0
+SHAPE_TERMS = 2
+PROBLEM = "cartesian"
 
 PROBLEMS = ("paper", "joint", "cartesian")
+FAMILIES = ("joint", "paper")
+#: The swarm methods; ``local`` (a multi-start local solve) is a planning method too.
 METHODS = ("pso", "qpso", "iqpso", "sapso")
 WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude")
 
 _SCHEMA = {
     "robot": None,  # validated by Robot.from_dict
     "scenario": {
-        "problem", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds", "target", "weights",
+        "problem", "family", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds", "target",
+        "weights",
     },
-    "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "options"},
+    "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
+                  "options"},
     "output": {"dir", "plots"},
 }
 
@@ -50,11 +59,12 @@ class Config:
     """A validated planning configuration."""
 
     robot: dict[str, Any] | None = None  # None: the default robot
-    problem: str = "joint"
+    problem: str = PROBLEM
+    family: str = "joint"
     theta0: list[float] = field(default_factory=lambda: list(THETA0))
     thetaf: list[float] | None = field(default_factory=lambda: list(THETAF))
     tf: float = TF
-    shape_terms: int = 1
+    shape_terms: int = SHAPE_TERMS
     steps: int | None = None
     bounds: list[list[float]] | None = None
     target_position: list[float] | None = None
@@ -66,6 +76,8 @@ class Config:
     seed: int | None = 1
     init: str = "uniform"
     boundary: str = "clip"
+    refine: bool = True
+    starts: int | None = None
     options: dict[str, Any] = field(default_factory=dict)
     out_dir: str = "out/run"
     plots: bool = True
@@ -157,6 +169,7 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
 
     sc = _table(source, "scenario", data.get("scenario", {}), _SCHEMA["scenario"])
     cfg.problem = _choice(source, "scenario.problem", sc.get("problem", cfg.problem), PROBLEMS)
+    cfg.family = _choice(source, "scenario.family", sc.get("family", cfg.family), FAMILIES)
     if "theta0" in sc:
         cfg.theta0 = _vector(source, "scenario.theta0", sc["theta0"])
     if "thetaf" in sc:
@@ -190,7 +203,15 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
                 raise _fail(source, f"scenario.weights.{k}", f"must be >= 0, got {v}")
 
     op = _table(source, "optimizer", data.get("optimizer", {}), _SCHEMA["optimizer"])
-    cfg.method = _choice(source, "optimizer.method", op.get("method", cfg.method), METHODS)
+    cfg.method = _choice(source, "optimizer.method", op.get("method", cfg.method), METHODS + ("local",))
+    if "refine" in op:
+        if not isinstance(op["refine"], bool):
+            raise _fail(source, "optimizer.refine", "expected true or false")
+        cfg.refine = op["refine"]
+    if "starts" in op:
+        cfg.starts = _integer(source, "optimizer.starts", op["starts"], 1)
+        if cfg.starts > 1000:
+            raise _fail(source, "optimizer.starts", f"must be at most 1000, got {cfg.starts}")
     if "popsize" in op:
         cfg.popsize = _integer(source, "optimizer.popsize", op["popsize"], 2)
     if "maxiter" in op:
@@ -234,6 +255,7 @@ def to_dict(cfg: Config) -> dict[str, Any]:
     """The config as a dict of the file schema (what result.json records)."""
     scenario: dict[str, Any] = {
         "problem": cfg.problem,
+        "family": cfg.family,
         "theta0": list(cfg.theta0),
         "tf": cfg.tf,
         "shape_terms": cfg.shape_terms,
@@ -254,7 +276,10 @@ def to_dict(cfg: Config) -> dict[str, Any]:
         "maxiter": cfg.maxiter,
         "init": cfg.init,
         "boundary": cfg.boundary,
+        "refine": cfg.refine,
     }
+    if cfg.starts is not None:
+        optimizer["starts"] = cfg.starts
     if cfg.seed is not None:
         optimizer["seed"] = cfg.seed
     if cfg.options:

@@ -14,12 +14,19 @@ import numpy as np
 from fbswarm import config as _config
 from fbswarm import planning, plotting
 
-#: The paper's column order and labels.
-METHODS = ("qpso", "pso", "sapso", "iqpso", "iqpso_continuous")
+#: The paper's methods (pure swarm, its column order), then hybrid planning and a multi-start
+#: local solve without the swarm.
+SWARM_METHODS = ("qpso", "pso", "sapso", "iqpso", "iqpso_continuous")
+METHODS = SWARM_METHODS + ("hybrid", "local")
 LABELS = {"qpso": "QPSO", "pso": "PSO", "sapso": "SAPSO", "iqpso": "IQPSO",
-          "iqpso_continuous": "IQPSO (continuous eq 33)"}
-#: Rows that run a method with other options: IQPSO with eq 33 made continuous at t = wN.
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {"iqpso_continuous": ("iqpso", {"schedule": "continuous"})}
+          "iqpso_continuous": "IQPSO (continuous eq 33)", "hybrid": "IQPSO + SQP (hybrid)",
+          "local": "SQP multi-start"}
+#: Each row's plan method, optimizer options and whether the swarm's best is refined.
+VARIANTS: dict[str, tuple[str, dict[str, Any], bool]] = {
+    "iqpso_continuous": ("iqpso", {"schedule": "continuous"}, False),
+    "hybrid": ("iqpso", {}, True),
+    "local": ("local", {}, True),
+}
 
 #: Table 5: time of one planning run (30 × 100), MATLAB, seconds.
 PAPER_TABLE5 = {"qpso": 16.931, "pso": 21.750, "sapso": 16.463, "iqpso": 16.174}
@@ -51,28 +58,38 @@ def _fmt(v: float | None) -> str:
     return f"{v:.4g}" if 1e-3 <= abs(v) < 1e4 else f"{v:.4e}"
 
 
-def compare(cfg: _config.Config, runs: int, progress: bool = True) -> dict[str, Any]:
-    """The four methods on one scenario, ``runs`` seeds each (seeds cfg.seed, cfg.seed + 1, …)."""
+def compare(cfg: _config.Config, runs: int, progress: bool = True,
+            methods: tuple[str, ...] = METHODS) -> dict[str, Any]:
+    """The methods on one scenario, ``runs`` seeds each (seeds cfg.seed, cfg.seed + 1, …):
+    the four swarms alone (the paper's method), hybrid planning and a multi-start local solve."""
     from tqdm import tqdm
 
     base_seed = 0 if cfg.seed is None else cfg.seed
     problem = planning.PlanningProblem.from_config(cfg)
     out: dict[str, Any] = {"problem": problem, "config": cfg, "runs": runs, "methods": {}}
-    bar = tqdm(total=runs * len(METHODS), desc=f"compare {cfg.problem}", unit="run", disable=None)
+    bar = tqdm(total=runs * len(methods), desc=f"compare {cfg.problem}", unit="run", disable=None)
     try:
-        for m in METHODS:
-            base, extra = VARIANTS.get(m, (m, {}))
+        for m in methods:
+            base, extra, refine = VARIANTS.get(m, (m, {}, False))
             options = {**(cfg.options if base == cfg.method else {}), **extra}
             results = []
             for k in range(runs):
                 res = planning.plan(problem, method=base, seed=base_seed + k, popsize=cfg.popsize,
-                                    maxiter=cfg.maxiter, options=options or None)
+                                    maxiter=cfg.maxiter, options=options or None, refine=refine)
                 results.append(res)
                 bar.update(1)
             out["methods"][m] = results
     finally:
         bar.close()
     return out
+
+
+def best_plan(results: list[planning.PlanResult]) -> planning.PlanResult:
+    """The feasible plan that turns the base least, else the one of least fitness."""
+    feasible = [r for r in results if r.feasible]
+    if feasible:
+        return min(feasible, key=lambda r: r.terms["attitude_change_rad"])
+    return min(results, key=lambda r: r.fitness)
 
 
 def compare_rows(cmp: dict[str, Any]) -> list[dict[str, Any]]:
@@ -82,7 +99,7 @@ def compare_rows(cmp: dict[str, Any]) -> list[dict[str, Any]]:
         att = np.degrees([r.terms["attitude_change_rad"] for r in results])
         pos = np.array([r.terms["position_change_m"] for r in results]) * 1e3
         times = np.array([r.result.elapsed for r in results])
-        best = results[int(np.argmin(fit))]
+        best = best_plan(results)
         rows.append({
             "method": LABELS[m],
             "runs": len(results),
@@ -95,6 +112,10 @@ def compare_rows(cmp: dict[str, Any]) -> list[dict[str, Any]]:
             "attitude_deg_median": float(np.median(att)),
             "position_mm_median": float(np.median(pos)),
             "ee_error_mm_best_plan": float(best.terms["ee_position_error_m"] * 1e3),
+            "feasible_runs": int(sum(r.feasible for r in results)),
+            "attitude_deg_best_feasible": float(min(
+                (np.degrees(r.terms["attitude_change_rad"]) for r in results if r.feasible),
+                default=float("nan"))),
             "best_seed": best.seed,
             "best_x": best.x.tolist(),
         })
@@ -109,7 +130,7 @@ def compare_markdown(cmp: dict[str, Any], rows: list[dict[str, Any]]) -> str:
             f"(median) on this machine" + ("; the paper's Table 5 is MATLAB." if paper else "."))
     cols = ["method", "time (s)"] + (["paper time (s)"] if paper else []) + [
         "best F", "median F", "worst F", "base rotation, best plan (deg)", "median (deg)",
-        "base travel median (mm)"]
+        "base travel median (mm)", "feasible runs", "base rotation, best feasible (deg)"]
     lines = [head, "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         cells = [r["method"], f"{r['time_s_median']:.3f}"]
@@ -117,7 +138,8 @@ def compare_markdown(cmp: dict[str, Any], rows: list[dict[str, Any]]) -> str:
             cells.append("—" if r["paper_time_s"] is None else f"{r['paper_time_s']:.3f}")
         cells += [_fmt(r["fitness_best"]), _fmt(r["fitness_median"]), _fmt(r["fitness_worst"]),
                   _fmt(r["attitude_deg_best_plan"]), _fmt(r["attitude_deg_median"]),
-                  _fmt(r["position_mm_median"])]
+                  _fmt(r["position_mm_median"]), f"{r['feasible_runs']}/{r['runs']}",
+                  _fmt(r["attitude_deg_best_feasible"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -125,7 +147,7 @@ def compare_markdown(cmp: dict[str, Any], rows: list[dict[str, Any]]) -> str:
 def compare_figures(cmp: dict[str, Any], out: Path, stem: str = "compare") -> list[Path]:
     best = []
     for m, results in cmp["methods"].items():
-        r = min(results, key=lambda r: r.fitness)
+        r = best_plan(results)
         best.append((LABELS[m], r.rollout))
     title = f"{cmp['config'].problem} problem: best plan of each method"
     paths = [plotting.attitude_figure(best, out / f"{stem}_attitude.png", title),
@@ -134,6 +156,8 @@ def compare_figures(cmp: dict[str, Any], out: Path, stem: str = "compare") -> li
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for m, results in cmp["methods"].items():
+        if "best" not in results[0].result.history:  # no swarm: the multi-start local solve
+            continue
         curves = np.array([np.asarray(r.result.history["best"]) for r in results])
         med = np.median(curves, axis=0)
         lo, hi = np.percentile(curves, [25, 75], axis=0)
@@ -196,7 +220,7 @@ def _paper_eq_table(cmp: dict[str, Any]) -> str:
              "paper's final base position (m) | our base travel (mm) |",
              "|---|---|---|---|---|---|---|"]
     for m, results in cmp["methods"].items():
-        r = min(results, key=lambda r: r.fitness)
+        r = best_plan(results)
         q = r.rollout.base_quat[-1]
         if m not in PAPER_QUAT:
             continue
@@ -234,14 +258,17 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     # Table 5, eq 36–39, Figures 5–12: the paper's problem.
     scenarios = [
-        ("paper", "paper problem (eq 25 as printed)", _config.Config(problem="paper", thetaf=None)),
-        ("joint", "joint problem (well-posed: fixed start and goal, t_f = 10 s)", _config.Config(problem="joint")),
+        ("paper", "paper problem (eq 25 as printed)", _config.Config(problem="paper", thetaf=None, tf=10.0, shape_terms=1)),
+        ("joint", "joint problem (well-posed: fixed start and goal, t_f = 10 s, one shape term)",
+         _config.Config(problem="joint", tf=10.0, shape_terms=1)),
         ("joint_slow", "joint problem over t_f = 30 s with two shape terms",
          _config.Config(problem="joint", tf=30.0, shape_terms=2, maxiter=200)),
-        ("cartesian", "cartesian problem (end-effector target at t_f)", _config.Config(problem="cartesian")),
+        ("cartesian", "cartesian problem (end-effector target at t_f = 30 s, two shape terms)",
+         _config.Config(problem="cartesian")),
     ]
     for stem, title, cfg in scenarios:
-        cmp = compare(cfg, args.runs)
+        # The paper's problem with the paper's method; the well-posed ones with every method.
+        cmp = compare(cfg, args.runs, methods=SWARM_METHODS if stem == "paper" else METHODS)
         md, pngs = write_compare(cmp, out / "planning", stem)
         sections += [f"## {title}", "", md, ""]
         if stem == "paper":

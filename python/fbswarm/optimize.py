@@ -27,7 +27,8 @@ class OptimizeResult(dict):
     that reproduces the run), ``elapsed`` (seconds), ``method`` and ``history``: a dict of
     numpy arrays, ``best`` (best-so-far after the initial evaluation and each iteration,
     nit + 1 values), ``mean`` (mean finite fitness of each iteration's swarm) and, with
-    ``keep_positions=True``, ``positions`` of shape (nit + 1, M, D).
+    ``keep_positions=True``, ``positions`` of shape (nit + 1, M, D); ``pbest`` (M, D) and
+    ``fpbest`` (M), the final personal bests and their values.
     """
 
     def __getattr__(self, name: str) -> Any:

@@ -33,16 +33,17 @@ class PlanningProblem:
 
     def __init__(
         self,
-        problem: str = "joint",
+        problem: str = _config.PROBLEM,
         robot: _core.Robot | dict[str, Any] | None = None,
         theta0: Any = None,
         thetaf: Any = None,
         target: tuple[Any, Any] | None = None,
         tf: float = _config.TF,
-        shape_terms: int = 1,
+        shape_terms: int = _config.SHAPE_TERMS,
         weights: dict[str, float] | None = None,
         steps: int | None = None,
         bounds: Any = None,
+        family: str = "joint",
     ) -> None:
         if robot is None:
             robot = _core.Robot.default()
@@ -78,7 +79,9 @@ class PlanningProblem:
             weights=weights,
             steps=steps,
             bounds=lohi,
+            family=family,
         )
+        self._last: tuple[bytes, dict[str, np.ndarray]] | None = None
 
     @classmethod
     def from_config(cls, cfg: _config.Config | dict[str, Any] | str | os.PathLike[str]) -> PlanningProblem:
@@ -100,6 +103,7 @@ class PlanningProblem:
                 weights=cfg.weights or None,
                 steps=cfg.steps,
                 bounds=cfg.bounds,
+                family=cfg.family,
             )
         except _config.ConfigError:
             raise
@@ -117,6 +121,7 @@ class PlanningProblem:
     target = property(lambda self: self.core.target)
     tf = property(lambda self: self.core.tf)
     steps = property(lambda self: self.core.steps)
+    family = property(lambda self: self.core.family)
 
     def __call__(self, x: Any) -> float:
         return self.core(x)
@@ -128,8 +133,49 @@ class PlanningProblem:
         return self.core.trajectory(x)
 
     def straight(self) -> np.ndarray:
-        """The decision vector of no shaping (c = 0) or no motion (β = 0)."""
-        return np.zeros(self.dim)
+        """The decision vector of no shaping: c = 0, β = 0 and free final angles θf = θ0."""
+        return np.asarray(self.core.straight())
+
+    def feasibility(self, x: Any) -> dict[str, Any]:
+        """Constraint violations per kind at ``x`` (exact rate peaks, the end-effector pose
+        for ``cartesian``), ``feasible`` and the duration ``tf_min`` its path needs."""
+        return self.core.feasibility(x)
+
+    def _eval(self, x: Any) -> dict[str, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        key = x.tobytes()
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self.core.nlp_eval(x))
+        return self._last[1]
+
+    def scipy(self) -> dict[str, Any]:
+        """Keyword arguments of ``scipy.optimize.minimize`` for the local problem, with
+        exact derivatives: ``fun`` = ½‖δq_b‖² and its ``jac``, ``bounds`` (the search box)
+        and ``constraints`` (the end-effector pose as ``eq`` for ``cartesian``; the rate
+        limits as ``ineq`` >= 0 at the trajectory's true peaks). One evaluation serves all
+        of them at a point::
+
+            scipy.optimize.minimize(x0=x0, method="SLSQP", **problem.scipy())
+        """
+        def fun(x: Any) -> float:
+            r = self._eval(x)["r"]
+            return 0.5 * float(r @ r)
+
+        def jac(x: Any) -> np.ndarray:
+            e = self._eval(x)
+            return e["jr"].T @ e["r"]
+
+        constraints: list[dict[str, Any]] = []
+        probe = self._eval(self.straight())
+        if probe["ce"].size:
+            constraints.append({"type": "eq", "fun": lambda x: self._eval(x)["ce"],
+                                "jac": lambda x: self._eval(x)["je"]})
+        if probe["ci"].size:
+            constraints.append({"type": "ineq", "fun": lambda x: self._eval(x)["ci"],
+                                "jac": lambda x: self._eval(x)["ji"]})
+        lo, hi = self.bounds
+        return {"fun": fun, "jac": jac, "bounds": list(zip(lo.tolist(), hi.tolist())),
+                "constraints": constraints}
 
     def __repr__(self) -> str:
         return f"PlanningProblem({self.core!r})"
@@ -147,7 +193,8 @@ def _as_config(cfg: Any) -> _config.Config:
 
 @dataclass
 class PlanResult:
-    """The outcome of ``plan``: optimizer result, best trajectory, its rollout and terms."""
+    """The outcome of ``plan``: the optimizer result, the plan's trajectory, its rollout, its
+    fitness terms, whether it is feasible and what duration its path needs."""
 
     problem: PlanningProblem
     method: str
@@ -156,6 +203,9 @@ class PlanResult:
     trajectory: _core.Trajectory
     rollout: _core.Rollout
     terms: dict[str, float]
+    feasibility: dict[str, Any]
+    #: The local solves of the refining stage (one dict per start), empty without one.
+    local: list[dict[str, Any]]
     config: _config.Config | None = None
 
     @property
@@ -166,19 +216,42 @@ class PlanResult:
     def fitness(self) -> float:
         return float(self.result.fun)
 
+    @property
+    def feasible(self) -> bool:
+        return bool(self.feasibility["feasible"])
+
+    @property
+    def tf_min(self) -> float:
+        return float(self.feasibility["tf_min"])
+
+    @property
+    def violation(self) -> dict[str, float]:
+        """Constraint violation per kind: rate-limit excesses (relative) and, for
+        ``cartesian``, the end-effector errors (m, rad)."""
+        f = self.feasibility
+        return {k: float(f[k]) for k in ("velocity", "acceleration", "ee_position_m", "ee_attitude_rad")}
+
     def summary(self) -> dict[str, Any]:
         """The fields of result.json."""
         t = self.terms
         return {
             "problem": self.problem.kind,
+            "family": self.problem.family,
             "method": self.method,
             "seed": self.seed,
+            "feasible": self.feasible,
+            "violation": self.violation,
+            "tf_min_s": self.tf_min,
             "x": self.x.tolist(),
             "fitness": self.fitness,
             "swarm_fitness": float(self.result.get("swarm_fun", self.fitness)),
             "terms": dict(t),
             "nfev": int(self.result.nfev),
             "nit": int(self.result.nit),
+            "local_solves": [{"status": r["status"], "iterations": int(r["iterations"]),
+                              "evaluations": int(r["evaluations"]),
+                              "feasible": bool(r["feasibility"]["feasible"]),
+                              "attitude_error": float(r["attitude_error"])} for r in self.local],
             "message": self.result.message,
             "elapsed_s": float(self.result.elapsed),
             "final_theta": self.rollout.theta[-1].tolist(),
@@ -198,31 +271,34 @@ class PlanResult:
         """A human summary."""
         t = self.terms
         th = np.array2string(self.rollout.theta[-1], precision=4, suppress_small=True)
-        return "\n".join([
+        v = self.violation
+        lines = [
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
-            f"  fitness                {self.fitness:.6e}",
-            f"  base attitude change   {np.degrees(t['attitude_change_rad']):.6f} deg  "
+            f"  feasible               {'yes' if self.feasible else 'NO'}"
+            f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
+            f"  base attitude change   {np.degrees(t['attitude_change_rad']):.6g} deg  "
             f"(|dq_b| = {t['attitude_error']:.3e})",
             f"  base position change   {t['position_change_m'] * 1e3:.4f} mm",
-            f"  velocity penalty       {t['velocity_penalty']:.3e} rad/s",
-            f"  acceleration penalty   {t['acceleration_penalty']:.3e} rad/s^2",
-            f"  end-effector error     {t['ee_position_error_m'] * 1e3:.4f} mm, "
-            f"{np.degrees(t['ee_attitude_error_rad']):.5f} deg",
+            f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
+            f"{v['acceleration']:.2e} (relative)",
+            f"  end-effector error     {t['ee_position_error_m'] * 1e3:.3g} mm, "
+            f"{np.degrees(t['ee_attitude_error_rad']):.3g} deg",
             f"  final joint angles     {th} rad",
+            f"  fitness (swarm)        {self.fitness:.6e}",
             f"  evaluations            {self.result.nfev} in {self.result.elapsed:.3f} s",
-        ] + self.warnings())
+        ]
+        return "\n".join(lines + self.warnings())
 
     def warnings(self) -> list[str]:
         """Lines that flag a plan the user should not take at face value."""
-        t, out = self.terms, []
-        if t["velocity_penalty"] > 1e-9 or t["acceleration_penalty"] > 1e-9:
-            out.append("  warning: the plan exceeds the joint-rate limits (see the penalties); the "
-                       "task may be infeasible within them at this t_f")
-        if self.problem.kind == "cartesian" and (t["ee_position_error_m"] > 1e-3
-                                                 or t["ee_attitude_error_rad"] > np.radians(0.1)):
-            out.append("  warning: the end-effector target is missed by more than 1 mm or 0.1°")
-        return out
+        if self.feasible:
+            return []
+        v = self.violation
+        worst = max(v, key=lambda k: v[k] / _TOLERANCES[k])
+        return [f"  warning: NO FEASIBLE PLAN was found; this is the least violating one "
+                f"(largest violation: {worst} {v[worst]:.3e}). Its path keeps the rate limits "
+                f"from t_f = {self.tf_min:.4g} s on."]
 
     def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
         """Writes result.json, trajectory.csv and (with ``plots``) PNGs into ``out_dir``.
@@ -239,6 +315,10 @@ class PlanResult:
 
             plotting.plan_figures(self, out)
         return out
+
+
+#: The feasibility tolerances per violation kind (rates relative; m; rad).
+_TOLERANCES = {"velocity": 1e-9, "acceleration": 1e-9, "ee_position_m": 1e-6, "ee_attitude_rad": 1e-6}
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
@@ -271,6 +351,12 @@ def trajectory_csv(roll: _core.Rollout) -> str:
     return buf.getvalue()
 
 
+#: Local solves of the refining stage: distinct swarm points refined (hybrid), starts of a
+#: multi-start local solve (``method="local"``).
+REFINE_STARTS = 4
+LOCAL_STARTS = 8
+
+
 def plan(
     problem: PlanningProblem | _config.Config | dict[str, Any] | str | os.PathLike[str] | None = None,
     method: str | None = None,
@@ -283,17 +369,24 @@ def plan(
     callback: Callable[[OptimizeResult], Any] | None = None,
     progress: bool = False,
     record_steps: int | None = None,
-    polish: bool | None = None,
+    refine: bool | None = None,
+    starts: int | None = None,
 ) -> PlanResult:
-    """Plans with a swarm optimizer and returns the best plan.
+    """Plans a motion and returns the best feasible plan found.
 
-    ``problem`` is a ``PlanningProblem``, a config (``Config``, dict or TOML path) or None
-    for the default ``joint`` scenario. Arguments given here override the config's optimizer
-    table. IQPSO uses w = 0.5 (eq 35) unless ``options`` says otherwise. ``progress`` shows a
-    progress bar; ``record_steps`` sets the steps of the recorded rollout of the best plan
-    (default: 200, or the problem's if more). ``polish`` (default: on for ``cartesian``) refines the swarm's
-    best by Levenberg–Marquardt on the pose residuals, kept only if it lowers the fitness;
-    ``result.swarm_fun`` keeps the swarm's own best.
+    ``problem`` is a ``PlanningProblem``, a config (``Config``, dict or TOML path) or None for
+    the default scenario (``cartesian`` at t_f = 30 s). Arguments given here override the
+    config's optimizer table.
+
+    Hybrid by default: the swarm (``method``: pso, qpso, iqpso — the default — or sapso;
+    IQPSO with w = 0.5, eq 35, unless ``options`` says otherwise) explores, then a constrained
+    local solver (SQP with exact derivatives) refines ``starts`` (default 4) distinct good
+    swarm points, and the best feasible result is the plan. ``refine=False`` gives the pure
+    swarm, the paper's method. ``method="local"`` is a multi-start local solve without the
+    swarm (``starts`` default 8: the straight path and uniform draws from ``seed``).
+
+    ``progress`` shows a progress bar; ``record_steps`` sets the steps of the recorded rollout
+    (default: 200, or the problem's if more). ``result.swarm_fun`` keeps the swarm's own best.
     """
     recorded: _config.Config | None = None  # the config result.json records, if there was one
     if isinstance(problem, PlanningProblem):
@@ -304,14 +397,36 @@ def plan(
         prob = PlanningProblem.from_config(cfg)
         recorded = cfg
     method = (method or cfg.method).lower()
-    if method not in _config.METHODS:
-        raise ValueError(f"method: must be one of {', '.join(_config.METHODS)}; got {method!r}")
+    if method not in _config.METHODS + ("local",):
+        raise ValueError(f"method: must be one of {', '.join(_config.METHODS + ('local',))}; got {method!r}")
     popsize = cfg.popsize if popsize is None else popsize
     maxiter = cfg.maxiter if maxiter is None else maxiter
     seed = cfg.seed if seed is None else seed
+    refine = cfg.refine if refine is None else bool(refine)
+    if starts is None:
+        starts = cfg.starts if cfg.starts is not None else (LOCAL_STARTS if method == "local" else REFINE_STARTS)
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+        raise ValueError(f"starts: must be a positive integer, got {starts!r}")
     opts = dict(cfg.options if options is None else options)
     if method == "iqpso":
         opts.setdefault("w", PLANNING_IQPSO_W)
+
+    if method == "local":
+        import time
+
+        t0 = time.perf_counter()
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy % 2**63)
+        local = prob.core.refine(prob.core.multistart_starts(starts, seed))
+        best = _best_local(local)
+        x = np.asarray(best["x"])
+        res = OptimizeResult(
+            x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local),
+            success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
+            message=f"multi-start local solve, {len(local)} starts",
+        )
+        res["swarm_fun"] = float(res.fun)
+        return _result(prob, method, res, local, record_steps, recorded)
 
     bar = None
     hook = callback
@@ -333,14 +448,36 @@ def plan(
         if bar is not None:
             bar.close()
     res["swarm_fun"] = float(res.fun)
-    if polish is None:
-        polish = prob.kind == "cartesian"
-    if polish:
-        x = np.asarray(prob.core.polish(res.x, 500))
-        if not np.array_equal(x, res.x):
-            res["x"], res["fun"] = x, float(prob(x))
-            res["message"] = f"{res.message}; polished by Levenberg-Marquardt"
+    local: list[dict[str, Any]] = []
+    if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
+        import time
+
+        t0 = time.perf_counter()
+        points = prob.core.distinct_starts(res["pbest"], res["fpbest"], starts)
+        local = prob.core.refine(points)
+        best = _best_local(local)
+        res["x"], res["fun"] = np.asarray(best["x"]), float(prob(best["x"]))
+        res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
+        res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local)
+        res["message"] = f"{res.message}; refined by SQP from {len(local)} swarm points"
+    return _result(prob, method, res, local, record_steps, recorded)
+
+
+def _best_local(local: list[dict[str, Any]]) -> dict[str, Any]:
+    """The feasible result with the least base attitude error, else the least violating."""
+    def key(r: dict[str, Any]) -> tuple[int, float]:
+        f = r["feasibility"]
+        if f["feasible"]:
+            return (0, float(r["attitude_error"]))
+        return (1, max(float(f[k]) / tol for k, tol in _TOLERANCES.items()))
+
+    return min(local, key=key)
+
+
+def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list[dict[str, Any]],
+            record_steps: int | None, recorded: _config.Config | None) -> PlanResult:
     traj = prob.trajectory(res.x)
     roll = _core.rollout(prob.robot, traj, steps=record_steps or max(prob.steps, RECORD_STEPS))
     return PlanResult(problem=prob, method=method, seed=int(res.seed), result=res,
-                      trajectory=traj, rollout=roll, terms=prob.terms(res.x), config=recorded)
+                      trajectory=traj, rollout=roll, terms=prob.terms(res.x),
+                      feasibility=prob.feasibility(res.x), local=local, config=recorded)

@@ -62,6 +62,8 @@ def plan_figures(res: PlanResult, out: Path) -> list[Path]:
     paths.append(attitude_figure([(res.method.upper(), r)], out / "base_attitude.png", title))
     paths.append(position_figure([(res.method.upper(), r)], out / "base_position.png", title))
 
+    if "best" not in res.result.history:  # a multi-start local solve: no swarm to show
+        return paths
     fig, ax = plt.subplots(figsize=(7, 4))
     best = np.asarray(res.result.history["best"])
     mean = np.asarray(res.result.history["mean"])
@@ -69,6 +71,9 @@ def plan_figures(res: PlanResult, out: Path) -> list[Path]:
     ax.semilogy(it, np.maximum(best, 1e-300), label="best so far")
     finite = np.isfinite(mean)
     ax.semilogy(it[finite], np.maximum(mean[finite], 1e-300), alpha=0.6, label="swarm mean")
+    if res.local:
+        ax.axhline(max(res.fitness, 1e-300), color="k", ls="--", lw=1,
+                   label=f"after SQP from {len(res.local)} swarm points")
     ax.set_xlabel("iteration")
     ax.set_ylabel("fitness")
     ax.set_title(title + ": convergence")

@@ -24,7 +24,7 @@ pub(crate) fn vec1(x: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
 }
 
 /// A flat row-major buffer as a (rows, cols) numpy array.
-fn array2<'py>(
+pub(crate) fn array2<'py>(
     py: Python<'py>,
     data: Vec<f64>,
     cols: usize,

@@ -13,7 +13,8 @@ use super::swarm::PyObjective;
 use super::to_py_err;
 use crate::error::Error;
 use crate::kinematics::end_effector;
-use crate::problem::{Kind, Problem, Task, Terms, Weights};
+use crate::local::Feasibility;
+use crate::problem::{CartesianFamily, Kind, Problem, Task, Terms, Weights};
 use crate::quat;
 use crate::robot::Frame;
 use crate::trajectory::Family;
@@ -68,7 +69,7 @@ fn terms_dict<'py>(py: Python<'py>, t: &Terms) -> PyResult<Bound<'py, PyDict>> {
 impl PyProblem {
     #[new]
     #[pyo3(signature = (robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None,
-        shape_terms=1, weights=None, steps=None, bounds=None))]
+        shape_terms=1, weights=None, steps=None, bounds=None, family="joint"))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         robot: &PyRobot,
@@ -82,8 +83,10 @@ impl PyProblem {
         weights: Option<&Bound<'_, PyDict>>,
         steps: Option<i64>,
         bounds: Option<(Vec<f64>, Vec<f64>)>,
+        family: &str,
     ) -> PyResult<Self> {
         let kind = Kind::parse(problem).map_err(to_py_err)?;
+        let family = CartesianFamily::parse(family).map_err(to_py_err)?;
         let w = weights_from(kind, weights)?;
         let thetaf = thetaf.map(|t| vec1(&t));
         let steps = match steps {
@@ -150,6 +153,7 @@ impl PyProblem {
             if kind == Kind::Joint { thetaf } else { None },
             target,
             shape_terms as usize,
+            family,
             tf,
             w,
             steps,
@@ -196,6 +200,16 @@ impl PyProblem {
     fn thetaf<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
         match &self.inner.task {
             Task::Joint { thetaf, .. } => Some(thetaf.clone().into_pyarray(py)),
+            _ => None,
+        }
+    }
+
+    /// The family a ``cartesian`` problem searches (``"joint"``: x = (θf, c); ``"paper"``:
+    /// x = (β, c)); None for the other problems.
+    #[getter]
+    fn family(&self) -> Option<&'static str> {
+        match &self.inner.task {
+            Task::Cartesian { family, .. } => Some(family.name()),
             _ => None,
         }
     }
@@ -276,21 +290,128 @@ impl PyProblem {
         terms_dict(py, &t)
     }
 
-    /// Refines a ``cartesian`` solution ``x`` by Levenberg–Marquardt on its pose residuals
-    /// (end-effector position and attitude errors, rate-limit excesses); returns ``x`` itself
-    /// when that does not lower the fitness.
-    #[pyo3(signature = (x, max_iter=50))]
-    fn polish<'py>(
+    /// The local problem at ``x`` with exact derivatives: objective residual ``r`` = δq_b
+    /// (the objective is ½‖r‖²) and its Jacobian ``jr``; equalities ``ce`` = 0 with ``je``
+    /// (the end-effector position error and δq_e, ``cartesian`` only); inequalities
+    /// ``ci`` >= 0 with ``ji`` (1 − rate peak / limit per joint and finite limit).
+    fn nlp_eval<'py>(
         &self,
         py: Python<'py>,
         x: PyArrayLike1<'py, f64, AllowTypeChange>,
-        max_iter: usize,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    ) -> PyResult<Bound<'py, PyDict>> {
         let x = vec1(&x);
-        let out = py
-            .detach(|| self.inner.polish(&x, max_iter))
+        let e = py.detach(|| self.inner.nlp_eval(&x)).map_err(to_py_err)?;
+        let d = PyDict::new(py);
+        // Row-major copies of the column-major Jacobians.
+        let mat = |m: &nalgebra::DMatrix<f64>| {
+            let (rows, cols) = m.shape();
+            let flat: Vec<f64> = (0..rows)
+                .flat_map(|i| (0..cols).map(move |j| m[(i, j)]))
+                .collect();
+            (flat, cols)
+        };
+        d.set_item("r", e.r.into_pyarray(py))?;
+        d.set_item("ce", e.ce.into_pyarray(py))?;
+        d.set_item("ci", e.ci.into_pyarray(py))?;
+        for (name, m) in [("jr", &e.jr), ("je", &e.je), ("ji", &e.ji)] {
+            let (flat, cols) = mat(m);
+            d.set_item(name, super::physics::array2(py, flat, cols)?)?;
+        }
+        Ok(d)
+    }
+
+    /// How far ``x`` is from the constraints, per kind, and the duration its path needs:
+    /// ``feasible``, ``velocity`` and ``acceleration`` (largest relative excess of a rate
+    /// peak over its limit), ``ee_position_m``, ``ee_attitude_rad``, ``tf_min``.
+    fn feasibility<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let x = vec1(&x);
+        let f = py
+            .detach(|| self.inner.feasibility(&x))
             .map_err(to_py_err)?;
-        Ok(out.into_pyarray(py))
+        feasibility_dict(py, &f)
+    }
+
+    /// Constrained local solves (SQP with exact derivatives) from each start, in parallel
+    /// with the GIL released; one dict per start, in order.
+    #[pyo3(signature = (starts, max_iter=None))]
+    fn refine<'py>(
+        &self,
+        py: Python<'py>,
+        starts: Vec<Vec<f64>>,
+        max_iter: Option<usize>,
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let dim = self.inner.dim();
+        if let Some(i) = starts.iter().position(|s| s.len() != dim) {
+            return Err(to_py_err(Error::invalid(
+                format!("starts[{i}]"),
+                format!("needs {dim} values, got {}", starts[i].len()),
+            )));
+        }
+        let mut options = crate::nlp::Options::default();
+        if let Some(m) = max_iter {
+            options.max_iter = m;
+        }
+        let results = py
+            .detach(|| self.inner.refine_all(&starts, &options))
+            .map_err(to_py_err)?;
+        results
+            .into_iter()
+            .map(|r| {
+                let d = PyDict::new(py);
+                d.set_item("start", r.start.into_pyarray(py))?;
+                d.set_item("x", r.x.into_pyarray(py))?;
+                d.set_item("attitude_error", r.attitude_error)?;
+                d.set_item("feasibility", feasibility_dict(py, &r.feasibility)?)?;
+                d.set_item("status", r.status.name())?;
+                d.set_item("iterations", r.iterations)?;
+                d.set_item("evaluations", r.evaluations)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// Up to ``count`` distinct starts from a swarm's personal bests ``points`` (M × D) and
+    /// their ``fitness``: the best, then each next best farther than ``min_distance`` (a
+    /// fraction of the box, max-norm) from those taken.
+    #[pyo3(signature = (points, fitness, count, min_distance=0.05))]
+    fn distinct_starts(
+        &self,
+        points: numpy::PyReadonlyArray2<'_, f64>,
+        fitness: PyArrayLike1<'_, f64, AllowTypeChange>,
+        count: usize,
+        min_distance: f64,
+    ) -> PyResult<Vec<Vec<f64>>> {
+        let a = points.as_array();
+        if a.ncols() != self.inner.dim() || a.nrows() != fitness.len()? {
+            return Err(to_py_err(Error::invalid(
+                "points",
+                format!(
+                    "needs shape (len(fitness), {}), got {:?}",
+                    self.inner.dim(),
+                    a.shape()
+                ),
+            )));
+        }
+        let flat: Vec<f64> = a.iter().copied().collect();
+        Ok(self
+            .inner
+            .distinct_starts(&flat, &vec1(&fitness), count, min_distance))
+    }
+
+    /// ``count`` starts for a multi-start local solve: the straight decision vector, then
+    /// points drawn uniformly in the box from ``seed``.
+    fn multistart_starts(&self, count: usize, seed: u64) -> Vec<Vec<f64>> {
+        self.inner.multistart_starts(count, seed)
+    }
+
+    /// The decision vector of no shaping: c = 0, β = 0 (paper) and, for free final angles,
+    /// θf = θ0.
+    fn straight<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.straight().into_pyarray(py)
     }
 
     /// The trajectory of ``x`` (a ``JointTrajectory`` or ``PaperTrajectory``).
@@ -329,6 +450,17 @@ impl PyProblem {
             self.inner.steps
         )
     }
+}
+
+fn feasibility_dict<'py>(py: Python<'py>, f: &Feasibility) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("feasible", f.feasible())?;
+    d.set_item("velocity", f.velocity)?;
+    d.set_item("acceleration", f.acceleration)?;
+    d.set_item("ee_position_m", f.ee_position)?;
+    d.set_item("ee_attitude_rad", f.ee_attitude)?;
+    d.set_item("tf_min", f.tf_min)?;
+    Ok(d)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

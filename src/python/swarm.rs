@@ -348,6 +348,12 @@ fn outcome_dict<'py>(py: Python<'py>, o: Outcome, method: &str) -> PyResult<Boun
     )?;
     d.set_item("best", o.best.into_pyarray(py))?;
     d.set_item("mean", o.mean.into_pyarray(py))?;
+    let rows = o.fpbest.len();
+    d.set_item(
+        "pbest",
+        PyArray1::from_vec(py, o.pbest).reshape([rows, o.dim])?,
+    )?;
+    d.set_item("fpbest", o.fpbest.into_pyarray(py))?;
     match o.positions {
         Some(p) => {
             let k = p.len() / (o.popsize * o.dim).max(1);

@@ -341,6 +341,10 @@ pub struct Outcome {
     pub mean: Vec<f64>,
     /// Positions of each evaluated iteration, (nit + 1) × M × D, if asked for.
     pub positions: Option<Vec<f64>>,
+    /// The final personal bests, M × D row-major, and their fitness (empty if the initial
+    /// evaluation never finished): the distinct good points a local solver can start from.
+    pub pbest: Vec<f64>,
+    pub fpbest: Vec<f64>,
     pub popsize: usize,
     pub dim: usize,
 }
@@ -649,6 +653,8 @@ impl Swarm {
             best: self.best,
             mean: self.mean,
             positions: self.positions,
+            pbest: s.pbest,
+            fpbest: s.fpbest,
             popsize: s.m,
             dim: s.d,
         }

@@ -1,0 +1,350 @@
+//! A planning problem as a constrained nonlinear program, with exact derivatives, and its
+//! local solve (the refining stage of hybrid planning).
+//!
+//! - Objective: ½‖δq_b‖², the base attitude error of eq 4 (the base rotation the motion
+//!   leaves). The base translation is not an objective: with zero momentum it follows from
+//!   the end configurations through the fixed system CoM.
+//! - Equalities (`cartesian`): the end-effector position error p_e(t_f) − p_d (m) and the
+//!   vector part δq_e of its attitude error (eq 4 form).
+//! - Inequalities: 1 − max_t |θ̇_i| / θ̇max_i ≥ 0 and 1 − max_t |θ̈_i| / θ̈max_i ≥ 0 for every
+//!   finite limit, at the true peaks of the closed-form trajectory
+//!   ([`Trajectory::rate_peaks`]), whose derivatives follow by the envelope theorem.
+//! - Bounds: the problem's search box. Joint limits hold by construction.
+//!
+//! Penalty weights play no part here: they are the swarm stage's fitness only.
+use nalgebra::{DMatrix, Matrix3, Quaternion};
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+
+use crate::error::Result;
+use crate::nlp::{self, Eval, Nlp};
+use crate::problem::{CartesianFamily, Problem, Task};
+use crate::quat;
+use crate::sensitivity::{rollout_sensitivity, Sensitivity};
+use crate::trajectory::Trajectory;
+
+/// A plan is feasible when no rate peak exceeds its limit by more than this (relative).
+pub const RATE_TOLERANCE: f64 = 1e-9;
+/// … and, for `cartesian`, the end-effector reaches its target to these (m, rad).
+pub const POSITION_TOLERANCE: f64 = 1e-6;
+pub const ATTITUDE_TOLERANCE: f64 = 1e-6;
+
+/// How far a plan is from the constraints, per kind, and the duration its path needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Feasibility {
+    /// Largest relative excess of a joint-rate peak over its limit, max_i (peak/limit − 1)⁺.
+    pub velocity: f64,
+    pub acceleration: f64,
+    /// End-effector position (m) and attitude (rad) error at t_f (`cartesian`; else 0).
+    pub ee_position: f64,
+    pub ee_attitude: f64,
+    /// The shortest duration at which the same path keeps every rate limit.
+    pub tf_min: f64,
+}
+
+impl Feasibility {
+    pub fn feasible(&self) -> bool {
+        self.velocity <= RATE_TOLERANCE
+            && self.acceleration <= RATE_TOLERANCE
+            && self.ee_position <= POSITION_TOLERANCE
+            && self.ee_attitude <= ATTITUDE_TOLERANCE
+    }
+
+    /// One number to rank infeasible plans by: the largest violation in tolerance units.
+    pub fn violation(&self) -> f64 {
+        (self.velocity / RATE_TOLERANCE)
+            .max(self.acceleration / RATE_TOLERANCE)
+            .max(self.ee_position / POSITION_TOLERANCE)
+            .max(self.ee_attitude / ATTITUDE_TOLERANCE)
+            .max(0.0)
+    }
+}
+
+/// The outcome of one local solve.
+#[derive(Clone, Debug)]
+pub struct LocalResult {
+    pub start: Vec<f64>,
+    pub x: Vec<f64>,
+    /// ‖δq_b‖ at x.
+    pub attitude_error: f64,
+    pub feasibility: Feasibility,
+    pub status: nlp::Status,
+    pub iterations: usize,
+    pub evaluations: usize,
+}
+
+impl Problem {
+    /// Where the natural per-joint parameter m of joint i ([p_i, c_i1..c_iK], see
+    /// [`Sensitivity`]) sits in x, if it is a decision variable.
+    fn x_index(&self, i: usize, m: usize) -> Option<usize> {
+        let n = self.robot.dof();
+        match &self.task {
+            Task::Paper => (m == 0).then_some(i),
+            Task::Joint { k, .. } => (m > 0).then(|| i * k + m - 1),
+            Task::Cartesian { k, .. } => Some(if m == 0 { i } else { n + i * k + m - 1 }),
+        }
+    }
+
+    /// The columns of a 3 × P natural-layout Jacobian, times `left`, in x's layout.
+    fn to_x(&self, left: &Matrix3<f64>, jac: &nalgebra::Matrix3xX<f64>, pj: usize) -> DMatrix<f64> {
+        let mut out = DMatrix::zeros(3, self.dim());
+        for i in 0..self.robot.dof() {
+            for m in 0..pj {
+                if let Some(j) = self.x_index(i, m) {
+                    let col = left * jac.column(i * pj + m);
+                    out.column_mut(j).copy_from(&col);
+                }
+            }
+        }
+        out
+    }
+
+    /// The end-effector attitude error δQ_e = Q_d⁻¹ ⊗ Q_e, with Q_e on Q_d's side.
+    fn ee_quat_error(&self, sens: &Sensitivity) -> Option<Quaternion<f64>> {
+        let Task::Cartesian { target, .. } = &self.task else {
+            return None;
+        };
+        let q_target = quat::from_rotation(&target.r, &Quaternion::identity());
+        let q_ee = quat::from_rotation(&sens.ee_rot, &q_target);
+        Some(q_target.conjugate() * q_ee)
+    }
+
+    /// The rate-limit constraints 1 − peak/limit ≥ 0 (finite limits only) and, with `jac`,
+    /// their gradients in x's layout.
+    fn rate_constraints(&self, traj: &Trajectory, mut jac: Option<&mut Vec<Vec<f64>>>) -> Vec<f64> {
+        let (vpeaks, apeaks) = traj.rate_peaks();
+        let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
+        let pj = 1 + traj.k;
+        let mut grad = vec![0.0; pj];
+        let mut out = Vec::new();
+        for (acc, peaks, limits) in [(false, &vpeaks, &vmax), (true, &apeaks, &amax)] {
+            for (i, (p, &l)) in peaks.iter().zip(limits.iter()).enumerate() {
+                if !l.is_finite() {
+                    continue;
+                }
+                out.push(1.0 - p.value / l);
+                if let Some(rows) = jac.as_deref_mut() {
+                    traj.peak_gradient(i, p, acc, &mut grad);
+                    let mut g = vec![0.0; self.dim()];
+                    for (m, d) in grad.iter().enumerate() {
+                        if let Some(j) = self.x_index(i, m) {
+                            g[j] = -d / l;
+                        }
+                    }
+                    rows.push(g);
+                }
+            }
+        }
+        out
+    }
+
+    /// Objective residual, constraints and all their Jacobians at x.
+    pub fn nlp_eval(&self, x: &[f64]) -> Result<Eval> {
+        let traj = self.trajectory(x)?;
+        let sens = rollout_sensitivity(&self.robot, &traj, self.steps)?;
+        let pj = sens.per_joint;
+        let q = sens.quat;
+        // d vec(Q ⊗ Exp(δφ)) = ½ (η E + [q]×) δφ.
+        let half =
+            |q: &Quaternion<f64>| (Matrix3::identity() * q.w + q.imag().cross_matrix()) * 0.5;
+        let r = q.imag().as_slice().to_vec();
+        let jr = self.to_x(&half(&q), &sens.d_phi, pj);
+        let (ce, je) = match self.ee_quat_error(&sens) {
+            Some(dq) => {
+                let Task::Cartesian { target, .. } = &self.task else {
+                    unreachable!()
+                };
+                let mut ce: Vec<f64> = (sens.ee_pos - target.p).as_slice().to_vec();
+                ce.extend_from_slice(dq.imag().as_slice());
+                let jp = self.to_x(&Matrix3::identity(), &sens.d_ee_pos, pj);
+                let ja = self.to_x(&half(&dq), &sens.d_ee_rot, pj);
+                let mut je = DMatrix::zeros(6, self.dim());
+                je.rows_mut(0, 3).copy_from(&jp);
+                je.rows_mut(3, 3).copy_from(&ja);
+                (ce, je)
+            }
+            None => (Vec::new(), DMatrix::zeros(0, self.dim())),
+        };
+        let mut rows = Vec::new();
+        let ci = self.rate_constraints(&traj, Some(&mut rows));
+        let ji = DMatrix::from_fn(rows.len(), self.dim(), |a, b| rows[a][b]);
+        Ok(Eval {
+            r,
+            jr,
+            ce,
+            je,
+            ci,
+            ji,
+        })
+    }
+
+    /// How far x is from the constraints (exact peaks; end-effector pose for `cartesian`),
+    /// and the duration its path needs.
+    pub fn feasibility(&self, x: &[f64]) -> Result<Feasibility> {
+        let traj = self.trajectory(x)?;
+        let (vpeaks, apeaks) = traj.rate_peaks();
+        let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
+        let excess = |peaks: &[crate::trajectory::Peak], limits: &[f64]| {
+            peaks
+                .iter()
+                .zip(limits)
+                .map(|(p, l)| (p.value / l - 1.0).max(0.0))
+                .fold(0.0, f64::max)
+        };
+        let (mut ee_position, mut ee_attitude) = (0.0, 0.0);
+        if let Task::Cartesian { target, .. } = &self.task {
+            let st = crate::rollout::final_state(&self.robot, &traj, self.steps, self.method)?;
+            let base = crate::robot::Frame {
+                r: quat::rotation(&st.quat),
+                p: st.pos,
+            };
+            let ee =
+                crate::kinematics::Kinematics::compute(&self.robot, &traj.final_angles(), &base)
+                    .end_effector;
+            ee_position = (ee.p - target.p).norm();
+            let q_target = quat::from_rotation(&target.r, &Quaternion::identity());
+            ee_attitude = quat::rotation_angle(&q_target, &quat::from_rotation(&ee.r, &q_target));
+        }
+        Ok(Feasibility {
+            velocity: excess(&vpeaks, &vmax),
+            acceleration: excess(&apeaks, &amax),
+            ee_position,
+            ee_attitude,
+            tf_min: traj.tf_min(&vmax, &amax),
+        })
+    }
+
+    /// One constrained local solve from `x0` (clipped into the box).
+    pub fn refine(&self, x0: &[f64], options: &nlp::Options) -> Result<LocalResult> {
+        let start: Vec<f64> = x0
+            .iter()
+            .zip(self.lower.iter().zip(&self.upper))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect();
+        let sol = nlp::solve(&ProblemNlp(self), &start, options);
+        let x = sol.x;
+        let attitude_error = self.terms(&x)?.attitude_error;
+        Ok(LocalResult {
+            start,
+            feasibility: self.feasibility(&x)?,
+            x,
+            attitude_error,
+            status: sol.status,
+            iterations: sol.iterations,
+            evaluations: sol.evaluations,
+        })
+    }
+
+    /// Local solves from every start, in parallel; the results keep the starts' order, so
+    /// they do not depend on the number of threads.
+    pub fn refine_all(
+        &self,
+        starts: &[Vec<f64>],
+        options: &nlp::Options,
+    ) -> Result<Vec<LocalResult>> {
+        starts
+            .par_iter()
+            .map(|x0| self.refine(x0, options))
+            .collect()
+    }
+
+    /// The family's "straight" decision vector: no shaping, and for free final angles those
+    /// of the start (clipped into the box).
+    pub fn straight(&self) -> Vec<f64> {
+        let n = self.robot.dof();
+        let mut x = vec![0.0; self.dim()];
+        if let Task::Cartesian {
+            family: CartesianFamily::Joint,
+            ..
+        } = &self.task
+        {
+            for (i, xi) in x[..n].iter_mut().enumerate() {
+                *xi = self.theta0[i].clamp(self.lower[i], self.upper[i]);
+            }
+        }
+        x
+    }
+}
+
+impl Problem {
+    /// Up to `count` starts for local solves from a swarm's personal bests (`points`, M × D
+    /// row-major, with their fitness): the best first, then each next-best point that lies
+    /// farther than `min_distance` (a fraction of the box, max-norm) from those taken.
+    pub fn distinct_starts(
+        &self,
+        points: &[f64],
+        fitness: &[f64],
+        count: usize,
+        min_distance: f64,
+    ) -> Vec<Vec<f64>> {
+        let d = self.dim();
+        let mut order: Vec<usize> = (0..fitness.len())
+            .filter(|&i| fitness[i].is_finite())
+            .collect();
+        order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]).then(a.cmp(&b)));
+        let mut taken: Vec<Vec<f64>> = Vec::new();
+        for i in order {
+            if taken.len() >= count {
+                break;
+            }
+            let p = &points[i * d..(i + 1) * d];
+            let far = taken.iter().all(|q| {
+                (0..d).any(|j| (p[j] - q[j]).abs() > min_distance * (self.upper[j] - self.lower[j]))
+            });
+            if far {
+                taken.push(p.to_vec());
+            }
+        }
+        taken
+    }
+
+    /// `count` starts for a multi-start local solve without the swarm: the straight
+    /// decision vector, then points drawn uniformly in the box from `seed`.
+    pub fn multistart_starts(&self, count: usize, seed: u64) -> Vec<Vec<f64>> {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut starts = vec![self.straight()];
+        while starts.len() < count {
+            starts.push(
+                (0..self.dim())
+                    .map(|j| self.lower[j] + (self.upper[j] - self.lower[j]) * rng.random::<f64>())
+                    .collect(),
+            );
+        }
+        starts.truncate(count);
+        starts
+    }
+}
+
+/// The best of several local results: the feasible one with the least base attitude error,
+/// else the one with the least violation.
+pub fn best(results: &[LocalResult]) -> Option<&LocalResult> {
+    let key = |r: &LocalResult| {
+        if r.feasibility.feasible() {
+            (0, r.attitude_error)
+        } else {
+            (1, r.feasibility.violation())
+        }
+    };
+    results.iter().min_by(|a, b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    })
+}
+
+/// The problem as seen by the solver.
+struct ProblemNlp<'a>(&'a Problem);
+
+impl Nlp for ProblemNlp<'_> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.0.lower.clone(), self.0.upper.clone())
+    }
+
+    fn eval(&self, x: &[f64]) -> std::result::Result<Eval, String> {
+        self.0.nlp_eval(x).map_err(|e| e.to_string())
+    }
+}

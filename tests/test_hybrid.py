@@ -1,0 +1,186 @@
+"""Hybrid planning: exact derivatives of the local problem, constraints as constraints, the
+constrained local solve, feasibility and the duration a path needs."""
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+import fbswarm as fb
+from fbswarm import config
+
+
+def _random_robot(rng, n, convention):
+    """A random n-joint robot of either DH convention, with finite rate limits."""
+    def inertia(scale):
+        a, b = rng.uniform(0.5, 1.0, 2) * scale
+        c = rng.uniform(abs(a - b) + 0.01 * scale, a + b)
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        return (q @ np.diag([a, b, c]) @ q.T).tolist()
+
+    joints = [{"alpha": float(rng.uniform(-3, 3)), "a": float(rng.uniform(-0.5, 0.5)),
+               "d": float(rng.uniform(-0.8, 0.8)), "offset": float(rng.uniform(-1, 1)),
+               "limits": [-2.5, 2.5], "max_velocity": 0.3, "max_acceleration": 0.2,
+               "link": {"mass": float(rng.uniform(1, 30)), "com": rng.uniform(-0.4, 0.4, 3).tolist(),
+                        "inertia": inertia(1.0)}} for _ in range(n)]
+    return fb.Robot.from_dict({"convention": convention,
+                               "base": {"mass": 300.0, "inertia": inertia(80.0)},
+                               "mount": {"position": [0.2, -0.1, 0.6]}, "joints": joints,
+                               "tool": {"position": [0.0, 0.0, 0.15]}})
+
+
+def _problems():
+    rng = np.random.default_rng(3)
+    out = [("default cartesian", fb.PlanningProblem("cartesian", tf=20.0)),
+           ("default joint", fb.PlanningProblem("joint", tf=10.0, shape_terms=2)),
+           ("paper-family cartesian", fb.PlanningProblem("cartesian", family="paper", shape_terms=1))]
+    for convention in ("standard", "modified"):
+        robot = _random_robot(rng, 4, convention)
+        th0 = rng.uniform(-1, 1, 4)
+        thf = rng.uniform(-1, 1, 4)
+        out.append((f"{convention} cartesian", fb.PlanningProblem("cartesian", robot=robot, theta0=th0,
+                                                                  thetaf=thf, tf=8.0, shape_terms=2)))
+        out.append((f"{convention} joint", fb.PlanningProblem("joint", robot=robot, theta0=th0, thetaf=thf,
+                                                              tf=8.0, shape_terms=1)))
+    return out
+
+
+@pytest.mark.parametrize("name,problem", _problems(), ids=lambda v: v if isinstance(v, str) else "")
+def test_local_problem_jacobians_match_central_differences(name, problem):
+    """Objective residual, pose equalities and rate-peak inequalities against central
+    differences (relative 1e-6 of each block's scale) at random points of the box."""
+    rng = np.random.default_rng(7)
+    lo, hi = problem.bounds
+    for _ in range(3):
+        x = lo + (hi - lo) * rng.uniform(0.2, 0.8, problem.dim)
+        e = problem.core.nlp_eval(x)
+        for value, jac in (("r", "jr"), ("ce", "je"), ("ci", "ji")):
+            if e[value].size == 0:
+                continue
+            fd = np.empty_like(e[jac])
+            for j in range(problem.dim):
+                h = 1e-6 * (hi[j] - lo[j])
+                xp, xm = x.copy(), x.copy()
+                xp[j] += h
+                xm[j] -= h
+                fd[:, j] = (problem.core.nlp_eval(xp)[value] - problem.core.nlp_eval(xm)[value]) / (2 * h)
+            scale = max(np.abs(fd).max(), 1e-8)
+            np.testing.assert_allclose(e[jac], fd, rtol=0, atol=1e-6 * scale, err_msg=f"{name} {jac}")
+
+
+def test_slsqp_through_scipy_keywords_solves_the_default_cartesian_task():
+    problem = fb.PlanningProblem("cartesian")
+    kw = problem.scipy()
+    assert {c["type"] for c in kw["constraints"]} == {"eq", "ineq"}
+    x0 = problem.straight()
+    res = scipy.optimize.minimize(x0=x0, method="SLSQP", options={"maxiter": 300, "ftol": 1e-20}, **kw)
+    f = problem.feasibility(res.x)
+    # Measured: the target to 1e-15 m, the limits kept, the base turned 1e-14 deg.
+    assert f["feasible"], (res.message, f)
+    assert np.degrees(problem.terms(res.x)["attitude_change_rad"]) < 1e-4
+    # The exact gradient agrees with scipy's own finite differences of fun.
+    x1 = np.asarray(problem.core.multistart_starts(2, 1)[1])
+    g = kw["jac"](x1)
+    fd = scipy.optimize.approx_fprime(x1, kw["fun"], 1e-8)
+    np.testing.assert_allclose(g, fd, rtol=0, atol=1e-5 * np.abs(g).max())
+
+
+def test_the_default_plan_is_feasible_reaches_its_target_and_keeps_the_base_almost_still():
+    res = fb.plan()
+    assert res.problem.kind == "cartesian" and res.problem.tf == 30.0 and res.problem.dim == 21
+    assert res.feasible
+    f = res.feasibility
+    assert f["ee_position_m"] <= 1e-6 and f["ee_attitude_rad"] <= 1e-6
+    assert f["velocity"] <= 1e-9 and f["acceleration"] <= 1e-9
+    assert math.degrees(res.terms["attitude_change_rad"]) <= 1e-4
+    # The rate peaks are exact: dense sampling never exceeds the limits.
+    v, a = res.trajectory.peak_rates(200000)
+    assert np.all(v <= res.problem.robot.max_velocity * (1 + 1e-9))
+    assert np.all(a <= res.problem.robot.max_acceleration * (1 + 1e-9))
+
+
+def test_a_move_too_fast_for_the_limits_is_reported_infeasible_with_the_duration_it_needs():
+    problem = fb.PlanningProblem("joint", thetaf=[2.0, -1.0, 1.5, -0.5, 1.2, -1.0, 1.0], tf=3.0,
+                                 shape_terms=1)
+    res = fb.plan(problem, seed=1, popsize=10, maxiter=10)
+    assert not res.feasible
+    assert res.tf_min > problem.tf
+    assert "NO FEASIBLE PLAN" in res.text()
+    # The same start and goal at that duration, rounded up: feasible.
+    slower = fb.PlanningProblem("joint", thetaf=problem.thetaf, tf=math.ceil(res.tf_min), shape_terms=1)
+    again = fb.plan(slower, seed=1, popsize=10, maxiter=10)
+    assert again.feasible, again.text()
+
+
+def test_tf_min_retimes_a_path_onto_its_binding_limit():
+    problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
+    x = np.array([0.3, -0.2, 0.1, 0.25, -0.15, 0.2, 0.05])
+    tf_min = problem.feasibility(x)["tf_min"]
+    retimed = fb.PlanningProblem("joint", tf=tf_min, shape_terms=1)
+    f = retimed.feasibility(x)
+    assert f["velocity"] <= 1e-9 and f["acceleration"] <= 1e-9
+    # Any faster and a limit breaks.
+    assert not fb.PlanningProblem("joint", tf=tf_min * (1 - 1e-6), shape_terms=1).feasibility(x)["feasible"]
+    # The base rotation depends on the path's geometry only, not on its duration.
+    a = problem.terms(x)["attitude_change_rad"]
+    b = retimed.terms(x)["attitude_change_rad"]
+    assert abs(a - b) < 1e-9 * a
+
+
+def test_local_multistart_without_the_swarm():
+    problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
+    res = fb.plan(problem, method="local", seed=1, starts=3)
+    assert res.result.nit == 0 and len(res.local) == 3
+    assert res.feasible
+    assert math.degrees(res.terms["attitude_change_rad"]) < 17.30
+
+
+def test_refining_never_returns_worse_than_a_feasible_start():
+    problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
+    starts = problem.core.multistart_starts(4, 5)
+    for start, r in zip(starts, problem.core.refine(starts)):
+        f0 = problem.feasibility(start)
+        if f0["feasible"]:
+            assert r["feasibility"]["feasible"]
+            assert r["attitude_error"] <= problem.terms(start)["attitude_error"]
+
+
+def test_refine_false_is_the_pure_swarm_and_reproduces_the_previous_swarm_results():
+    """Values recorded from the swarm-only planner before the local stage existed."""
+    joint = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
+    res = fb.plan(joint, seed=1, popsize=10, maxiter=8, refine=False)
+    assert res.local == [] and res.fitness == 0.17450545721807073
+    direct = fb.minimize(joint.core.objective, joint.bounds, method="iqpso", popsize=10, maxiter=8,
+                         seed=1, options={"w": 0.5})
+    np.testing.assert_array_equal(res.x, direct.x)
+    paper = fb.PlanningProblem("paper", tf=10.0)
+    assert fb.plan(paper, seed=2, popsize=10, maxiter=8, refine=False).fitness == 0.04024048085137477
+
+
+def test_hybrid_plans_are_identical_on_one_and_two_threads():
+    code = ("import fbswarm as fb, sys; r = fb.plan(seed=3, popsize=12, maxiter=15); "
+            "sys.stdout.write(r.x.tobytes().hex())")
+    outs = []
+    for threads in ("1", "2"):
+        env = {**os.environ, "RAYON_NUM_THREADS": threads}
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                              timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        outs.append(proc.stdout)
+    assert outs[0] == outs[1]
+
+
+def test_config_takes_family_refine_and_starts():
+    cfg = config.from_dict({"scenario": {"family": "paper", "shape_terms": 1},
+                            "optimizer": {"refine": False, "starts": 2, "popsize": 6, "maxiter": 2}})
+    res = fb.plan(cfg)
+    assert res.problem.family == "paper" and res.local == []
+    for data, field in (({"scenario": {"family": "spline"}}, "scenario.family"),
+                        ({"optimizer": {"refine": "yes"}}, "optimizer.refine"),
+                        ({"optimizer": {"starts": 0}}, "optimizer.starts")):
+        with pytest.raises(ValueError, match=field):
+            config.from_dict(data)
