@@ -223,17 +223,66 @@ impl Problem {
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect();
         let sol = nlp::solve(&ProblemNlp(self), &start, options);
-        let x = sol.x;
-        let attitude_error = self.terms(&x)?.attitude_error;
-        Ok(LocalResult {
+        let mut result = LocalResult {
+            feasibility: self.feasibility(&sol.x)?,
+            attitude_error: self.terms(&sol.x)?.attitude_error,
+            x: sol.x,
             start,
-            feasibility: self.feasibility(&x)?,
-            x,
-            attitude_error,
             status: sol.status,
             iterations: sol.iterations,
             evaluations: sol.evaluations,
-        })
+        };
+        // Never worse than a feasible start.
+        let at_start = self.feasibility(&result.start)?;
+        if at_start.feasible() {
+            let e0 = self.terms(&result.start)?.attitude_error;
+            if !result.feasibility.feasible() || e0 < result.attitude_error {
+                result.x = result.start.clone();
+                result.feasibility = at_start;
+                result.attitude_error = e0;
+            }
+        }
+        Ok(result)
+    }
+
+    /// Refining in two rounds: short solves (at most `scout_iter` iterations) from every
+    /// start, then full solves (`options`) from the `finalists` most promising points they
+    /// reached. Returns one result per start, in the starts' order: the
+    /// full solve's for the finalists (counting both rounds' work), the short one's for the
+    /// rest. Cheap scouting spreads the budget over many basins of a multimodal problem.
+    pub fn refine_race(
+        &self,
+        starts: &[Vec<f64>],
+        scout_iter: usize,
+        finalists: usize,
+        options: &nlp::Options,
+    ) -> Result<Vec<LocalResult>> {
+        let mut scout = options.clone();
+        scout.max_iter = scout_iter.min(options.max_iter);
+        let mut results = self.refine_all(starts, &scout)?;
+        // Scouts are ranked by base attitude error plus their violations (m, rad, relative):
+        // a short solve that is nearly feasible at a small rotation is often in a basin
+        // that leads to zero rotation, where a feasible one at a large rotation is not.
+        let score = |r: &LocalResult| {
+            let f = &r.feasibility;
+            r.attitude_error + f.ee_position + f.ee_attitude + f.velocity + f.acceleration
+        };
+        let mut order: Vec<usize> = (0..results.len()).collect();
+        order.sort_by(|&a, &b| {
+            score(&results[a])
+                .total_cmp(&score(&results[b]))
+                .then(a.cmp(&b))
+        });
+        order.truncate(finalists);
+        let again: Vec<Vec<f64>> = order.iter().map(|&i| results[i].x.clone()).collect();
+        for (i, mut r) in order.into_iter().zip(self.refine_all(&again, options)?) {
+            let first = &results[i];
+            r.start = first.start.clone();
+            r.iterations += first.iterations;
+            r.evaluations += first.evaluations;
+            results[i] = r;
+        }
+        Ok(results)
     }
 
     /// Local solves from every start, in parallel; the results keep the starts' order, so
@@ -316,9 +365,14 @@ impl Problem {
     }
 }
 
-/// The best of several local results: the feasible one with the least base attitude error,
-/// else the one with the least violation.
-pub fn best(results: &[LocalResult]) -> Option<&LocalResult> {
+/// The index of the best of several local results: the feasible one with the least base
+/// attitude error, else the one with the least violation (the first of equals).
+pub fn best_index(results: &[LocalResult]) -> Option<usize> {
+    (0..results.len()).min_by(|&a, &b| compare(&results[a], &results[b]).then(a.cmp(&b)))
+}
+
+/// Feasible before infeasible; then the least base attitude error, or the least violation.
+fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     let key = |r: &LocalResult| {
         if r.feasibility.feasible() {
             (0, r.attitude_error)
@@ -326,10 +380,8 @@ pub fn best(results: &[LocalResult]) -> Option<&LocalResult> {
             (1, r.feasibility.violation())
         }
     };
-    results.iter().min_by(|a, b| {
-        let (ka, kb) = (key(a), key(b));
-        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-    })
+    let (ka, kb) = (key(a), key(b));
+    ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
 }
 
 /// The problem as seen by the solver.

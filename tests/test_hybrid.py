@@ -142,7 +142,7 @@ def test_local_multistart_without_the_swarm():
 def test_refining_never_returns_worse_than_a_feasible_start():
     problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
     starts = problem.core.multistart_starts(4, 5)
-    for start, r in zip(starts, problem.core.refine(starts)):
+    for start, r in zip(starts, problem.core.refine(starts)[0]):
         f0 = problem.feasibility(start)
         if f0["feasible"]:
             assert r["feasibility"]["feasible"]

@@ -9,12 +9,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "ATTITUDE_TOLERANCE",
     "DEFAULT_STEPS",
     "JointTrajectory",
     "Kinematics",
     "Objective",
+    "POSITION_TOLERANCE",
     "PaperTrajectory",
     "Problem",
+    "RATE_TOLERANCE",
     "Robot",
     "Rollout",
     "TestFunction",
@@ -158,6 +161,10 @@ class Rollout:
 
 def rollout(robot: Robot, traj: Trajectory, steps: int | None = None, method: str = "magnus6") -> Rollout: ...
 
+RATE_TOLERANCE: float
+POSITION_TOLERANCE: float
+ATTITUDE_TOLERANCE: float
+
 @final
 class Problem:
     def __new__(
@@ -205,7 +212,13 @@ class Problem:
     def terms(self, x: ArrayLike) -> dict[str, float]: ...
     def nlp_eval(self, x: ArrayLike) -> dict[str, _Array]: ...
     def feasibility(self, x: ArrayLike) -> dict[str, Any]: ...
-    def refine(self, starts: Sequence[Sequence[float]], max_iter: int | None = None) -> list[dict[str, Any]]: ...
+    def refine(
+        self,
+        starts: Sequence[Sequence[float]],
+        finalists: int | None = None,
+        scout_iter: int = 15,
+        max_iter: int | None = None,
+    ) -> tuple[list[dict[str, Any]], int]: ...
     def distinct_starts(
         self, points: ArrayLike, fitness: ArrayLike, count: int, min_distance: float = 0.05
     ) -> list[list[float]]: ...

@@ -318,7 +318,8 @@ class PlanResult:
 
 
 #: The feasibility tolerances per violation kind (rates relative; m; rad).
-_TOLERANCES = {"velocity": 1e-9, "acceleration": 1e-9, "ee_position_m": 1e-6, "ee_attitude_rad": 1e-6}
+_TOLERANCES = {"velocity": _core.RATE_TOLERANCE, "acceleration": _core.RATE_TOLERANCE,
+               "ee_position_m": _core.POSITION_TOLERANCE, "ee_attitude_rad": _core.ATTITUDE_TOLERANCE}
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
@@ -351,10 +352,13 @@ def trajectory_csv(roll: _core.Rollout) -> str:
     return buf.getvalue()
 
 
-#: Local solves of the refining stage: distinct swarm points refined (hybrid), starts of a
-#: multi-start local solve (``method="local"``).
-REFINE_STARTS = 4
-LOCAL_STARTS = 8
+#: Starts of the local stage. Hybrid: up to half are distinct good swarm points, the rest
+#: uniform draws in the box from the seed; ``method="local"``: the straight path and uniform
+#: draws. Each start gets a short solve (SCOUT_ITER iterations); the FINALISTS best points
+#: reached are then solved to convergence.
+STARTS = 16
+SCOUT_ITER = 15
+FINALISTS = 3
 
 
 def plan(
@@ -380,10 +384,12 @@ def plan(
 
     Hybrid by default: the swarm (``method``: pso, qpso, iqpso — the default — or sapso;
     IQPSO with w = 0.5, eq 35, unless ``options`` says otherwise) explores, then a constrained
-    local solver (SQP with exact derivatives) refines ``starts`` (default 4) distinct good
-    swarm points, and the best feasible result is the plan. ``refine=False`` gives the pure
+    local solver (SQP with exact derivatives) refines distinct good swarm points, and the best feasible result is the plan (see ``starts`` below).
+    ``refine=False`` gives the pure
     swarm, the paper's method. ``method="local"`` is a multi-start local solve without the
-    swarm (``starts`` default 8: the straight path and uniform draws from ``seed``).
+    swarm (the straight path and uniform draws from ``seed``). Each of the ``starts``
+    (default 16; hybrid: up to half of them distinct good swarm points, the rest uniform draws
+    from the seed) gets a short solve, and the 3 best points reached are solved to the end.
 
     ``progress`` shows a progress bar; ``record_steps`` sets the steps of the recorded rollout
     (default: 200, or the problem's if more). ``result.swarm_fun`` keeps the swarm's own best.
@@ -404,7 +410,7 @@ def plan(
     seed = cfg.seed if seed is None else seed
     refine = cfg.refine if refine is None else bool(refine)
     if starts is None:
-        starts = cfg.starts if cfg.starts is not None else (LOCAL_STARTS if method == "local" else REFINE_STARTS)
+        starts = cfg.starts if cfg.starts is not None else STARTS
     if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
         raise ValueError(f"starts: must be a positive integer, got {starts!r}")
     opts = dict(cfg.options if options is None else options)
@@ -417,9 +423,8 @@ def plan(
         t0 = time.perf_counter()
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % 2**63)
-        local = prob.core.refine(prob.core.multistart_starts(starts, seed))
-        best = _best_local(local)
-        x = np.asarray(best["x"])
+        local, best = prob.core.refine(prob.core.multistart_starts(starts, seed), FINALISTS, SCOUT_ITER)
+        x = np.asarray(local[best]["x"])
         res = OptimizeResult(
             x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local),
             success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
@@ -453,25 +458,17 @@ def plan(
         import time
 
         t0 = time.perf_counter()
-        points = prob.core.distinct_starts(res["pbest"], res["fpbest"], starts)
-        local = prob.core.refine(points)
-        best = _best_local(local)
-        res["x"], res["fun"] = np.asarray(best["x"]), float(prob(best["x"]))
+        points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
+        draws = starts - len(points)
+        points += prob.core.multistart_starts(draws + 1, int(res.seed))[1:] if draws else []
+        local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
+        x = np.asarray(local[best]["x"])
+        res["x"], res["fun"] = x, float(prob(x))
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
         res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local)
-        res["message"] = f"{res.message}; refined by SQP from {len(local)} swarm points"
+        res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm points "
+                          f"and {draws} uniform draws")
     return _result(prob, method, res, local, record_steps, recorded)
-
-
-def _best_local(local: list[dict[str, Any]]) -> dict[str, Any]:
-    """The feasible result with the least base attitude error, else the least violating."""
-    def key(r: dict[str, Any]) -> tuple[int, float]:
-        f = r["feasibility"]
-        if f["feasible"]:
-            return (0, float(r["attitude_error"]))
-        return (1, max(float(f[k]) / tol for k, tol in _TOLERANCES.items()))
-
-    return min(local, key=key)
 
 
 def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list[dict[str, Any]],

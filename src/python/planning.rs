@@ -336,15 +336,26 @@ impl PyProblem {
     }
 
     /// Constrained local solves (SQP with exact derivatives) from each start, in parallel
-    /// with the GIL released; one dict per start, in order.
-    #[pyo3(signature = (starts, max_iter=None))]
+    /// with the GIL released. With ``finalists``, in two rounds: every start for at most
+    /// ``scout_iter`` iterations, then full solves from the ``finalists`` best points reached.
+    /// Returns one dict per start, in order, and the index of the best result (feasible
+    /// first, then the least base attitude error, else the least violation).
+    #[pyo3(signature = (starts, finalists=None, scout_iter=15, max_iter=None))]
     fn refine<'py>(
         &self,
         py: Python<'py>,
         starts: Vec<Vec<f64>>,
+        finalists: Option<usize>,
+        scout_iter: usize,
         max_iter: Option<usize>,
-    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
         let dim = self.inner.dim();
+        if starts.is_empty() {
+            return Err(to_py_err(Error::invalid(
+                "starts",
+                "needs at least one start",
+            )));
+        }
         if let Some(i) = starts.iter().position(|s| s.len() != dim) {
             return Err(to_py_err(Error::invalid(
                 format!("starts[{i}]"),
@@ -356,9 +367,13 @@ impl PyProblem {
             options.max_iter = m;
         }
         let results = py
-            .detach(|| self.inner.refine_all(&starts, &options))
+            .detach(|| match finalists {
+                Some(k) => self.inner.refine_race(&starts, scout_iter, k, &options),
+                None => self.inner.refine_all(&starts, &options),
+            })
             .map_err(to_py_err)?;
-        results
+        let best = crate::local::best_index(&results).unwrap_or(0);
+        let dicts = results
             .into_iter()
             .map(|r| {
                 let d = PyDict::new(py);
@@ -371,7 +386,8 @@ impl PyProblem {
                 d.set_item("evaluations", r.evaluations)?;
                 Ok(d)
             })
-            .collect()
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok((dicts, best))
     }
 
     /// Up to ``count`` distinct starts from a swarm's personal bests ``points`` (M × D) and
@@ -460,9 +476,14 @@ fn feasibility_dict<'py>(py: Python<'py>, f: &Feasibility) -> PyResult<Bound<'py
     d.set_item("ee_position_m", f.ee_position)?;
     d.set_item("ee_attitude_rad", f.ee_attitude)?;
     d.set_item("tf_min", f.tf_min)?;
+    d.set_item("violation", f.violation())?;
     Ok(d)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Feasibility tolerances: rate peaks (relative), end-effector position (m), attitude (rad).
+    m.add("RATE_TOLERANCE", crate::local::RATE_TOLERANCE)?;
+    m.add("POSITION_TOLERANCE", crate::local::POSITION_TOLERANCE)?;
+    m.add("ATTITUDE_TOLERANCE", crate::local::ATTITUDE_TOLERANCE)?;
     m.add_class::<PyProblem>()
 }
