@@ -4,7 +4,8 @@ against a multi-start SLSQP baseline measured in the same run, on the same probl
 The baseline is what a user would write with scipy: ``scipy.optimize.minimize(method="SLSQP")``
 with finite-difference gradients over fbswarm's own trajectory and rollout used as a black
 box, the rate limits on a grid of 401 times, and, for ``cartesian``, the end-effector pose at
-t_f as an equality. Its objective is ours, ½‖δq_b‖² (scaled, so SLSQP's absolute tolerance
+t_f as an equality. Its rates hold on the grid only, so it counts as feasible when no peak
+exceeds a limit by more than 1e-6 relative (ours: 1e-9 at the true peaks). Its objective is ours, ½‖δq_b‖² (scaled, so SLSQP's absolute tolerance
 sees it), its starts those of ``method="local"`` (the straight path, then uniform draws).
 
 Prints one row per scenario: base rotation, end-effector error, worst rate excess, feasibility
@@ -33,7 +34,10 @@ import fbswarm as fb
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER_IQPSO_S = 16.174  # Table 5, one MATLAB IQPSO planning run
-SCALE = 1e8  # objective scale of the baseline: ½‖δq_b‖² · SCALE
+SCALE = 1e2  # objective scale of the baseline, ½‖δq_b‖² · SCALE (best of 1, 1e2, 1e4, 1e8 tried)
+#: The baseline keeps the rates on a grid only, so between grid times it may exceed a limit by
+#: a little: it counts as feasible within this relative excess (and 1e-6 m, 1e-6 rad).
+BASELINE_RATE_TOL = 1e-6
 
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -78,8 +82,10 @@ def baseline(problem: fb.PlanningProblem, starts: list[list[float]], grid: int =
                                method="SLSQP", bounds=list(zip(lo, hi)), constraints=cons,
                                options={"maxiter": 300, "ftol": 1e-16})
         f = problem.feasibility(r.x)
+        ok = (max(f["velocity"], f["acceleration"]) <= BASELINE_RATE_TOL and f["ee_position_m"] <= 1e-6
+              and f["ee_attitude_rad"] <= 1e-6)
         att = problem.terms(r.x)["attitude_change_rad"]
-        cand = (not f["feasible"], np.degrees(att), r.x, f)
+        cand = (not ok, np.degrees(att), r.x, f)
         if best is None or cand[:2] < best[:2]:
             best = cand
     return {"time": time.perf_counter() - t0, "deg": best[1], "feasible": not best[0], "x": best[2],
@@ -91,7 +97,7 @@ def describe(problem: fb.PlanningProblem, x: np.ndarray) -> str:
     t = problem.terms(x)
     return (f"{np.degrees(t['attitude_change_rad']):.3e} deg, ee {f['ee_position_m']:.1e} m "
             f"{f['ee_attitude_rad']:.1e} rad, rate excess {max(f['velocity'], f['acceleration']):.1e}, "
-            f"{'feasible' if f['feasible'] else 'INFEASIBLE'}, tf_min {f['tf_min']:.4g} s")
+            f"{'feasible' if f['feasible'] else 'not feasible to 1e-9'}, tf_min {f['tf_min']:.4g} s")
 
 
 def main() -> None:
@@ -104,6 +110,9 @@ def main() -> None:
         ("joint 30 s K=2 (joint_slow.toml)", fb.PlanningProblem.from_config(EXAMPLES / "joint_slow.toml"), 1e-5),
         ("joint 10 s K=1 (limits bind)", fb.PlanningProblem("joint", tf=10.0, shape_terms=1), 17.250),
         ("cartesian 10 s K=2", fb.PlanningProblem("cartesian", tf=10.0), None),
+        ("cartesian 30 s K=2, another start and target",
+         fb.PlanningProblem("cartesian", theta0=[0.3, -0.4, 0.2, 0.9, -0.3, 0.7, 0.1],
+                            thetaf=[-0.6, 0.8, 0.4, 1.5, 0.5, -0.2, -0.7]), None),
     ]
     rows = []
     for name, problem, target_deg in scenarios:

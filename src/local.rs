@@ -141,6 +141,11 @@ impl Problem {
 
     /// Objective residual, constraints and all their Jacobians at x.
     pub fn nlp_eval(&self, x: &[f64]) -> Result<Eval> {
+        self.nlp_eval_with(x, true)
+    }
+
+    /// [`Self::nlp_eval`], with the rate-limit inequalities left out unless `rates`.
+    fn nlp_eval_with(&self, x: &[f64], rates: bool) -> Result<Eval> {
         let traj = self.trajectory(x)?;
         let sens = rollout_sensitivity(&self.robot, &traj, self.steps)?;
         let pj = sens.per_joint;
@@ -167,7 +172,11 @@ impl Problem {
             None => (Vec::new(), DMatrix::zeros(0, self.dim())),
         };
         let mut rows = Vec::new();
-        let ci = self.rate_constraints(&traj, Some(&mut rows));
+        let ci = if rates {
+            self.rate_constraints(&traj, Some(&mut rows))
+        } else {
+            Vec::new()
+        };
         let ji = DMatrix::from_fn(rows.len(), self.dim(), |a, b| rows[a][b]);
         Ok(Eval {
             r,
@@ -215,14 +224,16 @@ impl Problem {
         })
     }
 
-    /// One constrained local solve from `x0` (clipped into the box).
-    pub fn refine(&self, x0: &[f64], options: &nlp::Options) -> Result<LocalResult> {
+    /// One constrained local solve from `x0` (clipped into the box); without `rates`, the
+    /// rate limits are left out (a path that reaches the task at any speed: its `tf_min`
+    /// says how long it needs).
+    pub fn refine(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
         let start: Vec<f64> = x0
             .iter()
             .zip(self.lower.iter().zip(&self.upper))
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect();
-        let sol = nlp::solve(&ProblemNlp(self), &start, options);
+        let sol = nlp::solve(&ProblemNlp(self, rates), &start, options);
         let mut result = LocalResult {
             feasibility: self.feasibility(&sol.x)?,
             attitude_error: self.terms(&sol.x)?.attitude_error,
@@ -234,7 +245,7 @@ impl Problem {
         };
         // Never worse than a feasible start.
         let at_start = self.feasibility(&result.start)?;
-        if at_start.feasible() {
+        if rates && at_start.feasible() {
             let e0 = self.terms(&result.start)?.attitude_error;
             if !result.feasibility.feasible() || e0 < result.attitude_error {
                 result.x = result.start.clone();
@@ -256,10 +267,11 @@ impl Problem {
         scout_iter: usize,
         finalists: usize,
         options: &nlp::Options,
+        rates: bool,
     ) -> Result<Vec<LocalResult>> {
         let mut scout = options.clone();
         scout.max_iter = scout_iter.min(options.max_iter);
-        let mut results = self.refine_all(starts, &scout)?;
+        let mut results = self.refine_all(starts, &scout, rates)?;
         // Scouts are ranked by base attitude error plus their violations (m, rad, relative):
         // a short solve that is nearly feasible at a small rotation is often in a basin
         // that leads to zero rotation, where a feasible one at a large rotation is not.
@@ -275,7 +287,10 @@ impl Problem {
         });
         order.truncate(finalists);
         let again: Vec<Vec<f64>> = order.iter().map(|&i| results[i].x.clone()).collect();
-        for (i, mut r) in order.into_iter().zip(self.refine_all(&again, options)?) {
+        for (i, mut r) in order
+            .into_iter()
+            .zip(self.refine_all(&again, options, rates)?)
+        {
             let first = &results[i];
             r.start = first.start.clone();
             r.iterations += first.iterations;
@@ -291,10 +306,11 @@ impl Problem {
         &self,
         starts: &[Vec<f64>],
         options: &nlp::Options,
+        rates: bool,
     ) -> Result<Vec<LocalResult>> {
         starts
             .par_iter()
-            .map(|x0| self.refine(x0, options))
+            .map(|x0| self.refine(x0, options, rates))
             .collect()
     }
 
@@ -384,8 +400,8 @@ fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
 }
 
-/// The problem as seen by the solver.
-struct ProblemNlp<'a>(&'a Problem);
+/// The problem as seen by the solver, with or without its rate limits.
+struct ProblemNlp<'a>(&'a Problem, bool);
 
 impl Nlp for ProblemNlp<'_> {
     fn dim(&self) -> usize {
@@ -397,6 +413,6 @@ impl Nlp for ProblemNlp<'_> {
     }
 
     fn eval(&self, x: &[f64]) -> std::result::Result<Eval, String> {
-        self.0.nlp_eval(x).map_err(|e| e.to_string())
+        self.0.nlp_eval_with(x, self.1).map_err(|e| e.to_string())
     }
 }

@@ -218,6 +218,7 @@ class Problem:
         finalists: int | None = None,
         scout_iter: int = 15,
         max_iter: int | None = None,
+        rates: bool = True,
     ) -> tuple[list[dict[str, Any]], int]: ...
     def distinct_starts(
         self, points: ArrayLike, fitness: ArrayLike, count: int, min_distance: float = 0.05

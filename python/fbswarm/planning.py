@@ -207,6 +207,9 @@ class PlanResult:
     #: The local solves of the refining stage (one dict per start), empty without one.
     local: list[dict[str, Any]]
     config: _config.Config | None = None
+    #: When no plan is feasible: the feasibility of the least violating constrained solve (the
+    #: plan itself is then the path that reaches the task needing the shortest duration).
+    least_violation: dict[str, Any] | None = None
 
     @property
     def x(self) -> np.ndarray:
@@ -242,6 +245,8 @@ class PlanResult:
             "feasible": self.feasible,
             "violation": self.violation,
             "tf_min_s": self.tf_min,
+            "least_violation": None if self.least_violation is None else {
+                k: (bool(v) if k == "feasible" else float(v)) for k, v in self.least_violation.items()},
             "x": self.x.tolist(),
             "fitness": self.fitness,
             "swarm_fitness": float(self.result.get("swarm_fun", self.fitness)),
@@ -256,6 +261,8 @@ class PlanResult:
             "elapsed_s": float(self.result.elapsed),
             "final_theta": self.rollout.theta[-1].tolist(),
             "base_attitude_change_rad": t["attitude_change_rad"],
+            "base_attitude_change_recorded_rad": float(self.rollout.attitude_change),
+            "recorded_steps": len(self.rollout.t) - 1,
             "base_attitude_error": t["attitude_error"],
             "base_position_change_m": t["position_change_m"],
             "ee_position_error_m": t["ee_position_error_m"],
@@ -278,7 +285,8 @@ class PlanResult:
             f"  feasible               {'yes' if self.feasible else 'NO'}"
             f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
             f"  base attitude change   {np.degrees(t['attitude_change_rad']):.6g} deg  "
-            f"(|dq_b| = {t['attitude_error']:.3e})",
+            f"(|dq_b| = {t['attitude_error']:.3e}; {np.degrees(self.rollout.attitude_change):.3g} deg "
+            f"in the {len(self.rollout.t) - 1}-step recorded rollout)",
             f"  base position change   {t['position_change_m'] * 1e3:.4f} mm",
             f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
             f"{v['acceleration']:.2e} (relative)",
@@ -294,11 +302,18 @@ class PlanResult:
         """Lines that flag a plan the user should not take at face value."""
         if self.feasible:
             return []
+        least = self.least_violation or self.feasibility
+        worst = max(_TOLERANCES, key=lambda k: float(least[k]) / _TOLERANCES[k])
+        lines = [f"  warning: NO FEASIBLE PLAN was found at t_f = {self.problem.tf:g} s; the smallest "
+                 f"violation found is {worst} {float(least[worst]):.3e}."]
         v = self.violation
-        worst = max(v, key=lambda k: v[k] / _TOLERANCES[k])
-        return [f"  warning: NO FEASIBLE PLAN was found; this is the least violating one "
-                f"(largest violation: {worst} {v[worst]:.3e}). Its path keeps the rate limits "
-                f"from t_f = {self.tf_min:.4g} s on."]
+        if v["ee_position_m"] <= _TOLERANCES["ee_position_m"] and v["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"]:
+            lines.append(f"  This plan does the task and keeps the rate limits from t_f = {self.tf_min:.4g} s "
+                         f"on: re-plan with a t_f at least that long.")
+        else:
+            lines.append(f"  This plan is the least violating one; its path keeps the rate limits from "
+                         f"t_f = {self.tf_min:.4g} s on.")
+        return lines
 
     def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
         """Writes result.json, trajectory.csv and (with ``plots``) PNGs into ``out_dir``.
@@ -424,14 +439,14 @@ def plan(
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % 2**63)
         local, best = prob.core.refine(prob.core.multistart_starts(starts, seed), FINALISTS, SCOUT_ITER)
-        x = np.asarray(local[best]["x"])
+        x, least, spent = _plan_point(prob, local, best)
         res = OptimizeResult(
-            x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local),
+            x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local) + spent,
             success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
             message=f"multi-start local solve, {len(local)} starts",
         )
         res["swarm_fun"] = float(res.fun)
-        return _result(prob, method, res, local, record_steps, recorded)
+        return _result(prob, method, res, local, record_steps, recorded, least)
 
     bar = None
     hook = callback
@@ -454,6 +469,7 @@ def plan(
             bar.close()
     res["swarm_fun"] = float(res.fun)
     local: list[dict[str, Any]] = []
+    least = None
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
         import time
 
@@ -462,19 +478,44 @@ def plan(
         draws = starts - len(points)
         points += prob.core.multistart_starts(draws + 1, int(res.seed))[1:] if draws else []
         local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
-        x = np.asarray(local[best]["x"])
+        x, least, spent = _plan_point(prob, local, best)
         res["x"], res["fun"] = x, float(prob(x))
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
-        res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local)
+        res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
         res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm points "
                           f"and {draws} uniform draws")
-    return _result(prob, method, res, local, record_steps, recorded)
+    return _result(prob, method, res, local, record_steps, recorded, least)
+
+
+def _pose_reached(f: dict[str, Any]) -> bool:
+    return (f["ee_position_m"] <= _TOLERANCES["ee_position_m"]
+            and f["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"])
+
+
+def _plan_point(prob: PlanningProblem, local: list[dict[str, Any]],
+                best: int) -> tuple[np.ndarray, dict[str, Any] | None, int]:
+    """The plan's decision vector from the local solves, when none is feasible the
+    feasibility of the least violating one, and the evaluations spent here. Then a second local stage without the rate limits
+    looks for paths that do the task at any speed: a rate violation, unlike a missed target,
+    goes away with a longer t_f, so the plan becomes the path that does the task in the
+    shortest duration, if any does."""
+    if local[best]["feasibility"]["feasible"]:
+        return np.asarray(local[best]["x"]), None, 0
+    free, _ = prob.core.refine([r["x"] for r in local], FINALISTS, SCOUT_ITER, rates=False)
+    spent = sum(int(r["evaluations"]) for r in free)
+    doing = [r for r in local + free if _pose_reached(r["feasibility"])]
+    if not doing:
+        return np.asarray(local[best]["x"]), local[best]["feasibility"], spent
+    pick = min(doing, key=lambda r: r["feasibility"]["tf_min"])
+    return np.asarray(pick["x"]), local[best]["feasibility"], spent
 
 
 def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list[dict[str, Any]],
-            record_steps: int | None, recorded: _config.Config | None) -> PlanResult:
+            record_steps: int | None, recorded: _config.Config | None,
+            least: dict[str, Any] | None = None) -> PlanResult:
     traj = prob.trajectory(res.x)
     roll = _core.rollout(prob.robot, traj, steps=record_steps or max(prob.steps, RECORD_STEPS))
     return PlanResult(problem=prob, method=method, seed=int(res.seed), result=res,
                       trajectory=traj, rollout=roll, terms=prob.terms(res.x),
-                      feasibility=prob.feasibility(res.x), local=local, config=recorded)
+                      feasibility=prob.feasibility(res.x), local=local, config=recorded,
+                      least_violation=least)

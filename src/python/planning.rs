@@ -339,8 +339,10 @@ impl PyProblem {
     /// with the GIL released. With ``finalists``, in two rounds: every start for at most
     /// ``scout_iter`` iterations, then full solves from the ``finalists`` best points reached.
     /// Returns one dict per start, in order, and the index of the best result (feasible
-    /// first, then the least base attitude error, else the least violation).
-    #[pyo3(signature = (starts, finalists=None, scout_iter=15, max_iter=None))]
+    /// first, then the least base attitude error, else the least violation). ``rates=False``
+    /// leaves the rate limits out: paths that reach the task at any speed, whose ``tf_min``
+    /// says how long they need.
+    #[pyo3(signature = (starts, finalists=None, scout_iter=15, max_iter=None, rates=true))]
     fn refine<'py>(
         &self,
         py: Python<'py>,
@@ -348,6 +350,7 @@ impl PyProblem {
         finalists: Option<usize>,
         scout_iter: usize,
         max_iter: Option<usize>,
+        rates: bool,
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
         let dim = self.inner.dim();
         if starts.is_empty() {
@@ -368,8 +371,10 @@ impl PyProblem {
         }
         let results = py
             .detach(|| match finalists {
-                Some(k) => self.inner.refine_race(&starts, scout_iter, k, &options),
-                None => self.inner.refine_all(&starts, &options),
+                Some(k) => self
+                    .inner
+                    .refine_race(&starts, scout_iter, k, &options, rates),
+                None => self.inner.refine_all(&starts, &options, rates),
             })
             .map_err(to_py_err)?;
         let best = crate::local::best_index(&results).unwrap_or(0);
