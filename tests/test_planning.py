@@ -32,8 +32,10 @@ def test_every_example_plans_on_a_small_budget(example, tmp_path):
     res = fb.plan(cfg)
     local = sum(r["evaluations"] for r in res.local)
     swarm = 8 + 8 * 5 if cfg.method != "local" else 0
-    # An infeasible outcome adds local solves without the rate limits.
-    assert res.result.nfev == swarm + local if res.feasible else res.result.nfev > swarm + local
+    if res.local and not res.feasible:  # then local solves without the rate limits follow
+        assert res.result.nfev > swarm + local
+    else:
+        assert res.result.nfev == swarm + local
     assert np.isfinite(res.fitness)
     res.save(tmp_path / "out", plots=False)
     assert json.loads((tmp_path / "out" / "result.json").read_text())["problem"] == cfg.problem

@@ -7,6 +7,7 @@ import io
 import json
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -399,12 +400,13 @@ def plan(
 
     Hybrid by default: the swarm (``method``: pso, qpso, iqpso — the default — or sapso;
     IQPSO with w = 0.5, eq 35, unless ``options`` says otherwise) explores, then a constrained
-    local solver (SQP with exact derivatives) refines distinct good swarm points, and the best feasible result is the plan (see ``starts`` below).
-    ``refine=False`` gives the pure
-    swarm, the paper's method. ``method="local"`` is a multi-start local solve without the
-    swarm (the straight path and uniform draws from ``seed``). Each of the ``starts``
-    (default 16; hybrid: up to half of them distinct good swarm points, the rest uniform draws
-    from the seed) gets a short solve, and the 3 best points reached are solved to the end.
+    local solver (SQP with exact derivatives) refines, and the best feasible result is the
+    plan. Each of the ``starts`` (default 16: up to half of them distinct good swarm points,
+    the rest uniform draws in the box from the seed) gets a short solve, and the 3 most
+    promising points reached are solved to the end. ``refine=False`` gives the pure swarm, the
+    paper's method. ``method="local"`` is the same local stage without the swarm, from the
+    straight path and uniform draws. When no plan is feasible, the plan is the path that does
+    the task in the shortest duration, if one was found (see ``PlanResult.least_violation``).
 
     ``progress`` shows a progress bar; ``record_steps`` sets the steps of the recorded rollout
     (default: 200, or the problem's if more). ``result.swarm_fun`` keeps the swarm's own best.
@@ -433,8 +435,6 @@ def plan(
         opts.setdefault("w", PLANNING_IQPSO_W)
 
     if method == "local":
-        import time
-
         t0 = time.perf_counter()
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % 2**63)
@@ -471,8 +471,6 @@ def plan(
     local: list[dict[str, Any]] = []
     least = None
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
-        import time
-
         t0 = time.perf_counter()
         points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
         draws = starts - len(points)
