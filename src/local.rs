@@ -12,7 +12,7 @@
 //! - Bounds: the problem's search box. Joint limits hold by construction.
 //!
 //! Penalty weights play no part here: they are the swarm stage's fitness only.
-use nalgebra::{DMatrix, Matrix3, Quaternion};
+use nalgebra::{DMatrix, Matrix3, Quaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
@@ -59,6 +59,20 @@ impl Feasibility {
             .max(self.ee_attitude / ATTITUDE_TOLERANCE)
             .max(0.0)
     }
+}
+
+/// A plan's outputs, each with its Jacobian with respect to the decision vector (rows ×
+/// dim): the base attitude error vector δq_b (eq 4), the base CoM position and the
+/// end-effector position at t_f (inertial), the end-effector attitude error vector δq_e
+/// against the target (`cartesian` only), and the peaks of |θ̇_i| and |θ̈_i| (n each).
+#[derive(Clone, Debug)]
+pub struct Outputs {
+    pub attitude_error: (Vector3<f64>, DMatrix<f64>),
+    pub base_position: (Vector3<f64>, DMatrix<f64>),
+    pub ee_position: (Vector3<f64>, DMatrix<f64>),
+    pub ee_attitude_error: Option<(Vector3<f64>, DMatrix<f64>)>,
+    pub velocity_peaks: (Vec<f64>, DMatrix<f64>),
+    pub acceleration_peaks: (Vec<f64>, DMatrix<f64>),
 }
 
 /// The outcome of one local solve.
@@ -110,33 +124,52 @@ impl Problem {
         Some(q_target.conjugate() * q_ee)
     }
 
-    /// The rate-limit constraints 1 − peak/limit ≥ 0 (finite limits only) and, with `jac`,
-    /// their gradients in x's layout.
-    fn rate_constraints(&self, traj: &Trajectory, mut jac: Option<&mut Vec<Vec<f64>>>) -> Vec<f64> {
+    /// The peaks of |θ̇_i| and |θ̈_i| (per joint) and their gradients in x's layout (n × dim).
+    fn peaks(&self, traj: &Trajectory) -> [(Vec<f64>, DMatrix<f64>); 2] {
         let (vpeaks, apeaks) = traj.rate_peaks();
-        let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
-        let pj = 1 + traj.k;
-        let mut grad = vec![0.0; pj];
-        let mut out = Vec::new();
-        for (acc, peaks, limits) in [(false, &vpeaks, &vmax), (true, &apeaks, &amax)] {
-            for (i, (p, &l)) in peaks.iter().zip(limits.iter()).enumerate() {
-                if !l.is_finite() {
-                    continue;
-                }
-                out.push(1.0 - p.value / l);
-                if let Some(rows) = jac.as_deref_mut() {
-                    traj.peak_gradient(i, p, acc, &mut grad);
-                    let mut g = vec![0.0; self.dim()];
-                    for (m, d) in grad.iter().enumerate() {
-                        if let Some(j) = self.x_index(i, m) {
-                            g[j] = -d / l;
-                        }
+        let mut grad = vec![0.0; 1 + traj.k];
+        [(false, vpeaks), (true, apeaks)].map(|(acc, peaks)| {
+            let mut jac = DMatrix::zeros(peaks.len(), self.dim());
+            for (i, p) in peaks.iter().enumerate() {
+                traj.peak_gradient(i, p, acc, &mut grad);
+                for (m, d) in grad.iter().enumerate() {
+                    if let Some(j) = self.x_index(i, m) {
+                        jac[(i, j)] = *d;
                     }
-                    rows.push(g);
                 }
             }
-        }
-        out
+            (peaks.iter().map(|p| p.value).collect(), jac)
+        })
+    }
+
+    /// Every final output of the plan at x and the joint-rate peaks, with exact Jacobians in
+    /// x's layout; without `peaks`, the peak fields are empty.
+    pub fn outputs(&self, x: &[f64], peaks: bool) -> Result<Outputs> {
+        let traj = self.trajectory(x)?;
+        let sens = rollout_sensitivity(&self.robot, &traj, self.steps)?;
+        let pj = sens.per_joint;
+        let q = sens.quat;
+        // d vec(Q ⊗ Exp(δφ)) = ½ (η E + [q]×) δφ.
+        let half =
+            |q: &Quaternion<f64>| (Matrix3::identity() * q.w + q.imag().cross_matrix()) * 0.5;
+        let identity = Matrix3::identity();
+        let ee_attitude_error = self
+            .ee_quat_error(&sens)
+            .map(|dq| (dq.imag(), self.to_x(&half(&dq), &sens.d_ee_rot, pj)));
+        let none = || (Vec::new(), DMatrix::zeros(0, self.dim()));
+        let [velocity_peaks, acceleration_peaks] = if peaks {
+            self.peaks(&traj)
+        } else {
+            [none(), none()]
+        };
+        Ok(Outputs {
+            attitude_error: (q.imag(), self.to_x(&half(&q), &sens.d_phi, pj)),
+            base_position: (sens.pos, self.to_x(&identity, &sens.d_pos, pj)),
+            ee_position: (sens.ee_pos, self.to_x(&identity, &sens.d_ee_pos, pj)),
+            ee_attitude_error,
+            velocity_peaks,
+            acceleration_peaks,
+        })
     }
 
     /// Objective residual, constraints and all their Jacobians at x.
@@ -146,45 +179,40 @@ impl Problem {
 
     /// [`Self::nlp_eval`], with the rate-limit inequalities left out unless `rates`.
     fn nlp_eval_with(&self, x: &[f64], rates: bool) -> Result<Eval> {
-        let traj = self.trajectory(x)?;
-        let sens = rollout_sensitivity(&self.robot, &traj, self.steps)?;
-        let pj = sens.per_joint;
-        let q = sens.quat;
-        // d vec(Q ⊗ Exp(δφ)) = ½ (η E + [q]×) δφ.
-        let half =
-            |q: &Quaternion<f64>| (Matrix3::identity() * q.w + q.imag().cross_matrix()) * 0.5;
-        let r = q.imag().as_slice().to_vec();
-        let jr = self.to_x(&half(&q), &sens.d_phi, pj);
-        let (ce, je) = match self.ee_quat_error(&sens) {
-            Some(dq) => {
-                let Task::Cartesian { target, .. } = &self.task else {
-                    unreachable!()
-                };
-                let mut ce: Vec<f64> = (sens.ee_pos - target.p).as_slice().to_vec();
-                ce.extend_from_slice(dq.imag().as_slice());
-                let jp = self.to_x(&Matrix3::identity(), &sens.d_ee_pos, pj);
-                let ja = self.to_x(&half(&dq), &sens.d_ee_rot, pj);
-                let mut je = DMatrix::zeros(6, self.dim());
-                je.rows_mut(0, 3).copy_from(&jp);
-                je.rows_mut(3, 3).copy_from(&ja);
+        let out = self.outputs(x, rates)?;
+        let dim = self.dim();
+        let (ce, je) = match (&self.task, &out.ee_attitude_error) {
+            (Task::Cartesian { target, .. }, Some((dq, ja))) => {
+                let mut ce: Vec<f64> = (out.ee_position.0 - target.p).as_slice().to_vec();
+                ce.extend_from_slice(dq.as_slice());
+                let mut je = DMatrix::zeros(6, dim);
+                je.rows_mut(0, 3).copy_from(&out.ee_position.1);
+                je.rows_mut(3, 3).copy_from(ja);
                 (ce, je)
             }
-            None => (Vec::new(), DMatrix::zeros(0, self.dim())),
+            _ => (Vec::new(), DMatrix::zeros(0, dim)),
         };
-        let mut rows = Vec::new();
-        let ci = if rates {
-            self.rate_constraints(&traj, Some(&mut rows))
-        } else {
-            Vec::new()
-        };
-        let ji = DMatrix::from_fn(rows.len(), self.dim(), |a, b| rows[a][b]);
+        // 1 − peak/limit ≥ 0 for every finite limit.
+        let (mut ci, mut rows) = (Vec::new(), Vec::new());
+        let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
+        for ((values, jac), limits) in [
+            (&out.velocity_peaks, &vmax),
+            (&out.acceleration_peaks, &amax),
+        ] {
+            for (i, (v, l)) in values.iter().zip(limits).enumerate() {
+                if l.is_finite() {
+                    ci.push(1.0 - v / l);
+                    rows.push(jac.row(i) / -*l);
+                }
+            }
+        }
         Ok(Eval {
-            r,
-            jr,
+            r: out.attitude_error.0.as_slice().to_vec(),
+            jr: out.attitude_error.1,
             ce,
             je,
+            ji: DMatrix::from_fn(rows.len(), dim, |a, b| rows[a][b]),
             ci,
-            ji,
         })
     }
 

@@ -72,6 +72,28 @@ def test_local_problem_jacobians_match_central_differences(name, problem):
             np.testing.assert_allclose(e[jac], fd, rtol=0, atol=1e-6 * scale, err_msg=f"{name} {jac}")
 
 
+@pytest.mark.parametrize("name,problem", _problems()[::2], ids=lambda v: v if isinstance(v, str) else "")
+def test_every_output_jacobian_matches_central_differences(name, problem):
+    """Base attitude error, base position, end-effector position and attitude error, rate peaks."""
+    rng = np.random.default_rng(8)
+    lo, hi = problem.bounds
+    x = lo + (hi - lo) * rng.uniform(0.2, 0.8, problem.dim)
+    out = problem.outputs(x)
+    assert {"attitude_error", "base_position", "ee_position", "velocity_peaks",
+            "acceleration_peaks"} <= set(out)
+    assert ("ee_attitude_error" in out) == (problem.kind == "cartesian")
+    for key, (value, jac) in out.items():
+        fd = np.empty_like(jac)
+        for j in range(problem.dim):
+            h = 1e-6 * (hi[j] - lo[j])
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            fd[:, j] = (problem.outputs(xp)[key][0] - problem.outputs(xm)[key][0]) / (2 * h)
+        scale = max(np.abs(fd).max(), 1e-8)
+        np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-6 * scale, err_msg=f"{name} {key}")
+
+
 def test_slsqp_through_scipy_keywords_solves_the_default_cartesian_task():
     problem = fb.PlanningProblem("cartesian")
     kw = problem.scipy()

@@ -142,6 +142,13 @@ class PlanningProblem:
         for ``cartesian``), ``feasible`` and the duration ``tf_min`` its path needs."""
         return self.core.feasibility(x)
 
+    def outputs(self, x: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Every final output at ``x`` with its exact Jacobian with respect to ``x``, as
+        ``name: (value, jacobian)``: ``attitude_error`` (δq_b), ``base_position``,
+        ``ee_position``, ``ee_attitude_error`` (``cartesian``), ``velocity_peaks``,
+        ``acceleration_peaks``."""
+        return self.core.outputs(x)
+
     def _eval(self, x: Any) -> dict[str, np.ndarray]:
         x = np.asarray(x, dtype=float)
         key = x.tobytes()

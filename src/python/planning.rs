@@ -320,6 +320,56 @@ impl PyProblem {
         Ok(d)
     }
 
+    /// Every final output at ``x`` with its exact Jacobian with respect to ``x``, as
+    /// ``name: (value, jacobian)``: ``attitude_error`` (δq_b, eq 4), ``base_position`` and
+    /// ``ee_position`` at t_f (inertial, m), ``ee_attitude_error`` (δq_e against the target,
+    /// ``cartesian`` only), ``velocity_peaks`` and ``acceleration_peaks`` (max |θ̇_i|, |θ̈_i|).
+    fn outputs<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let x = vec1(&x);
+        let o = py
+            .detach(|| self.inner.outputs(&x, true))
+            .map_err(to_py_err)?;
+        let d = PyDict::new(py);
+        let pair = |v: &[f64], m: &nalgebra::DMatrix<f64>| -> PyResult<_> {
+            let (rows, cols) = m.shape();
+            let flat: Vec<f64> = (0..rows)
+                .flat_map(|i| (0..cols).map(move |j| m[(i, j)]))
+                .collect();
+            Ok((
+                v.to_vec().into_pyarray(py),
+                super::physics::array2(py, flat, cols)?,
+            ))
+        };
+        d.set_item(
+            "attitude_error",
+            pair(o.attitude_error.0.as_slice(), &o.attitude_error.1)?,
+        )?;
+        d.set_item(
+            "base_position",
+            pair(o.base_position.0.as_slice(), &o.base_position.1)?,
+        )?;
+        d.set_item(
+            "ee_position",
+            pair(o.ee_position.0.as_slice(), &o.ee_position.1)?,
+        )?;
+        if let Some((v, m)) = &o.ee_attitude_error {
+            d.set_item("ee_attitude_error", pair(v.as_slice(), m)?)?;
+        }
+        d.set_item(
+            "velocity_peaks",
+            pair(&o.velocity_peaks.0, &o.velocity_peaks.1)?,
+        )?;
+        d.set_item(
+            "acceleration_peaks",
+            pair(&o.acceleration_peaks.0, &o.acceleration_peaks.1)?,
+        )?;
+        Ok(d)
+    }
+
     /// How far ``x`` is from the constraints, per kind, and the duration its path needs:
     /// ``feasible``, ``velocity`` and ``acceleration`` (largest relative excess of a rate
     /// peak over its limit), ``ee_position_m``, ``ee_attitude_rad``, ``tf_min``.
