@@ -27,52 +27,94 @@ pub struct BaseTwist {
 /// v0 = −ω0 × r_g − P_r / M.
 #[inline]
 pub fn base_velocity(robot: &Robot, q: &[f64], dq: &[f64]) -> BaseTwist {
-    let mut w_rel = Vector3::zeros(); // Σ_{j≤k} z_j θ̇_j
-    let mut s = Vector3::zeros(); // Σ_{j≤k} (z_j θ̇_j) × a_j, so v(x) = w_rel × x − s
-    let mut m_rho = Vector3::zeros();
-    let mut p_rel = Vector3::zeros();
-    let mut l_rel = Vector3::zeros();
-    let mut inertia = robot.base_inertia;
-    let mut second = Matrix3::zeros();
-    let mut m_rho_sq = 0.0;
-    for_each_link(robot, q, |k, l| {
-        let j = &robot.joints[k];
-        let wz = l.axis * dq[k];
-        w_rel += wz;
-        s += wz.cross(&l.axis_point);
-        let rho = l.com;
-        let v = w_rel.cross(&rho) - s;
-        let r = &l.frame.r;
-        // The link inertia in the base frame, R I Rᵀ.
-        let ib = match &j.inertia_diagonal {
-            Some(d) => {
-                let mut rd = *r;
-                for c in 0..3 {
-                    rd.column_mut(c).scale_mut(d[c]);
-                }
-                rd * r.transpose()
-            }
-            None => r * j.inertia * r.transpose(),
-        };
-        let m_r = j.mass * rho;
-        m_rho += m_r;
-        p_rel += j.mass * v;
-        l_rel += ib * w_rel + m_r.cross(&v);
-        inertia += ib;
-        // Σ m ρ ρᵀ and Σ m |ρ|², for the parallel-axis terms m (|ρ|² E − ρ ρᵀ).
-        second += m_r * rho.transpose();
-        m_rho_sq += m_r.dot(&rho);
-    });
-    let mass = robot.total_mass;
-    let rg = m_rho / mass;
-    // A = I0 + Σ (I_k + m_k (|ρ_k|² E − ρ_k ρ_kᵀ)) − M (|r_g|² E − r_g r_gᵀ)
-    let a = inertia - second
-        + m_rho * rg.transpose()
-        + Matrix3::from_diagonal_element(m_rho_sq - mass * rg.norm_squared());
-    let b = l_rel - rg.cross(&p_rel);
-    let w = -solve_spd3(&a, &b);
-    let v = -w.cross(&rg) - p_rel / mass;
+    let m = Momentum::accumulate(robot, q, dq, |_, _| {});
+    let w = -solve_spd3(&m.a, &m.b);
+    let v = -w.cross(&m.rg) - m.p_rel / robot.total_mass;
     BaseTwist { v, w }
+}
+
+/// The sums of eq 9 over the chain: A (the system inertia about its CoM), b = L_r − r_g × P_r,
+/// r_g, P_r and Σ m_k ρ_k, so that A ω0 = −b.
+struct Momentum {
+    a: Matrix3<f64>,
+    b: Vector3<f64>,
+    rg: Vector3<f64>,
+    p_rel: Vector3<f64>,
+    m_rho: Vector3<f64>,
+}
+
+impl Momentum {
+    /// One pass over the chain; `link(k, state)` sees each link's values as they are formed.
+    #[inline(always)]
+    fn accumulate(
+        robot: &Robot,
+        q: &[f64],
+        dq: &[f64],
+        mut link: impl FnMut(usize, LinkState),
+    ) -> Momentum {
+        let mut w_rel = Vector3::zeros(); // Σ_{j≤k} z_j θ̇_j
+        let mut s = Vector3::zeros(); // Σ_{j≤k} (z_j θ̇_j) × a_j, so v(x) = w_rel × x − s
+        let mut m_rho = Vector3::zeros();
+        let mut p_rel = Vector3::zeros();
+        let mut l_rel = Vector3::zeros();
+        let mut inertia = robot.base_inertia;
+        let mut second = Matrix3::zeros();
+        let mut m_rho_sq = 0.0;
+        for_each_link(robot, q, |k, l| {
+            let j = &robot.joints[k];
+            let wz = l.axis * dq[k];
+            w_rel += wz;
+            s += wz.cross(&l.axis_point);
+            let rho = l.com;
+            let v = w_rel.cross(&rho) - s;
+            let r = &l.frame.r;
+            // The link inertia in the base frame, R I Rᵀ.
+            let ib = match &j.inertia_diagonal {
+                Some(d) => {
+                    let mut rd = *r;
+                    for c in 0..3 {
+                        rd.column_mut(c).scale_mut(d[c]);
+                    }
+                    rd * r.transpose()
+                }
+                None => r * j.inertia * r.transpose(),
+            };
+            let m_r = j.mass * rho;
+            m_rho += m_r;
+            p_rel += j.mass * v;
+            l_rel += ib * w_rel + m_r.cross(&v);
+            inertia += ib;
+            // Σ m ρ ρᵀ and Σ m |ρ|², for the parallel-axis terms m (|ρ|² E − ρ ρᵀ).
+            second += m_r * rho.transpose();
+            m_rho_sq += m_r.dot(&rho);
+            link(
+                k,
+                LinkState {
+                    z: l.axis,
+                    a: l.axis_point,
+                    rho,
+                    ib,
+                    w_rel,
+                    s,
+                    v,
+                    mass: j.mass,
+                },
+            );
+        });
+        let mass = robot.total_mass;
+        let rg = m_rho / mass;
+        // A = I0 + Σ (I_k + m_k (|ρ_k|² E − ρ_k ρ_kᵀ)) − M (|r_g|² E − r_g r_gᵀ)
+        let a = inertia - second
+            + m_rho * rg.transpose()
+            + Matrix3::from_diagonal_element(m_rho_sq - mass * rg.norm_squared());
+        Momentum {
+            a,
+            b: l_rel - rg.cross(&p_rel),
+            rg,
+            p_rel,
+            m_rho,
+        }
+    }
 }
 
 /// Solves A x = b for a symmetric positive definite 3 × 3 A (Cholesky, no allocation).
@@ -155,52 +197,15 @@ pub fn base_rate_derivatives(
     let n = robot.dof();
     let links = &mut scratch.links;
     links.resize(n, LinkState::default());
-    let (mut w_rel, mut s) = (Vector3::zeros(), Vector3::zeros());
-    let mut m_rho = Vector3::zeros();
-    let mut p_rel = Vector3::zeros();
-    let mut l_rel = Vector3::zeros();
-    let mut inertia = robot.base_inertia;
-    let mut second = Matrix3::zeros();
-    let mut m_rho_sq = 0.0;
-    for_each_link(robot, q, |k, l| {
-        let j = &robot.joints[k];
-        let wz = l.axis * dq[k];
-        w_rel += wz;
-        s += wz.cross(&l.axis_point);
-        let rho = l.com;
-        let v = w_rel.cross(&rho) - s;
-        let r = &l.frame.r;
-        let ib = r * j.inertia * r.transpose();
-        let m_r = j.mass * rho;
-        m_rho += m_r;
-        p_rel += j.mass * v;
-        l_rel += ib * w_rel + m_r.cross(&v);
-        inertia += ib;
-        second += m_r * rho.transpose();
-        m_rho_sq += m_r.dot(&rho);
-        links[k] = LinkState {
-            z: l.axis,
-            a: l.axis_point,
-            rho,
-            ib,
-            w_rel,
-            s,
-            v,
-            mass: j.mass,
-        };
-    });
+    let mom = Momentum::accumulate(robot, q, dq, |k, state| links[k] = state);
+    let (a, rg, p_rel, m_rho) = (mom.a, mom.rg, mom.p_rel, mom.m_rho);
     let mass = robot.total_mass;
-    let rg = m_rho / mass;
-    let a = inertia - second
-        + m_rho * rg.transpose()
-        + Matrix3::from_diagonal_element(m_rho_sq - mass * rg.norm_squared());
-    let b = l_rel - rg.cross(&p_rel);
     let chol = a.cholesky();
     let solve = |x: &Vector3<f64>| match &chol {
         Some(c) => c.solve(x),
         None => a.lu().solve(x).unwrap_or_else(Vector3::zeros),
     };
-    let w = -solve(&b);
+    let w = -solve(&mom.b);
     for i in 0..n {
         let li = &links[i];
         let (zi, ai) = (li.z, li.a);

@@ -2,7 +2,7 @@
 use std::sync::Arc;
 
 use nalgebra::Quaternion;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayLike1};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -302,20 +302,11 @@ impl PyProblem {
         let x = vec1(&x);
         let e = py.detach(|| self.inner.nlp_eval(&x)).map_err(to_py_err)?;
         let d = PyDict::new(py);
-        // Row-major copies of the column-major Jacobians.
-        let mat = |m: &nalgebra::DMatrix<f64>| {
-            let (rows, cols) = m.shape();
-            let flat: Vec<f64> = (0..rows)
-                .flat_map(|i| (0..cols).map(move |j| m[(i, j)]))
-                .collect();
-            (flat, cols)
-        };
         d.set_item("r", e.r.into_pyarray(py))?;
         d.set_item("ce", e.ce.into_pyarray(py))?;
         d.set_item("ci", e.ci.into_pyarray(py))?;
         for (name, m) in [("jr", &e.jr), ("je", &e.je), ("ji", &e.ji)] {
-            let (flat, cols) = mat(m);
-            d.set_item(name, super::physics::array2(py, flat, cols)?)?;
+            d.set_item(name, matrix(py, m)?)?;
         }
         Ok(d)
     }
@@ -335,14 +326,7 @@ impl PyProblem {
             .map_err(to_py_err)?;
         let d = PyDict::new(py);
         let pair = |v: &[f64], m: &nalgebra::DMatrix<f64>| -> PyResult<_> {
-            let (rows, cols) = m.shape();
-            let flat: Vec<f64> = (0..rows)
-                .flat_map(|i| (0..cols).map(move |j| m[(i, j)]))
-                .collect();
-            Ok((
-                v.to_vec().into_pyarray(py),
-                super::physics::array2(py, flat, cols)?,
-            ))
+            Ok((v.to_vec().into_pyarray(py), matrix(py, m)?))
         };
         d.set_item(
             "attitude_error",
@@ -521,6 +505,15 @@ impl PyProblem {
             self.inner.steps
         )
     }
+}
+
+/// A (column-major) nalgebra matrix as a numpy array of the same shape.
+fn matrix<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (rows, cols) = m.shape();
+    let flat: Vec<f64> = (0..rows)
+        .flat_map(|i| (0..cols).map(move |j| m[(i, j)]))
+        .collect();
+    super::physics::array2(py, flat, cols)
 }
 
 fn feasibility_dict<'py>(py: Python<'py>, f: &Feasibility) -> PyResult<Bound<'py, PyDict>> {
