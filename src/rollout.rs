@@ -299,6 +299,46 @@ pub fn final_state(
     Ok(integrate(robot, traj, steps, method, false, false, |_, _, _, _| {})?.state)
 }
 
+/// An estimate of the final base attitude error (rad) of the `steps`-step rollout whose final
+/// attitude is `quat`: the angle to the 2·steps rollout's, times 2^p/(2^p − 1) for a method of
+/// order p (6 for Magnus, 4 for RK4), the Richardson estimate of the coarse run's error.
+pub fn attitude_error_estimate(
+    robot: &Robot,
+    traj: &Trajectory,
+    steps: usize,
+    method: Method,
+    quat: &Quaternion<f64>,
+) -> Result<f64> {
+    let fine = final_state(robot, traj, 2 * steps, method)?;
+    let order = match method {
+        Method::Magnus6 => 6,
+        Method::Rk4 => 4,
+    };
+    let gain = f64::from(1u32 << order);
+    Ok(quat::rotation_angle(quat, &fine.quat) * gain / (gain - 1.0))
+}
+
+/// The step count from `steps` up, doubling, at which the estimated final attitude error is
+/// within `tol` (rad), and that estimate; at most `max_steps`.
+pub fn steps_for(
+    robot: &Robot,
+    traj: &Trajectory,
+    steps: usize,
+    method: Method,
+    tol: f64,
+    max_steps: usize,
+) -> Result<(usize, f64)> {
+    let mut n = steps.max(1);
+    loop {
+        let q = final_state(robot, traj, n, method)?.quat;
+        let err = attitude_error_estimate(robot, traj, n, method, &q)?;
+        if err <= tol || 2 * n > max_steps {
+            return Ok((n, err));
+        }
+        n *= 2;
+    }
+}
+
 /// A recorded rollout on its time grid (steps + 1 points), row-major arrays.
 #[derive(Clone, Debug)]
 pub struct Record {

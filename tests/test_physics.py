@@ -174,3 +174,27 @@ def test_shape_terms_on_the_paper_family_keep_its_end_points():
     mid_a, mid_b = plain.evaluate([5.0])[0], shaped.evaluate([5.0])[0]
     assert np.abs(mid_a - mid_b).min() > 1e-3
     assert shaped.coeffs.shape == (7, 2) and plain.coeffs.shape == (7, 0)
+
+
+def test_rollout_error_estimate_tracks_the_true_error_and_tol_picks_the_steps():
+    """Richardson's estimate (N against 2N steps, order 6) against an 8192-step reference on a
+    violent path, and ``tol`` doubling the steps until the estimate is within it."""
+    robot = fb.Robot.default()
+    coeffs = np.array([[1.0, -0.8], [0.9, 0.5], [-1.2, 0.7], [0.8, -0.9], [1.1, 0.6], [-0.7, 0.8], [0.9, -0.5]])
+    traj = fb.JointTrajectory(robot, [0, 0.5, 0, 1.0, 0, 0.5, 0], [0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4],
+                              coeffs=coeffs, tf=30.0)
+    q_ref = fb.rollout(robot, traj, steps=8192).base_quat[-1]
+
+    def angle(q):
+        v = q_ref[0] * q[1:] - q[0] * q_ref[1:] - np.cross(q_ref[1:], q[1:])
+        return 2 * np.arcsin(min(1.0, np.linalg.norm(v)))
+
+    for steps in (16, 32, 64):
+        r = fb.rollout(robot, traj, steps=steps)
+        true = angle(r.base_quat[-1])
+        assert 0.5 * true < r.error_estimate < 2.0 * true, (steps, true, r.error_estimate)
+    r = fb.rollout(robot, traj, tol=1e-10)
+    assert r.error_estimate <= 1e-10 and angle(r.base_quat[-1]) <= 2e-10
+    assert r.steps in (32, 64, 128, 256) and r.steps > 16
+    with pytest.raises(ValueError, match="tol"):
+        fb.rollout(robot, traj, tol=-1.0)

@@ -134,6 +134,7 @@ class JointTrajectory(Trajectory):
 class Rollout:
     steps: int
     method: str
+    error_estimate: float
     @property
     def t(self) -> _Array: ...
     @property
@@ -159,7 +160,9 @@ class Rollout:
     @property
     def position_change(self) -> float: ...
 
-def rollout(robot: Robot, traj: Trajectory, steps: int | None = None, method: str = "magnus6") -> Rollout: ...
+def rollout(
+    robot: Robot, traj: Trajectory, steps: int | None = None, method: str = "magnus6", tol: float | None = None
+) -> Rollout: ...
 
 RATE_TOLERANCE: float
 POSITION_TOLERANCE: float

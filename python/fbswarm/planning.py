@@ -20,8 +20,10 @@ from fbswarm.optimize import OptimizeResult, minimize
 
 #: IQPSO's w for planning (eq 35); the test functions use 0.1 (eq 34).
 PLANNING_IQPSO_W = 0.5
-#: Steps of the recorded rollout of a plan (smooth curves; at least the problem's steps).
+#: Steps of the recorded rollout of a plan (smooth curves; at least the problem's steps), and
+#: the final attitude accuracy (rad) it is refined to by doubling the steps.
 RECORD_STEPS = 200
+RECORD_TOL = 1e-10
 
 
 class PlanningProblem:
@@ -218,6 +220,9 @@ class PlanResult:
     #: When no plan is feasible: the feasibility of the least violating constrained solve (the
     #: plan itself is then the path that reaches the task needing the shortest duration).
     least_violation: dict[str, Any] | None = None
+    #: Estimated error (rad) of the final base attitude in the problem's own rollout (its
+    #: ``steps``), which the terms and the optimizer use.
+    attitude_error_estimate: float = float("nan")
 
     @property
     def x(self) -> np.ndarray:
@@ -269,8 +274,10 @@ class PlanResult:
             "elapsed_s": float(self.result.elapsed),
             "final_theta": self.rollout.theta[-1].tolist(),
             "base_attitude_change_rad": t["attitude_change_rad"],
+            "base_attitude_error_estimate_rad": self.attitude_error_estimate,
             "base_attitude_change_recorded_rad": float(self.rollout.attitude_change),
             "recorded_steps": len(self.rollout.t) - 1,
+            "recorded_error_estimate_rad": float(self.rollout.error_estimate),
             "base_attitude_error": t["attitude_error"],
             "base_position_change_m": t["position_change_m"],
             "ee_position_error_m": t["ee_position_error_m"],
@@ -293,8 +300,10 @@ class PlanResult:
             f"  feasible               {'yes' if self.feasible else 'NO'}"
             f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
             f"  base attitude change   {np.degrees(t['attitude_change_rad']):.6g} deg  "
-            f"(|dq_b| = {t['attitude_error']:.3e}; {np.degrees(self.rollout.attitude_change):.3g} deg "
-            f"in the {len(self.rollout.t) - 1}-step recorded rollout)",
+            f"(|dq_b| = {t['attitude_error']:.3e}, {self.problem.steps} steps, integration error "
+            f"~{self.attitude_error_estimate:.1e} rad)",
+            f"                         {np.degrees(self.rollout.attitude_change):.6g} deg in the "
+            f"{len(self.rollout.t) - 1}-step recorded rollout (~{self.rollout.error_estimate:.1e} rad)",
             f"  base position change   {t['position_change_m'] * 1e3:.4f} mm",
             f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
             f"{v['acceleration']:.2e} (relative)",
@@ -519,8 +528,10 @@ def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list
             record_steps: int | None, recorded: _config.Config | None,
             least: dict[str, Any] | None = None) -> PlanResult:
     traj = prob.trajectory(res.x)
-    roll = _core.rollout(prob.robot, traj, steps=record_steps or max(prob.steps, RECORD_STEPS))
+    roll = _core.rollout(prob.robot, traj, steps=record_steps or max(prob.steps, RECORD_STEPS),
+                         tol=None if record_steps else RECORD_TOL)
+    estimate = _core.rollout(prob.robot, traj, steps=prob.steps).error_estimate
     return PlanResult(problem=prob, method=method, seed=int(res.seed), result=res,
                       trajectory=traj, rollout=roll, terms=prob.terms(res.x),
                       feasibility=prob.feasibility(res.x), local=local, config=recorded,
-                      least_violation=least)
+                      least_violation=least, attitude_error_estimate=float(estimate))

@@ -554,6 +554,10 @@ pub struct PyRollout {
     rec: Record,
     #[pyo3(get)]
     steps: usize,
+    /// Estimated error (rad) of the final base attitude: the angle to a rollout of twice the
+    /// steps, scaled by Richardson's factor for the method's order.
+    #[pyo3(get)]
+    error_estimate: f64,
     #[pyo3(get)]
     method: &'static str,
 }
@@ -626,17 +630,24 @@ impl PyRollout {
     }
 }
 
+/// With ``tol``, steps grow at most this factor (six doublings), which bounds the memory of
+/// a recorded rollout.
+const TOL_DOUBLINGS_MAX: usize = 64;
+
 /// Integrates the base attitude (eq 12) and position (eq 13) along ``traj``. ``steps``
 /// defaults to the documented accuracy default; ``method`` is ``"magnus6"`` (default) or
-/// ``"rk4"``.
+/// ``"rk4"``. With ``tol`` (rad), the steps double from there (at most six times) until the
+/// estimated error of the final base attitude is within it. ``Rollout.error_estimate`` gives
+/// the estimate.
 #[pyfunction]
-#[pyo3(signature = (robot, traj, steps=None, method="magnus6"))]
+#[pyo3(signature = (robot, traj, steps=None, method="magnus6", tol=None))]
 fn rollout(
     py: Python<'_>,
     robot: &PyRobot,
     traj: &PyTrajectory,
     steps: Option<i64>,
     method: &str,
+    tol: Option<f64>,
 ) -> PyResult<PyRollout> {
     let steps = match steps {
         None => DEFAULT_STEPS,
@@ -655,12 +666,47 @@ fn rollout(
             "was built for another robot",
         )));
     }
-    let rec = py
-        .detach(|| core_rollout::record(&robot.inner, &traj.traj, steps, m))
+    if let Some(t) = tol {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(to_py_err(Error::invalid(
+                "tol",
+                format!("must be a positive number of radians, got {t}"),
+            )));
+        }
+    }
+    let (rec, steps, error_estimate) = py
+        .detach(|| {
+            let (steps, estimate) = match tol {
+                // From the given (or default) steps up, doubling, to the tolerance.
+                Some(t) => core_rollout::steps_for(
+                    &robot.inner,
+                    &traj.traj,
+                    steps,
+                    m,
+                    t,
+                    MAX_STEPS.min(steps * TOL_DOUBLINGS_MAX),
+                )?,
+                None => (steps, f64::NAN),
+            };
+            let rec = core_rollout::record(&robot.inner, &traj.traj, steps, m)?;
+            let estimate = if estimate.is_nan() {
+                core_rollout::attitude_error_estimate(
+                    &robot.inner,
+                    &traj.traj,
+                    steps,
+                    m,
+                    &rec.final_state.quat,
+                )?
+            } else {
+                estimate
+            };
+            Ok::<_, Error>((rec, steps, estimate))
+        })
         .map_err(to_py_err)?;
     Ok(PyRollout {
         rec,
         steps,
+        error_estimate,
         method: if m == Method::Magnus6 {
             "magnus6"
         } else {
