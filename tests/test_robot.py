@@ -144,3 +144,12 @@ def test_trajectory_inputs_are_validated():
         fb.kinematics(robot, np.zeros(3))
     with pytest.raises(ValueError, match="base_quat"):
         fb.base_twist(robot, np.zeros(7), np.zeros(7), base_quat=[2, 0, 0, 0])
+
+
+def test_pickle_round_trip_is_the_same_robot():
+    import pickle
+
+    r = fb.Robot.from_dict(ref.random_robot_dict(np.random.default_rng(3), 4, "standard"))
+    back = pickle.loads(pickle.dumps(r))
+    assert isinstance(back, fb.Robot) and back == r and back.to_dict() == r.to_dict()
+    assert fb.Robot.__reduce__ is not object.__reduce__

@@ -146,6 +146,15 @@ impl PyRobot {
         Ok(pythonize::pythonize(py, &value)?)
     }
 
+    /// Pickling: ``Robot.from_dict(self.to_dict())``, so a robot can be sent to other processes.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
+        let from_dict = py.get_type::<PyRobot>().getattr("from_dict")?;
+        Ok((from_dict, (self.to_dict(py)?,)))
+    }
+
     #[getter]
     fn name(&self) -> String {
         self.inner.spec().name.clone()
