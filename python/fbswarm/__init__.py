@@ -19,6 +19,7 @@ from fbswarm._core import (
 from fbswarm import functions
 from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize, minimize_runs
 from fbswarm.planning import PlanningProblem, PlanResult, plan
+from fbswarm.sweep import sweep
 
 __all__ = [
     "JointTrajectory",
@@ -39,4 +40,5 @@ __all__ = [
     "minimize_runs",
     "plan",
     "rollout",
+    "sweep",
 ]

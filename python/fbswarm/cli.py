@@ -49,6 +49,24 @@ def _cmd_functions(args: argparse.Namespace) -> int:
     return functions_main(args)
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from fbswarm.sweep import load, sweep
+
+    spec = load(args.sweep)
+    if args.scheduler is None and args.workers != 0:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise UserError('sweeps on workers need dask: pip install "fbswarm[dask]" '
+                            "(--workers 0 runs the items here, one after another)") from None
+    res = sweep(spec, scheduler=args.scheduler, workers=args.workers, out=args.out,
+                      batch=args.batch, progress=not args.quiet)
+    print(f"{len(res.table)} items: {res.ran} run now, {res.skipped} done before; "
+          f"{res.feasible} feasible, {res.failed} failed")
+    print("wrote " + ", ".join(str(p) for p in res.files))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m fbswarm",
@@ -102,6 +120,21 @@ def build_parser() -> argparse.ArgumentParser:
     fun.add_argument("--maxiter", type=int, default=100, help="iterations N (default 100)")
     fun.add_argument("--out", default="out/functions", help="output folder (default out/functions)")
     fun.set_defaults(func=_cmd_functions)
+    swp = sub.add_parser(
+        "sweep",
+        help="plan every item of a sweep file (a base config and axes), locally or on a Dask cluster",
+        description="Plan each item of SWEEP.toml as an independent task, write OUT/items/<key>.json "
+                    "per item (a rerun skips the items done), OUT/sweep.csv (and sweep.parquet with "
+                    "pyarrow) and summary PNGs. Ctrl-C keeps what is done (exit code 130).",
+    )
+    swp.add_argument("sweep", help="sweep file (.toml)")
+    swp.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
+    swp.add_argument("--workers", type=int,
+                     help="local worker processes (default: the CPU count); 0 runs the items here")
+    swp.add_argument("--out", help="output folder (overrides the sweep file; default out/sweep)")
+    swp.add_argument("--batch", type=int, default=1, help="items per task (default 1)")
+    swp.add_argument("--quiet", action="store_true", help="no progress bar")
+    swp.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -122,3 +122,55 @@ def position_figure(runs: Sequence[tuple[str, Any]], path: Path, title: str = ""
     if title:
         fig.suptitle(title)
     return save_png(fig, path)
+
+
+def _numeric(values: list[Any]) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def sweep_figures(rows: list[dict[str, Any]], axes: list[str], out: Path) -> list[Path]:
+    """``axis_<name>.png`` per swept axis (the base rotation of each item and the feasible
+    share per value; numeric axes on a scale, the others as strips) and ``summary.png`` (the
+    success rate and the runtime distribution)."""
+    paths = []
+    done = [r for r in rows if not r.get("error")]
+    for name in axes:
+        values = [r[name] for r in rows]
+        numeric = _numeric(values)
+        levels = sorted(set(values)) if numeric else sorted(set(values), key=str)
+        pos = {v: (v if numeric else i) for i, v in enumerate(levels)}
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        rng = np.random.default_rng(0)
+        for feasible, color, label in ((True, "tab:blue", "feasible"), (False, "tab:red", "infeasible")):
+            pts = [r for r in done if bool(r["feasible"]) == feasible]
+            x = np.array([pos[r[name]] for r in pts], dtype=float)
+            if not numeric:
+                x = x + rng.uniform(-0.15, 0.15, size=len(x))
+            y = np.degrees([float(r["base_attitude_change_rad"]) for r in pts])
+            ax1.scatter(x, y, s=14, color=color, alpha=0.7, label=label)
+        ax1.set_ylabel("base rotation (deg)")
+        ax1.legend(loc="best", fontsize=8)
+        ax1.set_title(f"sweep over {name}")
+        share = [np.mean([bool(r["feasible"]) for r in rows if r[name] == v]) for v in levels]
+        xs = [pos[v] for v in levels]
+        ax2.plot(xs, share, "o-" if numeric else "o", color="tab:green")
+        ax2.set_ylim(-0.05, 1.05)
+        ax2.set_ylabel("feasible share")
+        ax2.set_xlabel(name)
+        if not numeric:
+            ax2.set_xticks(range(len(levels)), [str(v) for v in levels], rotation=30)
+        safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+        paths.append(save_png(fig, out / f"axis_{safe}.png"))
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    counts = [sum(1 for r in done if r["feasible"]), sum(1 for r in done if not r["feasible"]),
+              len(rows) - len(done)]
+    ax1.bar(["feasible", "infeasible", "failed"], counts, color=["tab:blue", "tab:red", "tab:gray"])
+    ax1.set_title(f"success rate {counts[0] / max(1, len(rows)):.0%} of {len(rows)} items")
+    times = [float(r["elapsed_s"]) for r in done]
+    ax2.hist(times, bins=min(30, max(5, len(times) // 3)), color="tab:purple")
+    ax2.set_xlabel("planning time per item (s)")
+    ax2.set_ylabel("items")
+    ax2.set_title("runtime distribution")
+    paths.append(save_png(fig, out / "summary.png"))
+    return paths

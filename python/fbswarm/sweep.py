@@ -1,0 +1,490 @@
+"""Sweeps: many independent plans from one base config and a set of axes.
+
+A sweep file (TOML)::
+
+    base = "joint.toml"            # a config as `run` takes, relative to this file (or a [base] table)
+    mode = "product"               # or "zip"
+    out = "out/sweep"              # optional; --out overrides
+    [axes]
+    "scenario.tf" = [20.0, 30.0]   # a config field by its dotted path, and its values
+    "optimizer.seed" = "1..50"     # an inclusive integer range
+    targets = {sample = 100, seed = 7, around = "workspace"}   # sampled end-effector poses
+
+Each item is the base config with its axis values set, planned by ``planning.plan`` exactly as
+``python -m fbswarm run`` plans a config. Items run in this process or as Dask tasks; each
+writes ``OUT/items/<key>.json``; a rerun skips the items done; ``OUT/sweep.csv`` (and
+``sweep.parquet`` with pyarrow) holds one row per item.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import json
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from itertools import product
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from fbswarm import config as _config
+from fbswarm.planning import atomic_write
+
+#: The name of the sampled-target axis.
+TARGETS = "targets"
+_KEYS = {"base", "mode", "out", "axes"}
+_RANGE = re.compile(r"^\s*(-?\d+)\s*\.\.\s*(-?\d+)\s*$")
+
+
+class SweepError(_config.ConfigError):
+    """A malformed sweep file; the message names the file and the field."""
+
+
+@dataclass
+class Item:
+    """One plan of a sweep: its key and its axis values (axis name: value)."""
+
+    key: str
+    params: dict[str, Any]
+
+
+@dataclass
+class Sweep:
+    """A validated sweep: the base config dict, the axes and the items they give."""
+
+    base: dict[str, Any]
+    axes: dict[str, list[Any]]
+    mode: str = "product"
+    out: str = "out/sweep"
+    items: list[Item] = field(default_factory=list)
+    source: str = ""
+
+
+@dataclass
+class SweepResult:
+    """The outcome of ``sweep``: the table (one dict per item, in item order), the items run
+    now, those found done, and the files written."""
+
+    table: list[dict[str, Any]]
+    ran: int
+    skipped: int
+    out: Path
+    files: list[Path]
+
+    @property
+    def failed(self) -> int:
+        return sum(1 for r in self.table if r["error"])
+
+    @property
+    def feasible(self) -> int:
+        return sum(1 for r in self.table if r["feasible"])
+
+
+def _fail(source: str, where: str, message: str) -> SweepError:
+    return SweepError(f"{source + ': ' if source else ''}{where}: {message}")
+
+
+def load(path: str | os.PathLike[str]) -> Sweep:
+    """Reads and validates a sweep file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise SweepError(f"{path}: {exc.strerror or exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path}: {exc}") from None
+    return from_dict(data, source=str(path), base_dir=path.parent)
+
+
+def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = None) -> Sweep:
+    """Validates a sweep dict (as TOML parses it) and expands its items."""
+    if not isinstance(data, dict):
+        raise _fail(source, "sweep", "expected a table")
+    for key in data:
+        if key not in _KEYS:
+            raise _fail(source, key, f"unknown key; expected one of {', '.join(sorted(_KEYS))}")
+    if "base" not in data:
+        raise _fail(source, "base", 'missing: give base = "config.toml" or a [base] table')
+    base = data["base"]
+    if isinstance(base, str):
+        path = Path(base)
+        if base_dir is not None and not path.is_absolute():
+            path = base_dir / path
+        if not path.is_file():
+            raise _fail(source, "base", f"no config file {str(path)!r}")
+        cfg = _config.load(path)
+    elif isinstance(base, dict):
+        cfg = _config.from_dict(base, source=f"{source + ': ' if source else ''}base", base_dir=base_dir)
+    else:
+        raise _fail(source, "base", f"expected a file name or a table, got {base!r}")
+    base_dict = _config.to_dict(cfg)
+    mode = data.get("mode", "product")
+    if mode not in ("product", "zip"):
+        raise _fail(source, "mode", f"must be product or zip; got {mode!r}")
+    out = data.get("out", "out/sweep")
+    if not isinstance(out, str) or not out:
+        raise _fail(source, "out", "expected a folder name")
+    raw = data.get("axes")
+    if not isinstance(raw, dict) or not raw:
+        raise _fail(source, "axes", "missing or empty: give at least one axis")
+    axes: dict[str, list[Any]] = {}
+    for name, value in _flatten(raw):
+        where = f'axes."{name}"'
+        if name == TARGETS:
+            axes[name] = _sample_targets(source, where, value, base_dict)
+            continue
+        _check_path(source, where, name)
+        if name.startswith("robot.") and "robot" not in base_dict:
+            from fbswarm._core import Robot
+
+            base_dict["robot"] = Robot.default().to_dict()
+        axes[name] = _values(source, where, value)
+    if mode == "zip":
+        lengths = {n: len(v) for n, v in axes.items()}
+        if len(set(lengths.values())) > 1:
+            raise _fail(source, "axes", "zip mode needs axes of one length; got "
+                        + ", ".join(f"{n}: {k}" for n, k in lengths.items()))
+        rows: Iterable[tuple[Any, ...]] = zip(*axes.values())
+    else:
+        rows = product(*axes.values())
+    items = [_item(dict(zip(axes, row))) for row in rows]
+    return Sweep(base=base_dict, axes=axes, mode=mode, out=out, items=items, source=source)
+
+
+def _flatten(raw: dict[str, Any], prefix: str = "") -> Iterable[tuple[str, Any]]:
+    """Axes as (dotted path, value); unquoted dotted keys come out of TOML as nested tables."""
+    for k, v in raw.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict) and name != TARGETS:
+            yield from _flatten(v, f"{name}.")
+        else:
+            yield name, v
+
+
+def _check_path(source: str, where: str, name: str) -> None:
+    parts = name.split(".")
+    head = parts[0]
+    if head == "robot":
+        if len(parts) < 2 or not all(parts):
+            raise _fail(source, where, "expected a robot field, e.g. robot.base.mass")
+        return
+    if head not in ("scenario", "optimizer") or len(parts) < 2:
+        raise _fail(source, where, "unknown config field; expected scenario.*, optimizer.*, robot.* or targets")
+    keys = _config._SCHEMA[head]
+    assert isinstance(keys, set)
+    if parts[1] not in keys:
+        raise _fail(source, where, f"unknown config field; {head} has {', '.join(sorted(keys))}")
+    nested = {"weights": set(_config.WEIGHTS), "target": {"position", "quat"}, "options": None}
+    if parts[1] in nested:
+        sub = nested[parts[1]]
+        if len(parts) != 3 or (sub is not None and parts[2] not in sub):
+            choices = ", ".join(sorted(sub)) if sub else "an option name"
+            raise _fail(source, where, f"unknown config field; {head}.{parts[1]} takes {choices}")
+    elif len(parts) != 2:
+        raise _fail(source, where, f"unknown config field; {head}.{parts[1]} has no sub-fields")
+
+
+def _values(source: str, where: str, value: Any) -> list[Any]:
+    if isinstance(value, str):
+        m = _RANGE.match(value)
+        if not m:
+            raise _fail(source, where, f'expected a list or an integer range "a..b", got {value!r}')
+        lo, hi = int(m.group(1)), int(m.group(2))
+        if hi < lo:
+            raise _fail(source, where, f"empty range {value!r}")
+        return list(range(lo, hi + 1))
+    if not isinstance(value, list) or not value:
+        raise _fail(source, where, f'expected a non-empty list or an integer range "a..b", got {value!r}')
+    return list(value)
+
+
+def _sample_targets(source: str, where: str, spec: Any, base: dict[str, Any]) -> list[Any]:
+    """End-effector poses of the base-fixed arm at joint angles drawn uniformly within the
+    joint limits (reachable by construction), with the angles that reach them."""
+    from fbswarm._core import Robot, kinematics
+
+    if not isinstance(spec, dict) or set(spec) - {"sample", "seed", "around"} or "sample" not in spec:
+        raise _fail(source, where, 'expected {sample = N, seed = S, around = "workspace"}')
+    n, seed = spec["sample"], spec.get("seed", 0)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise _fail(source, f"{where}.sample", f"expected a positive integer, got {n!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _fail(source, f"{where}.seed", f"expected an integer >= 0, got {seed!r}")
+    if spec.get("around", "workspace") != "workspace":
+        raise _fail(source, f"{where}.around", f"must be workspace; got {spec['around']!r}")
+    robot = Robot.from_dict(base["robot"]) if "robot" in base else Robot.default()
+    lo = np.maximum(robot.lower_limits, -np.pi)
+    hi = np.minimum(robot.upper_limits, np.pi)
+    thetas = np.random.default_rng(seed).uniform(lo, hi, size=(n, robot.n))
+    out = []
+    for i, theta in enumerate(thetas):
+        k = kinematics(robot, theta)
+        out.append({"sample": i, "theta": theta.tolist(), "position": k.ee_pos.tolist(),
+                    "quat": k.ee_quat.tolist()})
+    return out
+
+
+def _item(params: dict[str, Any]) -> Item:
+    """An item with its stable key: a readable prefix and a short hash of its axis values."""
+    canon = json.dumps(params, sort_keys=True, separators=(",", ":"))
+    digest = hashlib.sha256(canon.encode()).hexdigest()[:10]
+    parts = []
+    for name, v in params.items():
+        v = v["sample"] if name == TARGETS else v
+        label = name.rsplit(".", 1)[-1]
+        text = v if isinstance(v, (str, int, float)) and not isinstance(v, bool) else "x"
+        parts.append(re.sub(r"[^A-Za-z0-9.+-]", "", f"{label}{text}")[:24])
+    return Item(key=f"{'_'.join(parts)[:60]}-{digest}", params=params)
+
+
+def item_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+    """The item's config dict: the base with each axis value set at its path."""
+    data = copy.deepcopy(base)
+    for name, value in params.items():
+        if name == TARGETS:
+            sc = data.setdefault("scenario", {})
+            sc["problem"] = "cartesian"
+            sc["target"] = {"position": list(value["position"]), "quat": list(value["quat"])}
+            continue
+        node: Any = data
+        *path, last = name.split(".")
+        for part in path:
+            node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
+        if isinstance(node, list):
+            node[int(last)] = copy.deepcopy(value)
+        else:
+            node[last] = copy.deepcopy(value)
+    return data
+
+
+def run_item(base: dict[str, Any], item: Item, out: str | None = None) -> dict[str, Any]:
+    """Plans one item and returns its record (the result summary with ``key`` and
+    ``params``, or ``error``), written to ``out/items/<key>.json`` when ``out`` is given."""
+    from fbswarm import planning
+
+    try:
+        cfg = _config.from_dict(item_config(base, item.params), source=f"item {item.key}")
+        res = planning.plan(cfg)
+        if res.result.reason == "interrupted":  # Ctrl-C reached the swarm: not a result
+            raise KeyboardInterrupt
+        record = {"key": item.key, "params": item.params, "error": None, **res.summary()}
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:
+        record = {"key": item.key, "params": item.params, "error": f"{type(exc).__name__}: {exc}"}
+    if out is not None:
+        _write_record(Path(out), record)
+    return record
+
+
+def run_batch(base: dict[str, Any], items: list[Item], out: str | None = None) -> list[dict[str, Any]]:
+    """One task: the items planned one after another."""
+    return [run_item(base, it, out) for it in items]
+
+
+def _write_record(out: Path, record: dict[str, Any]) -> None:
+    folder = out / "items"
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write(folder / f"{record['key']}.json", json.dumps(record, indent=1) + "\n")
+
+
+def _as_sweep(spec: Sweep | dict[str, Any] | str | os.PathLike[str]) -> Sweep:
+    if isinstance(spec, Sweep):
+        return spec
+    if isinstance(spec, dict):
+        return from_dict(spec)
+    return load(spec)
+
+
+def sweep(
+    spec: Sweep | dict[str, Any] | str | os.PathLike[str],
+    client: Any = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    out: str | os.PathLike[str] | None = None,
+    batch: int = 1,
+    progress: bool = True,
+    plots: bool = True,
+) -> SweepResult:
+    """Runs a sweep (a ``Sweep``, a sweep dict or a sweep file) and writes its table.
+
+    The items run on ``client`` (a ``distributed.Client``) if given; else on the cluster at
+    ``scheduler``; else with ``workers=0`` in this process, one after another; else on a
+    ``LocalCluster`` of ``workers`` single-threaded processes (default: the CPU count) with
+    ``RAYON_NUM_THREADS=1``. Items whose JSON is in ``out/items`` are skipped. ``batch`` items
+    go in one task. Ctrl-C cancels the pending tasks, writes the table of the items done and
+    raises ``KeyboardInterrupt``.
+    """
+    sw = _as_sweep(spec)
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise ValueError(f"batch: must be a positive integer, got {batch!r}")
+    folder = Path(out if out is not None else sw.out)
+    (folder / "items").mkdir(parents=True, exist_ok=True)
+    todo = [it for it in sw.items if not (folder / "items" / f"{it.key}.json").exists()]
+    ran = 0
+    try:
+        if not todo:
+            pass
+        elif client is None and scheduler is None and workers == 0:
+            ran = _run_here(sw, todo, folder, progress)
+        else:
+            ran = _run_dask(sw, todo, folder, client, scheduler, workers, batch, progress)
+    finally:
+        table = collect(sw, folder)
+        files = write_table(sw, table, folder)
+        if plots and table:
+            from fbswarm import plotting
+
+            files += plotting.sweep_figures(table, list(sw.axes), folder)
+    return SweepResult(table=table, ran=ran, skipped=len(sw.items) - len(todo), out=folder, files=files)
+
+
+def _bar(total: int, progress: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="item", desc="sweep", disable=not progress or None, smoothing=0.1)
+
+
+def _run_here(sw: Sweep, todo: list[Item], folder: Path, progress: bool) -> int:
+    ran = 0
+    with _bar(len(todo), progress) as bar:
+        for it in todo:
+            run_item(sw.base, it, str(folder))
+            ran += 1
+            bar.update(1)
+    return ran
+
+
+def local_cluster(workers: int | None = None) -> Any:
+    """A ``LocalCluster`` of single-threaded worker processes with ``RAYON_NUM_THREADS=1``."""
+    from distributed import LocalCluster
+
+    n = workers if workers else (os.cpu_count() or 1)
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                        env={"RAYON_NUM_THREADS": "1"}, dashboard_address=None)
+
+
+def _run_dask(sw: Sweep, todo: list[Item], folder: Path, client: Any, scheduler: str | None,
+              workers: int | None, batch: int, progress: bool) -> int:
+    from distributed import Client, as_completed
+
+    cluster = None
+    own = client is None
+    if own:
+        if scheduler is not None:
+            client = Client(scheduler)
+        else:
+            cluster = local_cluster(workers)
+            client = Client(cluster)
+    futures = []
+    ran = 0
+    try:
+        base = client.scatter(sw.base, broadcast=True)
+        dest = str(folder.resolve())
+        for i in range(0, len(todo), batch):
+            chunk = todo[i:i + batch]
+            futures.append(client.submit(run_batch, base, chunk, dest, pure=False))
+        with _bar(len(todo), progress) as bar:
+            for fut in as_completed(futures):
+                records = fut.result()
+                for rec in records:  # the workers may not share this file system
+                    if not (folder / "items" / f"{rec['key']}.json").exists():
+                        _write_record(folder, rec)
+                ran += len(records)
+                bar.update(len(records))
+    except KeyboardInterrupt:
+        client.cancel(futures)
+        raise
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return ran
+
+
+# The table.
+
+#: Leading columns after the axes.
+_LEAD = ("key", "feasible", "tf_min_s", "error")
+
+
+def collect(sw: Sweep, folder: Path) -> list[dict[str, Any]]:
+    """One row per item done, in item order: the axis columns, then key, feasible, tf_min_s,
+    error and the summary fields (dicts of numbers flattened as ``violation.velocity``,
+    lists and other dicts as JSON strings)."""
+    rows = []
+    for it in sw.items:
+        path = folder / "items" / f"{it.key}.json"
+        if not path.exists():
+            continue
+        rec = json.loads(path.read_text())
+        row: dict[str, Any] = {}
+        for name, v in it.params.items():
+            if name == TARGETS:
+                row[name] = v["sample"]
+                row[f"{name}.position"] = json.dumps(v["position"])
+                row[f"{name}.quat"] = json.dumps(v["quat"])
+            else:
+                row[name] = json.dumps(v) if isinstance(v, (list, dict)) else v
+        row.update({k: rec.get(k) for k in _LEAD})
+        row["feasible"] = bool(row["feasible"]) if row["feasible"] is not None else None
+        for k, v in rec.items():
+            if k in _LEAD or k == "params":
+                continue
+            if isinstance(v, dict) and v and all(isinstance(x, (int, float)) for x in v.values()):
+                row.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+            elif isinstance(v, (list, dict)):
+                row[k] = json.dumps(v)
+            else:
+                row[k] = v
+        rows.append(row)
+    return rows
+
+
+def _columns(rows: list[dict[str, Any]]) -> list[str]:
+    cols: dict[str, None] = {}
+    for r in rows:
+        cols.update(dict.fromkeys(r))
+    return list(cols)
+
+
+def write_table(sw: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
+    """``sweep.csv`` always and ``sweep.parquet`` when pyarrow is importable."""
+    cols = _columns(rows)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: ("" if r.get(c) is None else r[c]) for c in cols})
+    files = [folder / "sweep.csv"]
+    atomic_write(files[0], buf.getvalue())
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return files
+    table = pa.Table.from_pylist([{c: r.get(c) for c in cols} for r in rows])
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    files.append(folder / "sweep.parquet")
+    atomic_write(files[1], sink.getvalue().to_pybytes())
+    return files
+
+
+def read_table(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The rows of ``sweep.parquet`` (or, for a .csv path, ``sweep.csv`` as strings)."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        return list(pq.read_table(path).to_pylist())
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))

@@ -1,0 +1,203 @@
+"""Sweeps: items, keys, resume, failures, the table, and Dask against a sequential run."""
+
+import importlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fbswarm as fb
+from fbswarm import cli, config
+
+#: The module (``fbswarm.sweep`` the attribute is the function ``sweep``).
+sweep = importlib.import_module("fbswarm.sweep")
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+#: Columns that differ between runs of the same items (wall-clock time).
+TIMING = {"elapsed_s"}
+
+
+def fast_base(folder: Path, refine: bool = False) -> Path:
+    """examples/joint.toml with a tiny budget."""
+    text = (EXAMPLES / "joint.toml").read_text()
+    text = text.replace("popsize = 30\nmaxiter = 100",
+                        f"popsize = 6\nmaxiter = 3\nrefine = {'true' if refine else 'false'}\nstarts = 2")
+    assert "popsize = 6" in text
+    path = folder / "base.toml"
+    path.write_text(text)
+    return path
+
+
+def write_sweep(folder: Path, axes: str, base: str = 'base = "base.toml"\n', extra: str = "") -> Path:
+    fast_base(folder)
+    path = folder / "sweep.toml"
+    path.write_text(f"{base}{extra}[axes]\n{axes}")
+    return path
+
+
+SIX = '"scenario.tf" = [10.0, 12.0]\n"optimizer.seed" = "1..3"\n'
+
+
+def comparable(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def client():
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    cluster = sweep.local_cluster(2)
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("seq")
+    spec = sweep.load(write_sweep(folder, SIX))
+    res = fb.sweep(spec, workers=0, out=folder / "out", progress=False)
+    return spec, res
+
+
+def test_six_items_product_with_axis_columns_named_as_in_the_file(sequential):
+    spec, res = sequential
+    assert len(spec.items) == 6 and res.ran == 6 and res.skipped == 0
+    assert [(r["scenario.tf"], r["optimizer.seed"]) for r in res.table] == [
+        (tf, s) for tf in (10.0, 12.0) for s in (1, 2, 3)]
+    assert len({r["key"] for r in res.table}) == 6
+    row = res.table[0]
+    assert row["error"] is None and isinstance(row["feasible"], bool)
+    for col in ("tf_min_s", "base_attitude_change_rad", "fitness", "nfev", "elapsed_s", "method",
+                "seed", "violation.velocity"):
+        assert col in row, col
+    assert len(json.loads(row["x"])) > 0
+    assert (res.out / "sweep.csv").exists() and (res.out / "summary.png").exists()
+    assert (res.out / "axis_scenario.tf.png").exists()
+
+
+def test_keys_are_stable_and_readable(tmp_path):
+    a = sweep.load(write_sweep(tmp_path, SIX)).items
+    b = sweep.load(write_sweep(tmp_path, SIX)).items
+    assert [i.key for i in a] == [i.key for i in b]
+    assert a[0].key.startswith("tf10.0_seed1-")
+
+
+def test_rayon_threads_is_one_in_the_local_workers(client):
+    assert client.submit(os.getenv, "RAYON_NUM_THREADS", pure=False).result() == "1"
+    assert set(client.run(os.getenv, "RAYON_NUM_THREADS").values()) == {"1"}
+
+
+def test_dask_table_equals_the_sequential_table(client, sequential, tmp_path):
+    spec, seq = sequential
+    res = fb.sweep(spec, client, out=tmp_path / "out", progress=False)
+    assert res.ran == 6
+    assert comparable(res.table) == comparable(seq.table)
+    if seq.files[-1].suffix == ".parquet":
+        assert comparable(sweep.read_table(res.out / "sweep.parquet")) == comparable(
+            sweep.read_table(seq.out / "sweep.parquet"))
+
+
+def test_batches_give_the_same_table(client, sequential, tmp_path):
+    spec, seq = sequential
+    res = fb.sweep(spec, client, out=tmp_path / "out", batch=2, progress=False)
+    assert res.ran == 6
+    assert comparable(res.table) == comparable(seq.table)
+
+
+def test_an_item_is_the_plan_of_its_config_bit_for_bit(tmp_path):
+    fast_base(tmp_path, refine=True)
+    (tmp_path / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"scenario.tf" = [12.0]\n'
+                                         '"optimizer.seed" = [5]\n')
+    res = fb.sweep(tmp_path / "sweep.toml", workers=0, out=tmp_path / "out", progress=False, plots=False)
+    cfg = config.load(tmp_path / "base.toml")
+    cfg.tf, cfg.seed = 12.0, 5
+    ref = fb.plan(cfg)
+    row = res.table[0]
+    assert json.loads(row["x"]) == ref.x.tolist()
+    assert row["fitness"] == ref.fitness
+    assert row["base_attitude_change_rad"] == ref.summary()["base_attitude_change_rad"]
+
+
+def test_resume_runs_only_the_missing_items(tmp_path):
+    spec = sweep.load(write_sweep(tmp_path, SIX))
+    first = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert first.ran == 6
+    gone = [spec.items[1].key, spec.items[4].key]
+    for key in gone:
+        (tmp_path / "out" / "items" / f"{key}.json").unlink()
+    again = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert (again.ran, again.skipped) == (2, 4)
+    assert comparable(again.table) == comparable(first.table)
+    for key in gone:
+        assert (tmp_path / "out" / "items" / f"{key}.json").exists()
+
+
+def test_a_bad_item_is_recorded_and_the_others_succeed(tmp_path):
+    spec = sweep.load(write_sweep(tmp_path, '"scenario.tf" = [10.0, -1.0]\n"optimizer.seed" = [1, 2]\n'))
+    res = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False)
+    bad = [r for r in res.table if r["scenario.tf"] == -1.0]
+    good = [r for r in res.table if r["scenario.tf"] == 10.0]
+    assert len(bad) == 2 and len(good) == 2 and res.failed == 2
+    for r in bad:
+        assert r["error"].startswith("ConfigError: ") and "scenario.tf" in r["error"]
+        assert r["key"] in r["error"]
+        rec = json.loads((res.out / "items" / f"{r['key']}.json").read_text())
+        assert set(rec) == {"key", "params", "error"} and rec["params"]["scenario.tf"] == -1.0
+    assert all(r["error"] is None and r["fitness"] is not None for r in good)
+
+
+@pytest.mark.parametrize("axes, base, field", [
+    ('"scenario.tff" = [1.0]\n', 'base = "base.toml"\n', 'axes."scenario.tff"'),
+    ('"optimizer.seed" = "1..x"\n', 'base = "base.toml"\n', 'axes."optimizer.seed"'),
+    ('"optimizer.seed" = [1]\n', "", "base"),
+    ('"scenario.weights.speed" = [1.0]\n', 'base = "base.toml"\n', 'axes."scenario.weights.speed"'),
+])
+def test_a_malformed_sweep_file_gives_one_line_and_exit_2(tmp_path, capsys, axes, base, field):
+    path = write_sweep(tmp_path, axes, base=base)
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and field in err and str(path) in err
+
+
+def test_zip_of_unequal_axes_names_them(tmp_path):
+    path = write_sweep(tmp_path, SIX, extra='mode = "zip"\n')
+    with pytest.raises(sweep.SweepError, match=r"scenario\.tf: 2, optimizer\.seed: 3"):
+        sweep.load(path)
+    ok = write_sweep(tmp_path, '"scenario.tf" = [10.0, 12.0]\n"optimizer.seed" = [4, 5]\n', extra='mode = "zip"\n')
+    assert [i.params for i in sweep.load(ok).items] == [
+        {"scenario.tf": 10.0, "optimizer.seed": 4}, {"scenario.tf": 12.0, "optimizer.seed": 5}]
+
+
+def test_sampled_targets_are_reachable_and_deterministic(tmp_path):
+    axes = 'targets = {sample = 5, seed = 7, around = "workspace"}\n'
+    items = sweep.load(write_sweep(tmp_path, axes)).items
+    again = sweep.load(write_sweep(tmp_path, axes)).items
+    other = sweep.load(write_sweep(tmp_path, axes.replace("seed = 7", "seed = 8"))).items
+    assert len(items) == 5 and [i.params for i in items] == [i.params for i in again]
+    assert items[0].params != other[0].params
+    robot = fb.Robot.default()
+    positions = set()
+    for it in items:
+        t = it.params["targets"]
+        theta = np.array(t["theta"])
+        assert np.all(theta >= robot.lower_limits) and np.all(theta <= robot.upper_limits)
+        k = fb.kinematics(robot, theta)
+        assert np.allclose(k.ee_pos, t["position"]) and np.allclose(k.ee_quat, t["quat"])
+        cfg = config.from_dict(sweep.item_config(sweep.load(tmp_path / "sweep.toml").base, it.params))
+        assert cfg.problem == "cartesian" and cfg.target_position == t["position"]
+        positions.add(tuple(t["position"]))
+    assert len(positions) == 5
+
+
+def test_robot_axis_and_the_cli(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"robot.base.mass" = [300.0, 500.0]\n')
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assert "2 items: 2 run now, 0 done before" in capsys.readouterr().out
+    rows = sweep.read_table(tmp_path / "out" / "sweep.csv")
+    assert [r["robot.base.mass"] for r in rows] == ["300.0", "500.0"]
+    assert rows[0]["error"] == "" and rows[0]["base_attitude_change_rad"] != rows[1]["base_attitude_change_rad"]
