@@ -25,6 +25,7 @@ import io
 import json
 import os
 import re
+import signal
 import tomllib
 from dataclasses import dataclass, field
 from itertools import product
@@ -363,12 +364,24 @@ def _run_here(sw: Sweep, todo: list[Item], folder: Path, progress: bool) -> int:
 
 
 def local_cluster(workers: int | None = None) -> Any:
-    """A ``LocalCluster`` of single-threaded worker processes with ``RAYON_NUM_THREADS=1``."""
+    """A ``LocalCluster`` of single-threaded worker processes with ``RAYON_NUM_THREADS=1``
+    (set by each nanny in its worker's environment before the worker starts), which leave
+    Ctrl-C to this process."""
     from distributed import LocalCluster
 
     n = workers if workers else (os.cpu_count() or 1)
     return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                        env={"RAYON_NUM_THREADS": "1"}, dashboard_address=None)
+                        env={"RAYON_NUM_THREADS": "1"}, preload=["fbswarm.sweep"],
+                        dashboard_address=None)
+
+
+def dask_setup(worker: Any) -> None:
+    """A Dask preload (see ``local_cluster``): a local worker ignores SIGINT, as Ctrl-C in a
+    terminal reaches every process of the group; the client cancels its tasks and closes it."""
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread of the worker process
+        pass
 
 
 def _run_dask(sw: Sweep, todo: list[Item], folder: Path, client: Any, scheduler: str | None,
