@@ -201,3 +201,9 @@ def test_robot_axis_and_the_cli(tmp_path, capsys):
     rows = sweep.read_table(tmp_path / "out" / "sweep.csv")
     assert [r["robot.base.mass"] for r in rows] == ["300.0", "500.0"]
     assert rows[0]["error"] == "" and rows[0]["base_attitude_change_rad"] != rows[1]["base_attitude_change_rad"]
+
+
+def test_the_example_sweep_file_loads():
+    spec = sweep.load(EXAMPLES / "sweeps" / "joint.toml")
+    assert len(spec.items) == 30 and list(spec.axes) == ["scenario.tf", "optimizer.seed"]
+    assert spec.base["scenario"]["problem"] == "joint"
