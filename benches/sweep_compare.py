@@ -22,6 +22,7 @@ import importlib  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import fbswarm as fb  # noqa: E402
 
@@ -29,7 +30,7 @@ sweeps = importlib.import_module("fbswarm.sweep")
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def timed(spec: object, out: Path, **kwargs: object) -> float:
+def timed(spec: Any, out: Path, **kwargs: Any) -> float:
     t0 = time.perf_counter()
     res = fb.sweep(spec, out=out, progress=False, plots=False, **kwargs)
     elapsed = time.perf_counter() - t0
