@@ -102,6 +102,14 @@ def test_dask_table_equals_the_sequential_table(client, sequential, tmp_path):
             sweep.read_table(seq.out / "sweep.parquet"))
 
 
+def test_a_scheduler_address_runs_the_sweep_on_that_cluster(client, sequential, tmp_path):
+    spec, seq = sequential
+    res = fb.sweep(spec, scheduler=client.scheduler.address, out=tmp_path / "out", progress=False,
+                   plots=False)
+    assert res.ran == 6 and comparable(res.table) == comparable(seq.table)
+    assert client.submit(os.getpid, pure=False).result() != os.getpid()  # the cluster is still up
+
+
 def test_batches_give_the_same_table(client, sequential, tmp_path):
     spec, seq = sequential
     res = fb.sweep(spec, client, out=tmp_path / "out", batch=2, progress=False)

@@ -148,6 +148,7 @@ def sweep_figures(rows: list[dict[str, Any]], axes: list[str], out: Path) -> lis
                 x = x + rng.uniform(-0.15, 0.15, size=len(x))
             y = np.degrees([float(r["base_attitude_change_rad"]) for r in pts])
             ax1.scatter(x, y, s=14, color=color, alpha=0.7, label=label)
+        ax1.ticklabel_format(axis="y", useOffset=False)
         ax1.set_ylabel("base rotation (deg)")
         ax1.legend(loc="best", fontsize=8)
         ax1.set_title(f"sweep over {name}")
