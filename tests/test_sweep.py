@@ -85,6 +85,11 @@ def test_keys_are_stable_and_readable(tmp_path):
     b = sweep.load(write_sweep(tmp_path, SIX)).items
     assert [i.key for i in a] == [i.key for i in b]
     assert a[0].key.startswith("tf10.0_seed1-")
+    # Another base config gives other keys: a rerun plans again instead of resuming.
+    path = write_sweep(tmp_path, SIX)
+    (tmp_path / "base.toml").write_text((tmp_path / "base.toml").read_text().replace("maxiter = 3", "maxiter = 4"))
+    c = sweep.load(path).items
+    assert all(x.key != y.key for x, y in zip(a, c))
 
 
 def test_rayon_threads_is_one_in_the_local_workers(client):

@@ -154,7 +154,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
         rows: Iterable[tuple[Any, ...]] = zip(*axes.values())
     else:
         rows = product(*axes.values())
-    items = [_item(dict(zip(axes, row))) for row in rows]
+    base_digest = _digest(base_dict)
+    items = [_item(dict(zip(axes, row)), base_digest) for row in rows]
     return Sweep(base=base_dict, axes=axes, mode=mode, out=out, items=items, source=source)
 
 
@@ -231,10 +232,16 @@ def _sample_targets(source: str, where: str, spec: Any, base: dict[str, Any]) ->
     return out
 
 
-def _item(params: dict[str, Any]) -> Item:
-    """An item with its stable key: a readable prefix and a short hash of its axis values."""
-    canon = json.dumps(params, sort_keys=True, separators=(",", ":"))
-    digest = hashlib.sha256(canon.encode()).hexdigest()[:10]
+def _digest(data: Any) -> str:
+    """A short sha256 of the canonical JSON of ``data``."""
+    canon = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canon.encode()).hexdigest()[:10]
+
+
+def _item(params: dict[str, Any], base_digest: str) -> Item:
+    """An item with its stable key: a readable prefix and a short hash of its axis values and
+    of the base config, so a rerun after the base changed plans again instead of resuming."""
+    digest = _digest([base_digest, params])
     parts = []
     for name, v in params.items():
         v = v["sample"] if name == TARGETS else v
