@@ -206,3 +206,26 @@ def test_config_takes_family_refine_and_starts():
                         ({"optimizer": {"starts": 0}}, "optimizer.starts")):
         with pytest.raises(ValueError, match=field):
             config.from_dict(data)
+
+
+def test_ctrl_c_in_the_local_stage_keeps_the_swarms_best():
+    problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
+
+    class Interrupting:
+        """The problem's core, with a local stage that is interrupted."""
+
+        def __init__(self, core):
+            self._core = core
+
+        def __getattr__(self, name):
+            return getattr(self._core, name)
+
+        def refine(self, *args, **kwargs):
+            raise KeyboardInterrupt
+
+    swarm = fb.plan(problem, seed=2, popsize=8, maxiter=4, refine=False)
+    problem.core = Interrupting(problem.core)
+    res = fb.plan(problem, seed=2, popsize=8, maxiter=4)
+    assert res.local == [] and res.result.reason == "interrupted"
+    assert "interrupted in the local stage" in res.result.message
+    np.testing.assert_array_equal(res.x, swarm.x)

@@ -488,16 +488,23 @@ def plan(
     least = None
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
         t0 = time.perf_counter()
-        points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
-        draws = starts - len(points)
-        points += prob.core.multistart_starts(draws + 1, int(res.seed))[1:] if draws else []
-        local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
-        x, least, spent = _plan_point(prob, local, best)
-        res["x"], res["fun"] = x, float(prob(x))
+        try:
+            points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
+            draws = starts - len(points)
+            points += prob.core.multistart_starts(draws + 1, int(res.seed))[1:] if draws else []
+            local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
+            x, least, spent = _plan_point(prob, local, best)
+        except KeyboardInterrupt:
+            # Ctrl-C in the local stage keeps the finished search: the swarm's best.
+            local, least = [], None
+            res["reason"] = "interrupted"
+            res["message"] = f"{res.message}; interrupted in the local stage: the swarm's best"
+        else:
+            res["x"], res["fun"] = x, float(prob(x))
+            res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
+            res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
+                              f"points and {draws} uniform draws")
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
-        res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
-        res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm points "
-                          f"and {draws} uniform draws")
     return _result(prob, method, res, local, record_steps, recorded, least)
 
 
