@@ -229,3 +229,30 @@ def test_ctrl_c_in_the_local_stage_keeps_the_swarms_best():
     assert res.local == [] and res.result.reason == "interrupted"
     assert "interrupted in the local stage" in res.result.message
     np.testing.assert_array_equal(res.x, swarm.x)
+
+
+def _plan_x(problem):
+    return fb.plan(problem, seed=4, popsize=6, maxiter=3).x
+
+
+def test_problems_trajectories_and_plans_pickle_and_plan_in_a_spawned_process():
+    import copy
+    import multiprocessing
+    import pickle
+
+    problem = fb.PlanningProblem("joint", tf=10.0, shape_terms=2, weights={"position": 0.0})
+    x = problem.core.multistart_starts(2, 3)[1]
+    again = pickle.loads(pickle.dumps(problem))
+    assert again(x) == problem(x) and again.weights == problem.weights
+    traj = problem.trajectory(x)
+    for t in (pickle.loads(pickle.dumps(traj)), copy.deepcopy(traj)):
+        assert type(t) is type(traj)
+        np.testing.assert_array_equal(t.evaluate([0.0, 3.3, 10.0])[1], traj.evaluate([0.0, 3.3, 10.0])[1])
+    paper = fb.PlanningProblem("cartesian", family="paper", shape_terms=0, tf=10.0).trajectory(np.full(7, 1e-5))
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(paper)).evaluate([5.0])[0], paper.evaluate([5.0])[0])
+    res = fb.plan(problem, seed=4, popsize=6, maxiter=3)
+    back = pickle.loads(pickle.dumps(res))
+    np.testing.assert_array_equal(back.rollout.base_quat, res.rollout.base_quat)
+    assert back.terms == res.terms and back.feasibility == res.feasibility
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        np.testing.assert_array_equal(pool.apply(_plan_x, (problem,)), res.x)

@@ -48,6 +48,10 @@ class PlanningProblem:
         bounds: Any = None,
         family: str = "joint",
     ) -> None:
+        # The constructor's arguments, which pickling rebuilds the problem from.
+        self._args = {"problem": problem, "robot": robot, "theta0": theta0, "thetaf": thetaf,
+                      "target": target, "tf": tf, "shape_terms": shape_terms, "weights": weights,
+                      "steps": steps, "bounds": bounds, "family": family}
         if robot is None:
             robot = _core.Robot.default()
         elif isinstance(robot, dict):
@@ -129,6 +133,9 @@ class PlanningProblem:
     def __call__(self, x: Any) -> float:
         return self.core(x)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_rebuild_problem, (self._args,))
+
     def terms(self, x: Any) -> dict[str, float]:
         return self.core.terms(x)
 
@@ -191,6 +198,10 @@ class PlanningProblem:
         return f"PlanningProblem({self.core!r})"
 
 
+def _rebuild_problem(args: dict[str, Any]) -> PlanningProblem:
+    return PlanningProblem(**args)
+
+
 def _as_config(cfg: Any) -> _config.Config:
     if isinstance(cfg, _config.Config):
         return cfg
@@ -223,6 +234,18 @@ class PlanResult:
     #: Estimated error (rad) of the final base attitude in the problem's own rollout (its
     #: ``steps``), which the terms and the optimizer use.
     attitude_error_estimate: float = float("nan")
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The recorded rollout is rebuilt from the trajectory (deterministic), not pickled.
+        state = dict(self.__dict__)
+        roll = state.pop("rollout")
+        state["_rollout_args"] = (roll.steps, roll.method)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        steps, method = state.pop("_rollout_args")
+        self.__dict__.update(state)
+        self.rollout = _core.rollout(self.problem.robot, self.trajectory, steps=steps, method=method)
 
     @property
     def x(self) -> np.ndarray:

@@ -8,6 +8,7 @@ use numpy::{
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 use super::to_py_err;
 use crate::error::Error;
@@ -465,6 +466,50 @@ impl PyTrajectory {
     #[getter]
     fn thetaf<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.traj.final_angles().into_pyarray(py)
+    }
+
+    /// Pickles as its constructor call: ``JointTrajectory(robot, theta0, thetaf, coeffs, tf)``
+    /// or ``PaperTrajectory(robot, theta0, beta, tf, coeffs)``, which rebuild it exactly.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let robot = PyRobot {
+            inner: self.robot.clone(),
+        };
+        let theta0 = self.traj.theta0.clone().into_pyarray(py);
+        let coeffs = self.coeffs(py)?;
+        Ok(match &self.traj.family {
+            crate::trajectory::Family::Joint { thetaf } => (
+                py.get_type::<PyJointTrajectory>().into_any(),
+                (
+                    robot,
+                    theta0,
+                    thetaf.clone().into_pyarray(py),
+                    coeffs,
+                    self.traj.tf,
+                )
+                    .into_pyobject(py)?,
+            ),
+            crate::trajectory::Family::Paper { beta } => {
+                let coeffs = if self.traj.k == 0 {
+                    py.None().into_bound(py)
+                } else {
+                    coeffs.into_any()
+                };
+                (
+                    py.get_type::<PyPaperTrajectory>().into_any(),
+                    (
+                        robot,
+                        theta0,
+                        beta.clone().into_pyarray(py),
+                        self.traj.tf,
+                        coeffs,
+                    )
+                        .into_pyobject(py)?,
+                )
+            }
+        })
     }
 
     /// Shape coefficients c, (n, K).
