@@ -287,7 +287,20 @@ class PlanResult:
             "tf": self.problem.tf,
             "steps": self.problem.steps,
             "config": None if self.config is None else _config.to_dict(self.config),
+            **self._problem_record(),
         }
+
+    def _problem_record(self) -> dict[str, Any]:
+        """Without a config, what a reader of result.json needs to redraw the plan: the robot
+        and, for ``cartesian``, the end-effector target."""
+        if self.config is not None:
+            return {}
+        rec: dict[str, Any] = {"robot": self.problem.robot.to_dict()}
+        target = self.problem.target
+        if target is not None:
+            rec["target"] = {"position": np.asarray(target[0]).tolist(),
+                             "quat": np.asarray(target[1]).tolist()}
+        return rec
 
     def text(self) -> str:
         """A human summary."""
