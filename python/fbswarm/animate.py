@@ -1,0 +1,367 @@
+"""Animations of plans in the inertial frame (matplotlib 3D, Agg backend): a GIF through
+Pillow, or an MP4 through ffmpeg.
+
+``animate(plan_or_dir)`` draws the base as a box that turns and shifts with the recorded base
+attitude and position, the arm as a chain through its frame origins, the end-effector path so
+far, the target of a ``cartesian`` problem, and beside it the base rotation angle against time
+with a moving cursor. With ``straight`` the straight path is drawn beside the plan.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import animation  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+from fbswarm import _core  # noqa: E402
+from fbswarm.plotting import rotation_angle_deg  # noqa: E402
+
+#: Length (s) of an animation when no duration is given.
+DURATION = 4.0
+#: Side (m) of the base box when the base inertia does not give one.
+BASE_SIDE = 1.5
+
+# The 6 faces of a unit cube centred at the origin, as corner indices.
+_CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+_FACES = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+
+
+@dataclass
+class Motion:
+    """A recorded motion to draw: times, joint angles, base pose and end-effector position
+    per row, the robot and the target position (``cartesian``) if there is one."""
+
+    label: str
+    robot: _core.Robot
+    t: np.ndarray
+    theta: np.ndarray
+    base_quat: np.ndarray
+    base_pos: np.ndarray
+    ee_pos: np.ndarray
+    target: np.ndarray | None = None
+
+    @classmethod
+    def from_rollout(cls, label: str, robot: _core.Robot, roll: _core.Rollout,
+                     target: np.ndarray | None = None) -> Motion:
+        return cls(label, robot, np.asarray(roll.t), np.asarray(roll.theta),
+                   np.asarray(roll.base_quat), np.asarray(roll.base_pos), np.asarray(roll.ee_pos),
+                   target)
+
+    def resample(self, times: np.ndarray) -> Motion:
+        """The motion at ``times``: linear between rows, the attitude normalised."""
+        def lerp(a: np.ndarray) -> np.ndarray:
+            return np.column_stack([np.interp(times, self.t, a[:, i]) for i in range(a.shape[1])])
+
+        q = self.base_quat.copy()
+        for i in range(1, len(q)):  # one hemisphere, so that neighbours interpolate
+            if q[i] @ q[i - 1] < 0:
+                q[i] = -q[i]
+        q = lerp(q)
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        return Motion(self.label, self.robot, np.asarray(times, dtype=float), lerp(self.theta), q,
+                      lerp(self.base_pos), lerp(self.ee_pos), self.target)
+
+
+def quat_matrix(q: Any) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (scalar first)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def base_box(robot: _core.Robot) -> np.ndarray:
+    """Sides (m) of the uniform box with the base's mass and principal inertias
+    (a² = 6 (I_yy + I_zz − I_xx) / m, …; a cube of side s has I = m s²/6), or 1.5 m."""
+    base = robot.to_dict()["base"]
+    m = float(base["mass"])
+    inertia = np.diag(np.asarray(base["inertia"], dtype=float))
+    sq = 6.0 * (inertia.sum() - 2.0 * inertia) / m if m > 0 else np.zeros(3)
+    if not np.all(np.isfinite(sq)) or np.any(sq <= 0):
+        return np.full(3, BASE_SIDE)
+    return np.sqrt(sq)
+
+
+def _chains(m: Motion) -> np.ndarray:
+    """Per row, the points of the arm's chain: the base CoM, the frame origins, the end effector."""
+    pts = []
+    for th, q, p, ee in zip(m.theta, m.base_quat, m.base_pos, m.ee_pos):
+        k = _core.kinematics(m.robot, th, base_quat=q.tolist(), base_pos=p.tolist())
+        pts.append(np.vstack([p, np.asarray(k.frames)[:, :3, 3], ee]))
+    return np.asarray(pts)
+
+
+def _boxes(m: Motion) -> np.ndarray:
+    """Per row, the 8 corners of the base box in the inertial frame."""
+    corners = _CORNERS * base_box(m.robot)
+    return np.asarray([p + corners @ quat_matrix(q).T for q, p in zip(m.base_quat, m.base_pos)])
+
+
+# ------------------------------------------------------------------------------------------
+# Reading a plan
+# ------------------------------------------------------------------------------------------
+
+def load_dir(out_dir: str | os.PathLike[str], label: str = "plan") -> tuple[Motion, dict[str, Any]]:
+    """The motion saved in a result folder (result.json + trajectory.csv) and its summary."""
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise ValueError(f"{out}: no such folder")
+    traj, res = out / "trajectory.csv", out / "result.json"
+    for f in (traj, res):
+        if not f.is_file():
+            raise ValueError(f"{f}: missing (not a folder written by run?)")
+    summary = json.loads(res.read_text())
+    header = traj.read_text().split("\n", 1)[0].strip().split(",")
+    try:
+        data = np.loadtxt(traj, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise ValueError(f"{traj}: unreadable ({exc})") from None
+    col = {name: i for i, name in enumerate(header)}
+
+    def cols(*names: str) -> np.ndarray:
+        missing = [n for n in names if n not in col]
+        if missing:
+            raise ValueError(f"{traj}: no column {missing[0]}")
+        return data[:, [col[n] for n in names]]
+
+    n = sum(1 for name in header if name.startswith("theta") and name[5:].isdigit())
+    if n == 0 or len(data) < 2:
+        raise ValueError(f"{traj}: needs joint columns and at least 2 rows")
+    robot, target = _robot_and_target(summary, res)
+    if robot.n != n:
+        raise ValueError(f"{traj}: {n} joints, but the robot in {res} has {robot.n}")
+    motion = Motion(label, robot, cols("t")[:, 0], cols(*[f"theta{i + 1}" for i in range(n)]),
+                    cols("base_qw", "base_qx", "base_qy", "base_qz"),
+                    cols("base_x", "base_y", "base_z"), cols("ee_x", "ee_y", "ee_z"), target)
+    return motion, summary
+
+
+def _robot_and_target(summary: dict[str, Any], res: Path) -> tuple[_core.Robot, np.ndarray | None]:
+    cfg = summary.get("config")
+    if cfg is not None:
+        from fbswarm.planning import PlanningProblem
+
+        try:
+            prob = PlanningProblem.from_config(cfg)
+        except ValueError as exc:
+            raise ValueError(f"{res}: its config does not rebuild the problem ({exc})") from None
+        target = prob.target
+        return prob.robot, None if target is None else np.asarray(target[0])
+    robot = _core.Robot.from_dict(summary["robot"]) if summary.get("robot") else _core.Robot.default()
+    target = summary.get("target")
+    return robot, None if not target else np.asarray(target["position"], dtype=float)
+
+
+def _motion(plan_or_dir: Any, label: str = "plan") -> tuple[Motion, Any]:
+    """The motion of a PlanResult or a result folder, and the plan (or its summary)."""
+    from fbswarm.planning import PlanResult
+
+    if isinstance(plan_or_dir, PlanResult):
+        target = plan_or_dir.problem.target
+        return Motion.from_rollout(label, plan_or_dir.problem.robot, plan_or_dir.rollout,
+                                   None if target is None else np.asarray(target[0])), plan_or_dir
+    if isinstance(plan_or_dir, Motion):
+        return plan_or_dir, None
+    if isinstance(plan_or_dir, (str, os.PathLike)):
+        return load_dir(plan_or_dir, label)
+    raise ValueError(f"plan_or_dir: expected a PlanResult or a result folder, got "
+                     f"{type(plan_or_dir).__name__}")
+
+
+def straight_motion(plan_or_dir: Any, steps: int = 200) -> Motion:
+    """The straight path of a plan's problem: no shaping, from θ0 to the plan's final angles
+    (for ``joint`` the problem's own ``straight()``), over the same duration."""
+    from fbswarm.planning import PlanningProblem, PlanResult
+
+    if isinstance(plan_or_dir, PlanResult):
+        prob, final = plan_or_dir.problem, np.asarray(plan_or_dir.rollout.theta[-1])
+    else:
+        motion, summary = load_dir(plan_or_dir)
+        cfg = summary.get("config")
+        if cfg is None:
+            raise ValueError(f"{plan_or_dir}: result.json has no config to rebuild the problem from")
+        prob, final = PlanningProblem.from_config(cfg), motion.theta[-1]
+    if prob.kind == "joint":
+        traj = prob.trajectory(prob.straight())
+    else:
+        traj = _core.JointTrajectory(prob.robot, prob.theta0, final, tf=prob.tf)
+    roll = _core.rollout(prob.robot, traj, steps=max(prob.steps, steps))
+    target = prob.target
+    return Motion.from_rollout("straight path", prob.robot, roll,
+                               None if target is None else np.asarray(target[0]))
+
+
+# ------------------------------------------------------------------------------------------
+# Drawing
+# ------------------------------------------------------------------------------------------
+
+def _check(fps: Any, duration: Any) -> tuple[float, float]:
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps: must be a positive number, got {fps!r}")
+    if duration is None:
+        duration = DURATION
+    if (isinstance(duration, bool) or not isinstance(duration, (int, float))
+            or not np.isfinite(duration) or duration <= 0):
+        raise ValueError(f"duration: must be a positive number of seconds, got {duration!r}")
+    return float(fps), float(duration)
+
+
+def frame_count(fps: float, duration: float | None = None) -> int:
+    """Frames of an animation of ``duration`` seconds (default 4 s) at ``fps``: at least 2."""
+    fps, duration = _check(fps, duration)
+    return max(2, int(round(fps * duration)))
+
+
+def _writer(path: Path, fps: float) -> animation.AbstractMovieWriter:
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        return animation.PillowWriter(fps=fps)
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg
+
+            matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+        except (ImportError, RuntimeError):
+            pass
+        if not animation.FFMpegWriter.isAvailable():
+            raise ValueError(f"{path}: an MP4 needs ffmpeg (pip install \"fbswarm[video]\", or ffmpeg "
+                             f"on PATH); write a .gif instead")
+        return animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+    raise ValueError(f"{path}: an animation is a .gif or an .mp4")
+
+
+def _limits(points: np.ndarray) -> tuple[np.ndarray, float]:
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return (lo + hi) / 2, max(float(np.max(hi - lo)) / 2 * 1.08, 0.5)
+
+
+def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
+           duration: float | None = None, title: str | None = None) -> Path:
+    """Writes an animation of one or more motions (one 3D panel each, side by side, with a
+    common camera) and their base rotation angle against time."""
+    path = Path(path)
+    fps, duration = _check(fps, duration)
+    writer = _writer(path, fps)
+    if not path.parent.is_dir():
+        raise ValueError(f"{path}: the folder {path.parent} does not exist")
+    nframes = frame_count(fps, duration)
+    tf = max(float(m.t[-1]) for m in motions)
+    times = np.linspace(0.0, tf, nframes)
+    frames = [m.resample(np.clip(times, m.t[0], m.t[-1])) for m in motions]
+    chains = [_chains(f) for f in frames]
+    boxes = [_boxes(f) for f in frames]
+    # The path of the end effector as recorded (all rows), drawn up to the current time.
+    every = [(m.t, m.ee_pos) for m in motions]
+    pts = [c.reshape(-1, 3) for c in chains] + [b.reshape(-1, 3) for b in boxes]
+    pts += [m.ee_pos for m in motions] + [m.target[None, :] for m in motions if m.target is not None]
+    centre, half = _limits(np.vstack(pts))
+    angles = [rotation_angle_deg(m.base_quat) for m in motions]
+
+    k = len(motions)
+    fig = plt.figure(figsize=(4.2 * k + 3.8, 4.4))
+    grid = fig.add_gridspec(1, k + 1, width_ratios=[1.0] * k + [0.85], wspace=0.45,
+                            left=0.02, right=0.97, bottom=0.13)
+    artists = []
+    for i, m in enumerate(motions):
+        ax = fig.add_subplot(grid[0, i], projection="3d")
+        for setlim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+            setlim(c - half, c + half)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=22, azim=-55)
+        ax.set_xlabel("x (m)", fontsize=7)
+        ax.set_ylabel("y (m)", fontsize=7)
+        ax.set_zlabel("z (m)", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_title(m.label, fontsize=9)
+        box = Poly3DCollection([], facecolor="tab:gray", edgecolor="k", alpha=0.35, linewidths=0.6)
+        ax.add_collection3d(box)
+        (arm,) = ax.plot([], [], [], "-o", color="tab:blue", lw=2.2, ms=3)
+        (trail,) = ax.plot([], [], [], "-", color="tab:orange", lw=1.2)
+        if m.target is not None:
+            ax.scatter(*m.target, marker="*", s=90, color="tab:red", label="target")
+            ax.legend(loc="upper left", fontsize=7)
+        text = ax.text2D(0.02, 0.02, "", transform=ax.transAxes, fontsize=7)
+        artists.append((box, arm, trail, text))
+    side = fig.add_subplot(grid[0, k])
+    for m, a in zip(motions, angles):
+        side.plot(m.t, a, label=m.label if k > 1 else None)
+    cursor = side.axvline(0.0, color="k", lw=0.9)
+    side.set_xlabel("t (s)")
+    side.set_ylabel("base rotation (deg)")
+    side.ticklabel_format(axis="y", useOffset=False)
+    side.grid(alpha=0.3)
+    if k > 1:
+        side.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        with writer.saving(fig, tmp, dpi=80):
+            for j, t in enumerate(times):
+                for i, (box, arm, trail, text) in enumerate(artists):
+                    box.set_verts([boxes[i][j][face] for face in _FACES])
+                    c = chains[i][j]
+                    arm.set_data_3d(c[:, 0], c[:, 1], c[:, 2])
+                    rec_t, rec_ee = every[i]
+                    upto = rec_ee[rec_t <= t + 1e-12]
+                    upto = np.vstack([upto, frames[i].ee_pos[j]])
+                    trail.set_data_3d(upto[:, 0], upto[:, 1], upto[:, 2])
+                    a = float(np.interp(t, motions[i].t, angles[i]))
+                    text.set_text(f"t = {t:.2f} s, base turned {a:.3g}°")
+                cursor.set_xdata([t, t])
+                writer.grab_frame()
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+def animate(plan_or_dir: Any, path: str | os.PathLike[str] | None = None, fps: float = 20,
+            duration: float | None = None, straight: Any = None) -> Path:
+    """Writes an animation of a plan (a ``PlanResult`` or a folder written by ``run``) in the
+    inertial frame and returns its path: a GIF, or an MP4 when ``path`` ends with ``.mp4`` and
+    ffmpeg is available (``pip install "fbswarm[video]"``).
+
+    ``path`` defaults to ``plan.gif`` in the plan's folder (``plan.gif`` here for a
+    ``PlanResult``). ``fps`` frames per second over ``duration`` seconds (default about 4 s):
+    the recorded rows are interpolated to the frames. ``straight=True`` draws the straight
+    path of the plan's problem beside the plan (a ``PlanResult`` or folder draws that instead).
+    The file is written to a temporary name in its folder and renamed into place.
+    """
+    _check(fps, duration)
+    if path is None:
+        folder = Path(plan_or_dir) if isinstance(plan_or_dir, (str, os.PathLike)) else Path(".")
+        path = folder / "plan.gif"
+    motion, plan = _motion(plan_or_dir)
+    motions = [motion]
+    if straight is True:
+        motions.insert(0, straight_motion(plan_or_dir))
+    elif straight is not None and straight is not False:
+        other, _ = _motion(straight, label="straight path")
+        motions.insert(0, other)
+    title = None
+    kind = getattr(getattr(plan, "problem", None), "kind", None)
+    if kind is None and isinstance(plan, dict):
+        kind = plan.get("problem")
+    method = getattr(plan, "method", None) or (plan.get("method") if isinstance(plan, dict) else None)
+    if kind:
+        title = f"{kind} problem" + (f", {str(method).upper()}" if method else "")
+    return render(motions, path, fps=fps, duration=duration, title=title)
