@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 class UserError(Exception):
@@ -24,10 +25,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(res.text())
     out = res.save(args.out or cfg.out_dir, plots=cfg.plots)
     print(f"wrote {out}/result.json, trajectory.csv" + (" and PNGs" if cfg.plots else ""))
+    if args.animate:
+        from fbswarm.animate import animate
+
+        print(f"wrote {animate(res, Path(out) / 'plan.gif')}")
     if not res.feasible:
         print(f"no feasible plan: the best path needs t_f >= {res.tf_min:.4g} s "
               f"(t_f = {res.problem.tf:g} s)", file=sys.stderr)
         return 3
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from fbswarm.animate import animate
+
+    folder = Path(args.out_dir)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: no such folder")
+    path = Path(args.out) if args.out else folder / "plan.gif"
+    print(f"wrote {animate(folder, path, fps=args.fps, duration=args.duration, straight=args.straight or None)}")
     return 0
 
 
@@ -89,7 +105,22 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, help="random seed (overrides the config)")
     run.add_argument("--out", help="output folder (overrides the config; default out/run)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--animate", action="store_true", help="also write OUT/plan.gif, an animation of the plan")
     run.set_defaults(func=_cmd_run)
+
+    ani = sub.add_parser(
+        "animate",
+        help="an animation (GIF, or MP4 with ffmpeg) of a plan saved by run",
+        description="Draw a saved plan in the inertial frame: the base box turning and shifting, "
+                    "the arm, the end-effector path, the target, and the base rotation against time.",
+    )
+    ani.add_argument("out_dir", metavar="OUT_DIR", help="a folder written by run (result.json, trajectory.csv)")
+    ani.add_argument("--out", help="animation file, .gif or .mp4 (default OUT_DIR/plan.gif)")
+    ani.add_argument("--fps", type=float, default=20, help="frames per second (default 20)")
+    ani.add_argument("--duration", type=float, help="length in seconds (default 4)")
+    ani.add_argument("--straight", action="store_true",
+                     help="draw the straight path of the plan's problem beside the plan")
+    ani.set_defaults(func=_cmd_animate)
 
     cmp = sub.add_parser(
         "compare",
@@ -100,6 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("config", nargs="?", help="planning config (.toml); the default scenario if omitted")
     cmp.add_argument("--runs", type=int, default=10, help="seeds per method (default 10)")
     cmp.add_argument("--out", help="output folder (default: the config's output dir + _compare)")
+    cmp.add_argument("--animate", action="store_true",
+                     help="also write compare.gif: the straight path and the best plan side by side")
     cmp.set_defaults(func=_cmd_compare)
 
     rep = sub.add_parser(

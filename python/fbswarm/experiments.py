@@ -197,6 +197,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     md, pngs = write_compare(cmp, out)
     print(md)
     print(f"\nwrote {out}/compare.csv, compare.md, compare.json and {len(pngs)} PNGs")
+    if getattr(args, "animate", False):
+        from fbswarm.animate import animate
+
+        best = best_plan([r for results in cmp["methods"].values() for r in results])
+        print(f"wrote {animate(best, out / 'compare.gif', straight=True)}")
     return 0
 
 
