@@ -228,7 +228,7 @@ def frame_count(fps: float, duration: float | None = None) -> int:
 def _writer(path: Path, fps: float) -> animation.AbstractMovieWriter:
     suffix = path.suffix.lower()
     if suffix == ".gif":
-        return animation.PillowWriter(fps=fps)
+        return animation.PillowWriter(fps=fps)  # type: ignore[arg-type]  # a float rate is fine
     if suffix == ".mp4":
         try:
             import imageio_ffmpeg
@@ -239,7 +239,8 @@ def _writer(path: Path, fps: float) -> animation.AbstractMovieWriter:
         if not animation.FFMpegWriter.isAvailable():
             raise ValueError(f"{path}: an MP4 needs ffmpeg (pip install \"fbswarm[video]\", or ffmpeg "
                              f"on PATH); write a .gif instead")
-        return animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+        return animation.FFMpegWriter(fps=fps, codec="libx264",  # type: ignore[arg-type]
+                                      extra_args=["-pix_fmt", "yuv420p"])
     raise ValueError(f"{path}: an animation is a .gif or an .mp4")
 
 
@@ -321,8 +322,8 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
                     upto = rec_ee[rec_t <= t + 1e-12]
                     upto = np.vstack([upto, frames[i].ee_pos[j]])
                     trail.set_data_3d(upto[:, 0], upto[:, 1], upto[:, 2])
-                    a = float(np.interp(t, motions[i].t, angles[i]))
-                    text.set_text(f"t = {t:.2f} s, base turned {a:.3g}°")
+                    turned = float(np.interp(t, motions[i].t, angles[i]))
+                    text.set_text(f"t = {t:.2f} s, base turned {turned:.3g}°")
                 cursor.set_xdata([t, t])
                 writer.grab_frame()
         os.replace(tmp, path)
