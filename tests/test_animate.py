@@ -161,3 +161,11 @@ def test_bad_arguments_raise_value_error(run_dir, tmp_path):
             animate(run_dir, tmp_path / "x.gif", **kw)
     with pytest.raises(ValueError, match="no such folder"):
         animate(tmp_path / "missing")
+
+
+def test_rotation_angles_for_the_plots_hold_small_angles():
+    from fbswarm.plotting import rotation_angle_deg
+
+    half = np.radians([0.0, 1e-9, 1e-3, 40.0]) / 2
+    quats = np.column_stack([np.cos(half), np.sin(half), np.zeros(4), np.zeros(4)])
+    np.testing.assert_allclose(rotation_angle_deg(quats), [0.0, 1e-9, 1e-3, 40.0], rtol=1e-9, atol=0)

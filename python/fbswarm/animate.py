@@ -293,8 +293,8 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
         (trail,) = ax.plot([], [], [], "-", color="tab:orange", lw=1.2)
         if m.target is not None:
             ax.scatter(*m.target, marker="*", s=90, color="tab:red", label="target")
-            ax.legend(loc="upper left", fontsize=7)
-        text = ax.text2D(0.02, 0.02, "", transform=ax.transAxes, fontsize=7)
+            ax.legend(loc="upper right", fontsize=7)
+        text = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=7)
         artists.append((box, arm, trail, text))
     side = fig.add_subplot(grid[0, k])
     for m, a in zip(motions, angles):

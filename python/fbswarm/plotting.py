@@ -27,10 +27,12 @@ def save_png(fig: Any, path: Path) -> Path:
 
 
 def rotation_angle_deg(quats: np.ndarray) -> np.ndarray:
-    """Rotation angle (deg) of each attitude from the first."""
+    """Rotation angle (deg) of each attitude from the first: 2 atan2(‖v‖, |w|) of q0⁻¹ ⊗ q,
+    exact for small angles too (an arccos of the scalar part loses them below ~1e-6°)."""
     q0 = quats[0]
-    dots = np.abs(quats @ q0)
-    return np.degrees(2 * np.arccos(np.clip(dots, -1.0, 1.0)))
+    w = quats @ q0
+    v = q0[0] * quats[:, 1:] - quats[:, :1] * q0[1:] - np.cross(q0[1:], quats[:, 1:])
+    return np.degrees(2 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w)))
 
 
 def plan_figures(res: PlanResult, out: Path) -> list[Path]:
