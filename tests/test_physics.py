@@ -195,6 +195,12 @@ def test_rollout_error_estimate_tracks_the_true_error_and_tol_picks_the_steps():
         assert 0.5 * true < r.error_estimate < 2.0 * true, (steps, true, r.error_estimate)
     r = fb.rollout(robot, traj, tol=1e-10)
     assert r.error_estimate <= 1e-10 and angle(r.base_quat[-1]) <= 2e-10
-    assert r.steps in (32, 64, 128, 256) and r.steps > 16
+    assert r.steps in (64, 128, 256)
+    # Without steps the default tolerance (1e-10 rad) applies; with steps alone, exactly those.
+    assert fb.rollout(robot, traj).steps == r.steps
+    assert fb.rollout(robot, traj, steps=32).steps == 32
+    gentle = fb.JointTrajectory(robot, [0, 0.5, 0, 1.0, 0, 0.5, 0], [0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4],
+                                coeffs=np.zeros((7, 1)), tf=10.0)
+    assert fb.rollout(robot, gentle).steps == fb._core.DEFAULT_STEPS
     with pytest.raises(ValueError, match="tol"):
         fb.rollout(robot, traj, tol=-1.0)

@@ -688,11 +688,14 @@ impl PyRollout {
 /// a recorded rollout.
 const TOL_DOUBLINGS_MAX: usize = 64;
 
-/// Integrates the base attitude (eq 12) and position (eq 13) along ``traj``. ``steps``
-/// defaults to the documented accuracy default; ``method`` is ``"magnus6"`` (default) or
-/// ``"rk4"``. With ``tol`` (rad), the steps double from there (at most six times) until the
-/// estimated error of the final base attitude is within it. ``Rollout.error_estimate`` gives
-/// the estimate.
+/// The final attitude accuracy (rad) a rollout without a step count is refined to.
+const DEFAULT_TOLERANCE: f64 = 1e-10;
+
+/// Integrates the base attitude (eq 12) and position (eq 13) along ``traj``. With ``tol``
+/// (rad), the steps double from ``steps`` (default 32; at most six doublings) until the
+/// estimated error of the final base attitude is within it; without ``steps``, ``tol``
+/// defaults to 1e-10 rad; with ``steps`` alone, exactly that many. ``method`` is
+/// ``"magnus6"`` (default) or ``"rk4"``. ``Rollout.error_estimate`` gives the estimate.
 #[pyfunction]
 #[pyo3(signature = (robot, traj, steps=None, method="magnus6", tol=None))]
 fn rollout(
@@ -703,6 +706,8 @@ fn rollout(
     method: &str,
     tol: Option<f64>,
 ) -> PyResult<PyRollout> {
+    // Without steps, the default count refined to the default tolerance.
+    let tol = tol.or(steps.is_none().then_some(DEFAULT_TOLERANCE));
     let steps = match steps {
         None => DEFAULT_STEPS,
         Some(s) if s >= 1 && s <= MAX_STEPS as i64 => s as usize,
