@@ -342,18 +342,21 @@ impl Problem {
             .collect()
     }
 
-    /// The family's "straight" decision vector: no shaping, and for free final angles those
-    /// of the start (clipped into the box).
+    /// The family's "straight" decision vector: no shaping, and for free final angles the
+    /// angles given with the target (the straight path to the base-fixed solution), else those
+    /// of the start, clipped into the box.
     pub fn straight(&self) -> Vec<f64> {
         let n = self.robot.dof();
         let mut x = vec![0.0; self.dim()];
         if let Task::Cartesian {
             family: CartesianFamily::Joint,
+            thetaf,
             ..
         } = &self.task
         {
+            let angles = thetaf.as_ref().unwrap_or(&self.theta0);
             for (i, xi) in x[..n].iter_mut().enumerate() {
-                *xi = self.theta0[i].clamp(self.lower[i], self.upper[i]);
+                *xi = angles[i].clamp(self.lower[i], self.upper[i]);
             }
         }
         x

@@ -170,11 +170,14 @@ pub enum Task {
         k: usize,
     },
     /// Target end-effector pose at t_f, inertial frame; the family searched and its K shape
-    /// terms per joint.
+    /// terms per joint; and the final angles given with it, if any (those the target was
+    /// computed from with the base held fixed): the straight path to them is where a user who
+    /// ignores base motion would start, and one start of the local stage.
     Cartesian {
         target: Frame,
         k: usize,
         family: CartesianFamily,
+        thetaf: Option<Vec<f64>>,
     },
 }
 
@@ -281,7 +284,16 @@ impl Problem {
                     Error::invalid("target", "the cartesian problem needs a target pose")
                 })?;
                 check_shape_terms(k)?;
-                Task::Cartesian { target, k, family }
+                if let Some(thf) = &thetaf {
+                    // Validates the final angles (length, finite, within the limits).
+                    Trajectory::joint(&robot, &theta0, thf, &[], 0, tf)?;
+                }
+                Task::Cartesian {
+                    target,
+                    k,
+                    family,
+                    thetaf,
+                }
             }
         };
         let steps = steps.unwrap_or(DEFAULT_STEPS);

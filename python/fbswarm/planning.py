@@ -143,7 +143,8 @@ class PlanningProblem:
         return self.core.trajectory(x)
 
     def straight(self) -> np.ndarray:
-        """The decision vector of no shaping: c = 0, β = 0 and free final angles θf = θ0."""
+        """The decision vector of no shaping: c = 0, β = 0, and free final angles at the thetaf
+        given with the target (the straight path to the base-fixed solution), else θ0."""
         return np.asarray(self.core.straight())
 
     def feasibility(self, x: Any) -> dict[str, Any]:
@@ -420,8 +421,8 @@ def trajectory_csv(roll: _core.Rollout) -> str:
     return buf.getvalue()
 
 
-#: Starts of the local stage. Hybrid: up to half are distinct good swarm points, the rest
-#: uniform draws in the box from the seed; ``method="local"``: the straight path and uniform
+#: Starts of the local stage. Hybrid: up to half are distinct good swarm points, then the
+#: straight path, then uniform draws in the box from the seed; ``method="local"``: the straight path and uniform
 #: draws. Each start gets a short solve (SCOUT_ITER iterations); the FINALISTS best points
 #: reached are then solved to convergence.
 STARTS = 16
@@ -454,7 +455,7 @@ def plan(
     IQPSO with w = 0.5, eq 35, unless ``options`` says otherwise) explores, then a constrained
     local solver (SQP with exact derivatives) refines, and the best feasible result is the
     plan. Each of the ``starts`` (default 16: up to half of them distinct good swarm points,
-    the rest uniform draws in the box from the seed) gets a short solve, and the 3 most
+    then the straight path, then uniform draws in the box from the seed) gets a short solve, and the 3 most
     promising points reached are solved to the end. ``refine=False`` gives the pure swarm, the
     paper's method. ``method="local"`` is the same local stage without the swarm, from the
     straight path and uniform draws. When no plan is feasible, the plan is the path that does
@@ -527,7 +528,8 @@ def plan(
         try:
             points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
             draws = starts - len(points)
-            points += prob.core.multistart_starts(draws + 1, int(res.seed))[1:] if draws else []
+            # The straight path, then uniform draws.
+            points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
             local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
             x, least, spent = _plan_point(prob, local, best)
         except KeyboardInterrupt:
@@ -539,7 +541,7 @@ def plan(
             res["x"], res["fun"] = x, float(prob(x))
             res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
             res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
-                              f"points and {draws} uniform draws")
+                              f"points, the straight path and {max(draws - 1, 0)} uniform draws")
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
     return _result(prob, method, res, local, record_steps, recorded, least)
 

@@ -150,7 +150,7 @@ impl PyProblem {
             robot.inner.clone(),
             kind,
             vec1(&theta0),
-            if kind == Kind::Joint { thetaf } else { None },
+            if kind == Kind::Paper { None } else { thetaf },
             target,
             shape_terms as usize,
             family,
