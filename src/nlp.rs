@@ -1582,6 +1582,23 @@ mod tests {
         assert!((s.ineq_violation - 1.0).abs() < 1e-8);
     }
 
+    /// r = (x1 − 2, 10(x2 − x1²)/4, 0.1 ln(x2 / 4)), undefined for x2 ≤ 0.
+    fn eval_error_region(x: &[f64]) -> Result<Eval, String> {
+        if x[1] <= 0.0 {
+            return Err("x2 ≤ 0".into());
+        }
+        Ok(ev(
+            2,
+            vec![
+                (x[0] - 2.0, vec![1.0, 0.0]),
+                (2.5 * (x[1] - x[0] * x[0]), vec![-5.0 * x[0], 2.5]),
+                (0.1 * (x[1] / 4.0).ln(), vec![0.0, 0.1 / x[1]]),
+            ],
+            vec![],
+            vec![],
+        ))
+    }
+
     #[test]
     fn eval_error_region_is_avoided() {
         // r = (x1 − 2, 10(x2 − x1²)/4, 0.1 ln(x2 / 4)), undefined for x2 ≤ 0; the first
@@ -1593,18 +1610,8 @@ mod tests {
             f: |x: &[f64]| {
                 if x[1] <= 0.0 {
                     errors.set(errors.get() + 1);
-                    return Err("x2 ≤ 0".into());
                 }
-                Ok(ev(
-                    2,
-                    vec![
-                        (x[0] - 2.0, vec![1.0, 0.0]),
-                        (2.5 * (x[1] - x[0] * x[0]), vec![-5.0 * x[0], 2.5]),
-                        (0.1 * (x[1] / 4.0).ln(), vec![0.0, 0.1 / x[1]]),
-                    ],
-                    vec![],
-                    vec![],
-                ))
+                eval_error_region(x)
             },
         };
         let s = solve(&p, &[-1.0, 5.0], &opts());
@@ -1958,21 +1965,7 @@ mod tests {
         let errors = Fun {
             lo: vec![-5.0; 2],
             hi: vec![10.0; 2],
-            f: |x: &[f64]| {
-                if x[1] <= 0.0 {
-                    return Err("x2 ≤ 0".into());
-                }
-                Ok(ev(
-                    2,
-                    vec![
-                        (x[0] - 2.0, vec![1.0, 0.0]),
-                        (2.5 * (x[1] - x[0] * x[0]), vec![-5.0 * x[0], 2.5]),
-                        (0.1 * (x[1] / 4.0).ln(), vec![0.0, 0.1 / x[1]]),
-                    ],
-                    vec![],
-                    vec![],
-                ))
-            },
+            f: eval_error_region,
         };
         problems.push(("eval_error_region", Box::new(errors), vec![-1.0, 5.0]));
         let report = |nlp: &dyn Nlp, x: &[f64]| -> (f64, f64, f64) {

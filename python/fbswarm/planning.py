@@ -184,11 +184,10 @@ class PlanningProblem:
             return e["jr"].T @ e["r"]
 
         constraints: list[dict[str, Any]] = []
-        probe = self._eval(self.straight())
-        if probe["ce"].size:
+        if self.kind == "cartesian":
             constraints.append({"type": "eq", "fun": lambda x: self._eval(x)["ce"],
                                 "jac": lambda x: self._eval(x)["je"]})
-        if probe["ci"].size:
+        if np.isfinite(np.concatenate([self.robot.max_velocity, self.robot.max_acceleration])).any():
             constraints.append({"type": "ineq", "fun": lambda x: self._eval(x)["ci"],
                                 "jac": lambda x: self._eval(x)["ji"]})
         lo, hi = self.bounds
