@@ -123,6 +123,15 @@ pub enum ProblemName {
     Cartesian,
 }
 
+/// What the planner minimises about the base ([`crate::disturbance::Objective`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectiveName {
+    Final,
+    Peak,
+    Integral,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FamilyName {
@@ -179,6 +188,8 @@ pub struct WeightsTable {
     pub ee_position: Option<Real>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ee_attitude: Option<Real>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<Real>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
@@ -204,6 +215,14 @@ pub struct Scenario {
     pub target: Option<Target>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub weights: Option<WeightsTable>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub objective: Option<ObjectiveName>,
+    /// Degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_rotation: Option<Real>,
+    /// Degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_rotation: Option<Real>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
@@ -328,6 +347,7 @@ impl PlanConfig {
                 ("acceleration", w.acceleration),
                 ("ee_position", w.ee_position),
                 ("ee_attitude", w.ee_attitude),
+                ("path", w.path),
             ] {
                 if let Some(Real(v)) = v {
                     check(v >= 0.0, &["scenario", "weights", name], || {
@@ -335,6 +355,28 @@ impl PlanConfig {
                     })?;
                 }
             }
+        }
+        if let Some(Real(f)) = sc.final_rotation {
+            check(
+                (0.0..=180.0).contains(&f),
+                &["scenario", "final_rotation"],
+                || format!("must be from 0 to 180 degrees, got {f:?}"),
+            )?;
+        }
+        if let Some(Real(m)) = sc.max_rotation {
+            check(m > 0.0 && m <= 180.0, &["scenario", "max_rotation"], || {
+                format!("must be above 0 and at most 180 degrees, got {m:?}")
+            })?;
+            let f = sc.final_rotation.map_or(
+                crate::disturbance::DEFAULT_FINAL_ROTATION.to_degrees(),
+                |r| r.0,
+            );
+            let holds_final = !matches!(sc.objective, None | Some(ObjectiveName::Final));
+            check(
+                !holds_final || m >= f,
+                &["scenario", "max_rotation"],
+                || format!("must be at least final_rotation ({f} degrees), got {m:?}"),
+            )?;
         }
         let op = &self.optimizer;
         // The swarm's budget is checked by the swarm's own options builder (its method
@@ -429,6 +471,22 @@ mod tests {
         assert_eq!(
             loc_of("[scenario]\nbounds = [[0, 1, 2]]"),
             "scenario.bounds[0]"
+        );
+        assert_eq!(
+            loc_of("[scenario]\nobjective = \"mean\""),
+            "scenario.objective"
+        );
+        assert_eq!(
+            loc_of("[scenario]\nfinal_rotation = -1"),
+            "scenario.final_rotation"
+        );
+        assert_eq!(
+            loc_of("[scenario]\nmax_rotation = -1"),
+            "scenario.max_rotation"
+        );
+        assert_eq!(
+            loc_of("[scenario]\nobjective = \"peak\"\nfinal_rotation = 2\nmax_rotation = 1"),
+            "scenario.max_rotation"
         );
     }
 

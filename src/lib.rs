@@ -6,6 +6,7 @@
 //! `python` behind the `python` cargo feature, so `cargo test` and `cargo bench` need no
 //! Python.
 pub mod config;
+pub mod disturbance;
 pub mod error;
 pub mod functions;
 pub mod kinematics;

@@ -1,9 +1,16 @@
 //! A planning problem as a constrained nonlinear program, with exact derivatives, and its
 //! local solve (the refining stage of hybrid planning).
 //!
-//! - Objective: ½‖δq_b‖², the base attitude error of eq 4 (the base rotation the motion
-//!   leaves). The base translation is not an objective: with zero momentum it follows from
-//!   the end configurations through the fixed system CoM.
+//! - Objective ([`crate::disturbance::Objective`]): `final`, ½‖δq_b‖², the base attitude
+//!   error of eq 4 (the base rotation the motion leaves); `peak`, ½z² over an epigraph
+//!   variable z appended to x, with z ≥ φ(t_k) at every rollout node; `integral`,
+//!   ½ Σ_k w_k ‖Log Q(t_k)‖² (trapezoid weights: ½∫₀¹ φ² dτ), a least-squares sum of node
+//!   rotation vectors. The base translation is not an objective: with zero momentum it
+//!   follows from the end configurations through the fixed system CoM.
+//! - Rotation limits: for `peak` and `integral`, the final rotation φ(t_f) ≤ ρ, as the
+//!   equality vec Q(t_f) = 0 when ρ < [`FINAL_EQUALITY_BELOW`], else as
+//!   1 − ‖vec Q(t_f)‖²/sin²(ρ/2) ≥ 0; with a max rotation m, 1 − φ(t_k)/m ≥ 0 at every node
+//!   (for `peak`, the bound z ≤ m).
 //! - Equalities (`cartesian`): the end-effector position error p_e(t_f) − p_d (m) and the
 //!   vector part δq_e of its attitude error (eq 4 form).
 //! - Inequalities: 1 − max_t |θ̇_i| / θ̇max_i ≥ 0 and 1 − max_t |θ̈_i| / θ̈max_i ≥ 0 for every
@@ -17,11 +24,14 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
+use crate::disturbance::{
+    self, Objective as BaseObjective, PathMeasures, FINAL_EQUALITY_BELOW, ROTATION_TOLERANCE,
+};
 use crate::error::Result;
 use crate::nlp::{self, Eval, Nlp};
 use crate::problem::{CartesianFamily, Problem, Task};
 use crate::quat;
-use crate::sensitivity::{rollout_sensitivity, Sensitivity};
+use crate::sensitivity::{rollout_sensitivity_with, Sensitivity};
 use crate::trajectory::Trajectory;
 
 /// A plan is feasible when no rate peak exceeds its limit by more than this (relative).
@@ -29,6 +39,9 @@ pub const RATE_TOLERANCE: f64 = 1e-9;
 /// … and, for `cartesian`, the end-effector reaches its target to these (m, rad).
 pub const POSITION_TOLERANCE: f64 = 1e-6;
 pub const ATTITUDE_TOLERANCE: f64 = 1e-6;
+
+/// Most iterations of a path objective's local solve (its convergence is linear).
+pub const PATH_MAX_ITER: usize = 200;
 
 /// How far a plan is from the constraints, per kind, and the duration its path needs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,6 +54,10 @@ pub struct Feasibility {
     pub ee_attitude: f64,
     /// The shortest duration at which the same path keeps every rate limit.
     pub tf_min: f64,
+    /// Excess (rad) of the base rotation at t_f over the final rotation held (`peak`,
+    /// `integral`; else 0), and of its largest node value over the max rotation (if any).
+    pub final_rotation: f64,
+    pub max_rotation: f64,
 }
 
 impl Feasibility {
@@ -49,6 +66,18 @@ impl Feasibility {
             && self.acceleration <= RATE_TOLERANCE
             && self.ee_position <= POSITION_TOLERANCE
             && self.ee_attitude <= ATTITUDE_TOLERANCE
+            && self.final_rotation <= ROTATION_TOLERANCE
+            && self.max_rotation <= ROTATION_TOLERANCE
+    }
+
+    /// Whether everything but the rotation limits holds: the task is done within the rates.
+    pub fn task_feasible(&self) -> bool {
+        Feasibility {
+            final_rotation: 0.0,
+            max_rotation: 0.0,
+            ..*self
+        }
+        .feasible()
     }
 
     /// One number to rank infeasible plans by: the largest violation in tolerance units.
@@ -57,6 +86,8 @@ impl Feasibility {
             .max(self.acceleration / RATE_TOLERANCE)
             .max(self.ee_position / POSITION_TOLERANCE)
             .max(self.ee_attitude / ATTITUDE_TOLERANCE)
+            .max(self.final_rotation / ROTATION_TOLERANCE)
+            .max(self.max_rotation / ROTATION_TOLERANCE)
             .max(0.0)
     }
 }
@@ -73,6 +104,9 @@ pub struct Outputs {
     pub ee_attitude_error: Option<(Vector3<f64>, DMatrix<f64>)>,
     pub velocity_peaks: (Vec<f64>, DMatrix<f64>),
     pub acceleration_peaks: (Vec<f64>, DMatrix<f64>),
+    /// With nodes: the base attitude at every step's end k = 1..=steps and its right
+    /// tangent (3 × dim); else empty.
+    pub nodes: Vec<(Quaternion<f64>, DMatrix<f64>)>,
 }
 
 /// The outcome of one local solve.
@@ -82,6 +116,9 @@ pub struct LocalResult {
     pub x: Vec<f64>,
     /// ‖δq_b‖ at x.
     pub attitude_error: f64,
+    /// The objective's measure at x ([`Problem::measure`]) and the node measures.
+    pub value: f64,
+    pub path: PathMeasures,
     pub feasibility: Feasibility,
     pub status: nlp::Status,
     pub iterations: usize,
@@ -145,8 +182,13 @@ impl Problem {
     /// Every final output of the plan at x and the joint-rate peaks, with exact Jacobians in
     /// x's layout; without `peaks`, the peak fields are empty.
     pub fn outputs(&self, x: &[f64], peaks: bool) -> Result<Outputs> {
+        self.outputs_with(x, peaks, false)
+    }
+
+    /// [`Self::outputs`], with `nodes` also the attitude at every rollout node.
+    pub fn outputs_with(&self, x: &[f64], peaks: bool, nodes: bool) -> Result<Outputs> {
         let traj = self.trajectory(x)?;
-        let sens = rollout_sensitivity(&self.robot, &traj, self.steps)?;
+        let sens = rollout_sensitivity_with(&self.robot, &traj, self.steps, nodes)?;
         let pj = sens.per_joint;
         let q = sens.quat;
         // d vec(Q ⊗ Exp(δφ)) = ½ (η E + [q]×) δφ.
@@ -169,51 +211,165 @@ impl Problem {
             ee_attitude_error,
             velocity_peaks,
             acceleration_peaks,
+            nodes: sens
+                .nodes
+                .iter()
+                .map(|(q, d)| (*q, self.to_x(&identity, d, pj)))
+                .collect(),
         })
     }
 
-    /// Objective residual, constraints and all their Jacobians at x.
-    pub fn nlp_eval(&self, x: &[f64]) -> Result<Eval> {
-        self.nlp_eval_with(x, true)
+    /// Variables of the local problem beyond x: the epigraph variable z of `peak`.
+    pub fn extra_variables(&self) -> usize {
+        usize::from(self.disturbance.objective == BaseObjective::Peak)
+    }
+
+    /// The box of the local problem: the search box, and z ∈ [0, max rotation or π].
+    pub fn nlp_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let (mut lo, mut hi) = (self.lower.clone(), self.upper.clone());
+        if self.extra_variables() == 1 {
+            lo.push(0.0);
+            hi.push(
+                self.disturbance
+                    .max_rotation
+                    .unwrap_or(std::f64::consts::PI),
+            );
+        }
+        (lo, hi)
+    }
+
+    /// The local problem's variables at decision vector x: x, and for `peak` z = the largest
+    /// node rotation at x.
+    pub fn nlp_start(&self, x: &[f64]) -> Result<Vec<f64>> {
+        let mut v = x.to_vec();
+        if self.extra_variables() == 1 {
+            v.push(self.terms(x)?.peak_rotation);
+        }
+        Ok(v)
+    }
+
+    /// Objective residual, constraints and all their Jacobians at the local problem's
+    /// variables v (x, then z for `peak`).
+    pub fn nlp_eval(&self, v: &[f64]) -> Result<Eval> {
+        self.nlp_eval_with(v, true)
     }
 
     /// [`Self::nlp_eval`], with the rate-limit inequalities left out unless `rates`.
-    fn nlp_eval_with(&self, x: &[f64], rates: bool) -> Result<Eval> {
-        let out = self.outputs(x, rates)?;
+    fn nlp_eval_with(&self, v: &[f64], rates: bool) -> Result<Eval> {
         let dim = self.dim();
-        let (ce, je) = match (&self.task, &out.ee_attitude_error) {
-            (Task::Cartesian { target, .. }, Some((dq, ja))) => {
-                let mut ce: Vec<f64> = (out.ee_position.0 - target.p).as_slice().to_vec();
-                ce.extend_from_slice(dq.as_slice());
-                let mut je = DMatrix::zeros(6, dim);
-                je.rows_mut(0, 3).copy_from(&out.ee_position.1);
-                je.rows_mut(3, 3).copy_from(ja);
-                (ce, je)
-            }
-            _ => (Vec::new(), DMatrix::zeros(0, dim)),
-        };
+        let nv = dim + self.extra_variables();
+        if v.len() != nv {
+            return Err(crate::error::Error::invalid(
+                "x",
+                format!("needs {nv} values, got {}", v.len()),
+            ));
+        }
+        let d = self.disturbance;
+        let x = &v[..dim];
+        let nodes = d.objective != BaseObjective::Final || d.max_rotation.is_some();
+        let out = self.outputs_with(x, rates, nodes)?;
+        // Rows over x as rows over v.
+        let wide = |m: &DMatrix<f64>| m.clone().resize_horizontally(nv, 0.0);
+        let (mut ce, mut je_rows): (Vec<f64>, Vec<DMatrix<f64>>) = (Vec::new(), Vec::new());
+        if let (Task::Cartesian { target, .. }, Some((dq, ja))) =
+            (&self.task, &out.ee_attitude_error)
+        {
+            ce.extend((out.ee_position.0 - target.p).iter());
+            ce.extend(dq.iter());
+            je_rows.push(wide(&out.ee_position.1));
+            je_rows.push(wide(ja));
+        }
+        let (mut ci, mut ji_rows): (Vec<f64>, Vec<DMatrix<f64>>) = (Vec::new(), Vec::new());
         // 1 − peak/limit ≥ 0 for every finite limit.
-        let (mut ci, mut rows) = (Vec::new(), Vec::new());
         let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
         for ((values, jac), limits) in [
             (&out.velocity_peaks, &vmax),
             (&out.acceleration_peaks, &amax),
         ] {
-            for (i, (v, l)) in values.iter().zip(limits).enumerate() {
+            for (i, (val, l)) in values.iter().zip(limits).enumerate() {
                 if l.is_finite() {
-                    ci.push(1.0 - v / l);
-                    rows.push(jac.row(i) / -*l);
+                    ci.push(1.0 - val / l);
+                    ji_rows.push(wide(&(jac.rows(i, 1) / -*l)));
                 }
             }
         }
+        let (qf, jqf) = &out.attitude_error;
+        if d.holds_final() {
+            if d.final_rotation < FINAL_EQUALITY_BELOW {
+                ce.extend(qf.iter());
+                je_rows.push(wide(jqf));
+            } else {
+                let s2 = (d.final_rotation / 2.0).sin().powi(2);
+                ci.push(1.0 - qf.norm_squared() / s2);
+                let g = jqf.tr_mul(qf) * (-2.0 / s2);
+                ji_rows.push(wide(&DMatrix::from_row_slice(1, dim, g.as_slice())));
+            }
+        }
+        // Node rotations φ_k and their gradients (1 × nv).
+        let node_phi = || {
+            out.nodes.iter().map(|(q, j)| {
+                let g = disturbance::rotation_gradient(q);
+                let g = j.tr_mul(&g);
+                (
+                    disturbance::rotation(q),
+                    wide(&DMatrix::from_row_slice(1, dim, g.as_slice())),
+                )
+            })
+        };
+        let (r, jr) = match d.objective {
+            BaseObjective::Final => (qf.as_slice().to_vec(), wide(jqf)),
+            BaseObjective::Peak if std::env::var("FB_PEAKP").is_ok() => {
+                let p: i32 = std::env::var("FB_PEAKP").unwrap().parse().unwrap();
+                power_residuals(&out.nodes, dim, nv, p)
+            }
+            BaseObjective::Peak => {
+                let z = v[dim];
+                for (phi, mut g) in node_phi() {
+                    g *= -1.0;
+                    g[(0, dim)] = 1.0;
+                    ci.push(z - phi);
+                    ji_rows.push(g);
+                }
+                let mut jr = DMatrix::zeros(1, nv);
+                jr[(0, dim)] = 1.0;
+                (vec![z], jr)
+            }
+            BaseObjective::Integral => power_residuals(&out.nodes, dim, nv, 1),
+        };
+        if let (Some(m), false) = (d.max_rotation, d.objective == BaseObjective::Peak) {
+            for (phi, g) in node_phi() {
+                ci.push(1.0 - phi / m);
+                ji_rows.push(g / -m);
+            }
+        }
+        let stack = |rows: Vec<DMatrix<f64>>| {
+            let total: usize = rows.iter().map(|m| m.nrows()).sum();
+            let mut out = DMatrix::zeros(total, nv);
+            let mut at = 0;
+            for m in rows {
+                out.rows_mut(at, m.nrows()).copy_from(&m);
+                at += m.nrows();
+            }
+            out
+        };
         Ok(Eval {
-            r: out.attitude_error.0.as_slice().to_vec(),
-            jr: out.attitude_error.1,
+            r,
+            jr,
             ce,
-            je,
-            ji: DMatrix::from_fn(rows.len(), dim, |a, b| rows[a][b]),
+            je: stack(je_rows),
             ci,
+            ji: stack(ji_rows),
         })
+    }
+
+    /// The measure the objective minimises at terms `t` (rad or rad²): ‖δq_b‖ (`final`),
+    /// the node peak φ_max (`peak`) or ∫₀¹ φ² dτ (`integral`).
+    pub fn measure(&self, t: &crate::problem::Terms) -> f64 {
+        match self.disturbance.objective {
+            BaseObjective::Final => t.attitude_error,
+            BaseObjective::Peak => t.peak_rotation,
+            BaseObjective::Integral => t.rotation_integral,
+        }
     }
 
     /// How far x is from the constraints (exact peaks; end-effector pose for `cartesian`),
@@ -230,8 +386,24 @@ impl Problem {
                 .fold(0.0, f64::max)
         };
         let (mut ee_position, mut ee_attitude) = (0.0, 0.0);
+        let run = crate::rollout::integrate(
+            &self.robot,
+            &traj,
+            self.steps,
+            self.integrator,
+            false,
+            false,
+            |_, _, _, _| {},
+        )?;
+        let d = &self.disturbance;
+        let final_rotation = if d.holds_final() {
+            (disturbance::rotation(&run.state.quat) - d.final_rotation).max(0.0)
+        } else {
+            0.0
+        };
+        let max_rotation = d.max_rotation.map_or(0.0, |m| (run.path.peak - m).max(0.0));
         if let Task::Cartesian { target, .. } = &self.task {
-            let st = crate::rollout::final_state(&self.robot, &traj, self.steps, self.integrator)?;
+            let st = run.state;
             let base = crate::robot::Frame {
                 r: quat::rotation(&st.quat),
                 p: st.pos,
@@ -249,6 +421,8 @@ impl Problem {
             ee_position,
             ee_attitude,
             tf_min: traj.tf_min(&vmax, &amax),
+            final_rotation,
+            max_rotation,
         })
     }
 
@@ -262,27 +436,109 @@ impl Problem {
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect();
         let nlp = ProblemNlp(self, rates, options.cancel.as_deref());
-        let sol = nlp::solve(&nlp, &start, options);
-        let mut result = LocalResult {
-            feasibility: self.feasibility(&sol.x)?,
-            attitude_error: self.terms(&sol.x)?.attitude_error,
-            x: sol.x,
-            start,
-            status: sol.status,
-            iterations: sol.iterations,
-            evaluations: sol.evaluations,
-        };
+        let sol = nlp::solve(&nlp, &self.nlp_start(&start)?, &self.solve_options(options));
+        let moved_on = sol.last != sol.x;
+        let mut x = sol.x;
+        x.truncate(self.dim());
+        let mut result = self.local_result(start, x, sol.status)?;
+        result.iterations = sol.iterations;
+        result.evaluations = sol.evaluations;
+        // A path objective's solve that stopped short of feasibility (its iterates creep
+        // along curved constraints) ends on a nearly feasible point: restore feasibility by
+        // the nearest point on the constraints, and keep it if it is better.
+        if self.disturbance.objective != BaseObjective::Final
+            && sol.status != nlp::Status::Converged
+            && moved_on
+        {
+            let mut near = options.clone();
+            near.max_iter = 30;
+            near.max_eval = 60;
+            near.acceptable = None;
+            let proj = nlp::solve(&Nearest(&nlp, sol.last.clone()), &sol.last, &near);
+            let mut x = proj.x;
+            x.truncate(self.dim());
+            let r = self.local_result(result.start.clone(), x, sol.status)?;
+            result.evaluations += proj.evaluations;
+            if compare(&r, &result).is_lt() {
+                result = LocalResult {
+                    iterations: result.iterations,
+                    evaluations: result.evaluations,
+                    ..r
+                };
+            }
+        }
         // Never worse than a feasible start.
-        let at_start = self.feasibility(&result.start)?;
-        if rates && at_start.feasible() {
-            let e0 = self.terms(&result.start)?.attitude_error;
-            if !result.feasibility.feasible() || e0 < result.attitude_error {
-                result.x = result.start.clone();
-                result.feasibility = at_start;
-                result.attitude_error = e0;
+        if rates {
+            let s = result.start.clone();
+            let at_start = self.local_result(s.clone(), s, sol.status)?;
+            if at_start.feasibility.feasible()
+                && (!result.feasibility.feasible() || at_start.value < result.value)
+            {
+                result = LocalResult {
+                    iterations: result.iterations,
+                    evaluations: result.evaluations,
+                    ..at_start
+                };
             }
         }
         Ok(result)
+    }
+
+    /// The solver settings for this problem's objective: the path objectives (a minimax, a
+    /// large-residual sum) use the structured quasi-Newton Hessian, which measured fewer
+    /// iterations on them, and stop once z or the sum stops falling (relative 1e-7 over 10
+    /// iterations): their slow tail changes the plan by less than 1e-5 degrees.
+    pub fn solve_options(&self, options: &nlp::Options) -> nlp::Options {
+        let mut o = options.clone();
+        if std::env::var("FB_TRACE").is_ok() {
+            o.trace = true;
+        }
+        if self.disturbance.objective != BaseObjective::Final {
+            o.hessian = nlp::Hessian::Structured;
+            o.acceptable = Some((10, 1e-7));
+            o.max_iter = o.max_iter.max(PATH_MAX_ITER);
+            o.max_eval = o.max_eval.max(3 * PATH_MAX_ITER);
+        }
+        if let Ok(h) = std::env::var("FB_HESSIAN") {
+            o.hessian = match h.as_str() {
+                "gn" => nlp::Hessian::GaussNewton,
+                "s" => nlp::Hessian::Structured,
+                _ => nlp::Hessian::Hybrid,
+            };
+        }
+        o
+    }
+
+    /// A local result at x, judged by this problem (its feasibility and objective measure).
+    fn local_result(
+        &self,
+        start: Vec<f64>,
+        x: Vec<f64>,
+        status: nlp::Status,
+    ) -> Result<LocalResult> {
+        let terms = self.terms(&x)?;
+        Ok(LocalResult {
+            feasibility: self.feasibility(&x)?,
+            attitude_error: terms.attitude_error,
+            value: self.measure(&terms),
+            path: PathMeasures {
+                peak: terms.peak_rotation,
+                peak_node: 0,
+                integral: terms.rotation_integral,
+            },
+            x,
+            start,
+            status,
+            iterations: 0,
+            evaluations: 0,
+        })
+    }
+
+    /// The same problem with another objective (the limits kept).
+    pub fn with_objective(&self, objective: BaseObjective) -> Problem {
+        let mut p = self.clone();
+        p.disturbance.objective = objective;
+        p
     }
 
     /// Refining in two rounds: short solves (at most `scout_iter` iterations) from every
@@ -290,7 +546,73 @@ impl Problem {
     /// reached. Returns one result per start, in the starts' order: the
     /// full solve's for the finalists (counting both rounds' work), the short one's for the
     /// rest. Cheap scouting spreads the budget over many basins of a multimodal problem.
+    ///
+    /// For the path objectives (`peak`, `integral`), the race is run on the `final`
+    /// objective first: its solves converge fast and end on paths that do the task and
+    /// leave no rotation, which are feasible starts for the path objective; the
+    /// `finalists` best of them are then solved for the path objective, and every result is
+    /// judged by it.
     pub fn refine_race(
+        &self,
+        starts: &[Vec<f64>],
+        scout_iter: usize,
+        finalists: usize,
+        options: &nlp::Options,
+        rates: bool,
+    ) -> Result<Vec<LocalResult>> {
+        if self.disturbance.objective == BaseObjective::Final {
+            return self.race(starts, scout_iter, finalists, options, rates);
+        }
+        let first = self
+            .with_objective(BaseObjective::Final)
+            .race(starts, scout_iter, finalists, options, rates)?;
+        let mut order: Vec<usize> = (0..first.len()).collect();
+        order.sort_by(|&a, &b| compare(&first[a], &first[b]).then(a.cmp(&b)));
+        order.truncate(finalists);
+        let mut again: Vec<Vec<f64>> = order.iter().map(|&i| first[i].x.clone()).collect();
+        // The first start as it is, too (the straight path, when the caller puts it first):
+        // the path objective's basin need not be one the final objective ends in.
+        if let Some(s0) = starts.first() {
+            again.push(s0.clone());
+        }
+        let mut results: Vec<LocalResult> = first
+            .iter()
+            .map(|r| {
+                let mut j = self.local_result(r.start.clone(), r.x.clone(), r.status)?;
+                j.iterations = r.iterations;
+                j.evaluations = r.evaluations;
+                Ok(j)
+            })
+            .collect::<Result<_>>()?;
+        let mut second = self.refine_all(&again, options, rates)?;
+        let direct = if starts.is_empty() {
+            None
+        } else {
+            second.pop()
+        };
+        for (i, mut r) in order.into_iter().zip(second) {
+            let before = &results[i];
+            r.start = before.start.clone();
+            r.iterations += before.iterations;
+            r.evaluations += before.evaluations;
+            results[i] = r;
+        }
+        if let Some(mut r) = direct {
+            let before = &results[0];
+            r.iterations += before.iterations;
+            r.evaluations += before.evaluations;
+            if compare(&r, before).is_lt() {
+                results[0] = r;
+            } else {
+                results[0].iterations = r.iterations;
+                results[0].evaluations = r.evaluations;
+            }
+        }
+        Ok(results)
+    }
+
+    /// The race of [`Self::refine_race`] for one objective.
+    fn race(
         &self,
         starts: &[Vec<f64>],
         scout_iter: usize,
@@ -306,7 +628,13 @@ impl Problem {
         // that leads to zero rotation, where a feasible one at a large rotation is not.
         let score = |r: &LocalResult| {
             let f = &r.feasibility;
-            r.attitude_error + f.ee_position + f.ee_attitude + f.velocity + f.acceleration
+            r.value
+                + f.ee_position
+                + f.ee_attitude
+                + f.velocity
+                + f.acceleration
+                + f.final_rotation
+                + f.max_rotation
         };
         let mut order: Vec<usize> = (0..results.len()).collect();
         order.sort_by(|&a, &b| {
@@ -413,17 +741,17 @@ impl Problem {
     }
 }
 
-/// The index of the best of several local results: the feasible one with the least base
-/// attitude error, else the one with the least violation (the first of equals).
+/// The index of the best of several local results: the feasible one with the least
+/// objective measure, else the one with the least violation (the first of equals).
 pub fn best_index(results: &[LocalResult]) -> Option<usize> {
     (0..results.len()).min_by(|&a, &b| compare(&results[a], &results[b]).then(a.cmp(&b)))
 }
 
-/// Feasible before infeasible; then the least base attitude error, or the least violation.
+/// Feasible before infeasible; then the least objective measure, or the least violation.
 fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     let key = |r: &LocalResult| {
         if r.feasibility.feasible() {
-            (0, r.attitude_error)
+            (0, r.value)
         } else {
             (1, r.feasibility.violation())
         }
@@ -432,17 +760,65 @@ fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
 }
 
+/// Residuals r_k = √w_k φ_k^(p−1) Log Q_k of the node attitudes (trapezoid weights w_k),
+/// so ½‖r‖² = ½ Σ_k w_k φ_k^(2p) ≈ ½ ∫₀¹ φ^(2p) dτ, and their Jacobian (rows × nv).
+fn power_residuals(
+    nodes: &[(Quaternion<f64>, DMatrix<f64>)],
+    dim: usize,
+    nv: usize,
+    p: i32,
+) -> (Vec<f64>, DMatrix<f64>) {
+    let steps = nodes.len();
+    let mut r = Vec::with_capacity(3 * steps);
+    let mut jr = DMatrix::zeros(3 * steps, nv);
+    for (k, (q, j)) in nodes.iter().enumerate() {
+        let sw = disturbance::trapezoid_weight(k + 1, steps).sqrt();
+        let (lv, jinv) = disturbance::rotation_vector(q);
+        let phi = lv.norm();
+        let scale = sw * phi.powi(p - 1);
+        r.extend((lv * scale).iter());
+        // d(φ^(p−1) ℓ) = φ^(p−1) J_r⁻¹ δ + (p − 1) φ^(p−2) ℓ âᵀ δ, with ℓ = φ â.
+        let mut m = jinv * scale;
+        if p > 1 && phi > 0.0 {
+            let a = lv / phi;
+            m += (lv * a.transpose()) * (sw * (p - 1) as f64 * phi.powi(p - 2));
+        }
+        jr.view_mut((3 * k, 0), (3, dim)).copy_from(&(m * j));
+    }
+    (r, jr)
+}
+
+/// The nearest point to `.1` that meets the constraints of `.0`: min ½‖v − v₀‖².
+struct Nearest<'a>(&'a ProblemNlp<'a>, Vec<f64>);
+
+impl Nlp for Nearest<'_> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.bounds()
+    }
+
+    fn eval(&self, v: &[f64]) -> std::result::Result<Eval, String> {
+        let mut e = self.0.eval(v)?;
+        e.r = v.iter().zip(&self.1).map(|(a, b)| a - b).collect();
+        e.jr = DMatrix::identity(v.len(), v.len());
+        Ok(e)
+    }
+}
+
 /// The problem as seen by the solver, with or without its rate limits, and the flag that
 /// cancels the solve.
 struct ProblemNlp<'a>(&'a Problem, bool, Option<&'a std::sync::atomic::AtomicBool>);
 
 impl Nlp for ProblemNlp<'_> {
     fn dim(&self) -> usize {
-        self.0.dim()
+        self.0.dim() + self.0.extra_variables()
     }
 
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.0.lower.clone(), self.0.upper.clone())
+        self.0.nlp_bounds()
     }
 
     fn eval(&self, x: &[f64]) -> std::result::Result<Eval, String> {

@@ -97,6 +97,9 @@ pub struct Options {
     pub penalty: f64,
     /// Print one line per iteration to stderr.
     pub trace: bool,
+    /// Stop at a feasible point whose f has fallen by at most `acceptable.1` · f over the last
+    /// `acceptable.0` iterations ([`Status::Acceptable`]); None: only the KKT test stops.
+    pub acceptable: Option<(usize, f64)>,
     /// Set from another thread (Ctrl-C) to end the solves early: every evaluation after it
     /// fails at once, so the line searches give up within their evaluation budget.
     pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
@@ -112,6 +115,7 @@ impl Default for Options {
             hessian: Hessian::Hybrid,
             penalty: 1.0,
             trace: false,
+            acceptable: None,
             cancel: None,
         }
     }
@@ -125,6 +129,9 @@ pub enum Status {
     /// No further progress (no step reduces the merit function, or the QP failed); the
     /// returned point is the best one seen.
     Stalled,
+    /// Feasible, and f no longer falls by more than the `acceptable` rate (a slow tail of a
+    /// problem whose optimum is a minimax or has large residuals).
+    Acceptable,
     /// `max_iter` iterations done.
     MaxIter,
     /// `max_eval` evaluations done.
@@ -145,6 +152,7 @@ impl Status {
         match self {
             Status::Converged => "converged",
             Status::Stalled => "stalled",
+            Status::Acceptable => "acceptable",
             Status::MaxIter => "max_iter",
             Status::MaxEval => "max_eval",
             Status::Infeasible => "infeasible",
@@ -175,6 +183,9 @@ pub struct Solution {
     pub iterations: usize,
     pub evaluations: usize,
     pub status: Status,
+    /// The last iterate, which may differ from x (x is the best point seen): a nearly
+    /// feasible point far along, from which a caller may restore feasibility.
+    pub last: Vec<f64>,
 }
 
 /// An evaluated point.
@@ -736,8 +747,25 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         }
     };
     note(&cur, &mut best, &mut least);
+    // f at the feasible iterates, newest last, for the `acceptable` test.
+    let mut recent: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
+    let mut last_noted = usize::MAX;
 
     let status = loop {
+        if let Some((window, rel)) = opts.acceptable {
+            if !cur.feasible(opts.feas_tol) {
+                recent.clear();
+            } else if last_noted != iters {
+                last_noted = iters;
+                recent.push_back(cur.f);
+                if recent.len() > window.max(1) {
+                    let old = recent.pop_front().unwrap_or(cur.f);
+                    if old - cur.f <= rel * cur.f.abs() {
+                        break Status::Acceptable;
+                    }
+                }
+            }
+        }
         if iters >= opts.max_iter {
             break Status::MaxIter;
         }
@@ -1004,6 +1032,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         cur = next;
     };
 
+    let last = cur.x.clone();
     let (pt, status) = match status {
         Status::Converged | Status::Infeasible => (cur, status),
         _ => match best {
@@ -1028,6 +1057,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         iterations: iters,
         evaluations: evals,
         status,
+        last,
     }
 }
 
@@ -1074,6 +1104,7 @@ fn update_structured(s_mat: &mut DMatrix<f64>, cur: &Point, next: &Point, le: &[
 
 fn failure(x: Vec<f64>, evals: usize, status: Status) -> Solution {
     Solution {
+        last: x.clone(),
         x,
         f: f64::NAN,
         eq_violation: f64::NAN,

@@ -15,6 +15,7 @@ use std::sync::Arc;
 
 use nalgebra::Quaternion;
 
+use crate::disturbance::{Disturbance, Objective as BaseObjective};
 use crate::error::{Error, Result};
 use crate::kinematics::{end_effector, Kinematics};
 use crate::quat;
@@ -38,12 +39,20 @@ pub struct Weights {
     pub ee_position: f64,
     /// Per unit of ‖δq_e‖ at t_f (cartesian only).
     pub ee_attitude: f64,
+    /// Per radian of the whole-motion measure of the objective: the peak rotation (`peak`),
+    /// the root mean square rotation √∫₀¹φ²dτ (`integral`); unused by `final`.
+    pub path: f64,
 }
 
 impl Weights {
-    /// The defaults of each problem kind (see the README for why).
-    pub fn defaults(kind: Kind) -> Weights {
-        match kind {
+    /// The defaults of each problem kind and objective (see the README for why).
+    pub fn defaults(kind: Kind, objective: BaseObjective) -> Weights {
+        let path = if objective == BaseObjective::Final {
+            0.0
+        } else {
+            1.0
+        };
+        let w = match kind {
             Kind::Paper => Weights {
                 attitude: 1.0,
                 position: 1.0,
@@ -51,6 +60,7 @@ impl Weights {
                 acceleration: 1.0,
                 ee_position: 0.0,
                 ee_attitude: 0.0,
+                path: 0.0,
             },
             Kind::Joint => Weights {
                 attitude: 1.0,
@@ -59,6 +69,7 @@ impl Weights {
                 acceleration: 10.0,
                 ee_position: 0.0,
                 ee_attitude: 0.0,
+                path: 0.0,
             },
             Kind::Cartesian => Weights {
                 attitude: 1.0,
@@ -67,12 +78,14 @@ impl Weights {
                 acceleration: 10.0,
                 ee_position: 100.0,
                 ee_attitude: 100.0,
+                path: 0.0,
             },
-        }
+        };
+        Weights { path, ..w }
     }
 
     /// Each weight by its name in configs and dicts.
-    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 6] {
+    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 7] {
         [
             ("attitude", &mut self.attitude),
             ("position", &mut self.position),
@@ -80,6 +93,7 @@ impl Weights {
             ("acceleration", &mut self.acceleration),
             ("ee_position", &mut self.ee_position),
             ("ee_attitude", &mut self.ee_attitude),
+            ("path", &mut self.path),
         ]
     }
 
@@ -201,6 +215,11 @@ pub struct Terms {
     pub ee_attitude_error: f64,
     /// ‖δq_e‖ (the quantity the cartesian fitness weighs).
     pub ee_quat_error: f64,
+    /// Largest base rotation angle (rad) over the rollout's step ends, and its time (s).
+    pub peak_rotation: f64,
+    pub peak_time: f64,
+    /// ∫₀¹ φ² dτ (rad²) by the trapezoid rule over the step ends.
+    pub rotation_integral: f64,
 }
 
 /// A planning problem: robot, scenario, weights and search box.
@@ -216,6 +235,8 @@ pub struct Problem {
     pub integrator: Integrator,
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
+    /// What is minimised about the base, and the rotation limits held.
+    pub disturbance: Disturbance,
 }
 
 /// Most integration steps a problem accepts (a rollout holds O(steps) memory only when
@@ -225,8 +246,19 @@ pub const MAX_STEPS: usize = 1_000_000;
 /// Most shape terms per joint.
 pub const MAX_SHAPE_TERMS: usize = 64;
 
-/// Shape terms per joint of the `joint` and `cartesian` problems when none are given.
+/// Shape terms per joint of the `joint` and `cartesian` problems when none are given, for
+/// the `final` objective and for the path objectives (`peak`, `integral`: chosen by
+/// measurement on the default task, see the README).
 pub const DEFAULT_SHAPE_TERMS: usize = 2;
+pub const PATH_SHAPE_TERMS: usize = 4;
+
+/// The shape terms per joint when none are given, by objective.
+pub fn default_shape_terms(objective: BaseObjective) -> usize {
+    match objective {
+        BaseObjective::Final => DEFAULT_SHAPE_TERMS,
+        _ => PATH_SHAPE_TERMS,
+    }
+}
 
 fn check_shape_terms(k: usize) -> Result<()> {
     if k > MAX_SHAPE_TERMS {
@@ -265,9 +297,17 @@ impl Problem {
         weights: Weights,
         steps: Option<usize>,
         bounds: Option<(Vec<f64>, Vec<f64>)>,
+        disturbance: Disturbance,
     ) -> Result<Problem> {
         let n = robot.dof();
         weights.validate()?;
+        disturbance.validate()?;
+        if kind == Kind::Paper && disturbance.objective != BaseObjective::Final {
+            return Err(Error::invalid(
+                "objective",
+                "the paper problem is eq 25 as printed; its objective is \"final\"",
+            ));
+        }
         // Validates θ0 and t_f (names the field on error).
         Trajectory::paper(&robot, &theta0, &vec![0.0; n], tf)?;
         let task = match kind {
@@ -416,6 +456,7 @@ impl Problem {
             integrator: Integrator::Magnus6,
             lower,
             upper,
+            disturbance,
         })
     }
 
@@ -494,6 +535,17 @@ impl Problem {
         if self.kind == Kind::Cartesian {
             fitness += w.ee_position * ee_position_error + w.ee_attitude * ee_quat_error;
         }
+        let path = &out.path;
+        fitness += w.path
+            * match self.disturbance.objective {
+                BaseObjective::Final => 0.0,
+                BaseObjective::Peak => path.peak,
+                BaseObjective::Integral => path.integral.sqrt(),
+            };
+        // A held limit the swarm should respect: its excess, weighed like the attitude.
+        if let Some(m) = self.disturbance.max_rotation {
+            fitness += w.attitude * (path.peak - m).max(0.0);
+        }
         Ok(Terms {
             fitness,
             attitude_error,
@@ -504,6 +556,9 @@ impl Problem {
             ee_position_error,
             ee_attitude_error,
             ee_quat_error,
+            peak_rotation: path.peak,
+            peak_time: self.tf * path.peak_node as f64 / self.steps as f64,
+            rotation_integral: path.integral,
         })
     }
 }
@@ -539,9 +594,10 @@ mod tests {
             k,
             CartesianFamily::Joint,
             10.0,
-            Weights::defaults(kind),
+            Weights::defaults(kind, BaseObjective::Final),
             None,
             None,
+            Disturbance::default(),
         )
         .unwrap()
     }

@@ -81,3 +81,17 @@ pub fn right_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
     let k = phi.cross_matrix();
     Matrix3::identity() - k * c1 + k * k * c2
 }
+
+/// The inverse of [`right_jacobian`]: Log(Exp(φ) · Exp(δ)) ≈ φ + J_r⁻¹(φ) δ,
+/// J_r⁻¹ = E + ½ [φ]× + (1/θ² − (1 + cos θ)/(2θ sin θ)) [φ]×², θ = |φ| < π (series near 0).
+pub fn right_jacobian_inverse(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let t2 = phi.norm_squared();
+    let c2 = if t2 < 1e-6 {
+        1.0 / 12.0 + t2 / 720.0
+    } else {
+        let t = t2.sqrt();
+        1.0 / t2 - (1.0 + t.cos()) / (2.0 * t * t.sin())
+    };
+    let k = phi.cross_matrix();
+    Matrix3::identity() + k * 0.5 + k * k * c2
+}

@@ -10,6 +10,7 @@
 //! - `Rk4`: classical Runge–Kutta on (Q, r0), integrating eq 12 and eq 13 as the paper does.
 use nalgebra::{Quaternion, Vector3};
 
+use crate::disturbance::PathMeasures;
 use crate::error::{Error, Result};
 use crate::kinematics::{com_offset, Kinematics};
 use crate::momentum::{base_velocity, BaseTwist};
@@ -145,6 +146,8 @@ pub struct Summary {
     pub state: FinalState,
     pub peak_velocity: Vec<f64>,
     pub peak_acceleration: Vec<f64>,
+    /// The base rotation's peak and integral over the step ends ([`crate::disturbance`]).
+    pub path: PathMeasures,
 }
 
 /// Gauss–Legendre nodes on [0, 1] for three points.
@@ -227,6 +230,7 @@ pub fn integrate(
     let h = traj.tf / steps as f64;
     let mut qb = Quaternion::identity();
     let mut pos = Vector3::zeros();
+    let mut measures = PathMeasures::default();
     match method {
         Integrator::Magnus6 => {
             // The system CoM stays where it starts: r_G = r0(0) + R(Q0) r_g(θ0) = r_g(θ0).
@@ -240,6 +244,7 @@ pub fn integrate(
                 let t = i as f64 * h;
                 let w = GAUSS3.map(|c| s.twist(robot, traj, t + c * h).w);
                 qb *= magnus6_increment(h, &w);
+                measures.add(i + 1, steps, &qb);
                 let tn = (i + 1) as f64 * h;
                 if i + 1 == steps {
                     pos = closed_form(&mut s, traj.tf, &qb);
@@ -272,6 +277,7 @@ pub fn integrate(
                 qb += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
                 pos += (k1p + k2p * 2.0 + k3p * 2.0 + k4p) * (h / 6.0);
                 tw0 = tw1;
+                measures.add(i + 1, steps, &qb);
                 if path || i + 1 == steps {
                     observe(i + 1, t + h, &qb, &pos);
                 }
@@ -282,6 +288,7 @@ pub fn integrate(
         state: FinalState { quat: qb, pos },
         peak_velocity: s.peak_velocity.iter().map(|p| p.peak).collect(),
         peak_acceleration: s.peak_acceleration.iter().map(|p| p.peak).collect(),
+        path: measures,
     })
 }
 

@@ -47,6 +47,9 @@ pub struct Sensitivity {
     /// change in the end-effector frame, 3 × P.
     pub ee_rot: Matrix3<f64>,
     pub d_ee_rot: Matrix3xX<f64>,
+    /// With nodes: the base attitude at the end of every step k = 1..=steps and its right
+    /// tangent (3 × P); empty without.
+    pub nodes: Vec<(Quaternion<f64>, Matrix3xX<f64>)>,
 }
 
 /// The final base state and end-effector pose of the Magnus rollout of `traj` with `steps`
@@ -55,6 +58,17 @@ pub fn rollout_sensitivity(
     robot: &crate::robot::Robot,
     traj: &Trajectory,
     steps: usize,
+) -> Result<Sensitivity> {
+    rollout_sensitivity_with(robot, traj, steps, false)
+}
+
+/// [`rollout_sensitivity`], with `nodes` also the attitude at every step's end and its
+/// derivatives (what the whole-motion objectives of [`crate::disturbance`] need).
+pub fn rollout_sensitivity_with(
+    robot: &crate::robot::Robot,
+    traj: &Trajectory,
+    steps: usize,
+    nodes: bool,
 ) -> Result<Sensitivity> {
     if steps == 0 {
         return Err(Error::invalid("steps", "must be at least 1"));
@@ -84,6 +98,7 @@ pub fn rollout_sensitivity(
     let mut d_phi = Matrix3xX::<f64>::zeros(np);
     let mut step_jac = Matrix3xX::<f64>::zeros(np);
     let mut w = [Vector3::zeros(); 3];
+    let mut node_out = Vec::with_capacity(if nodes { steps } else { 0 });
     for s in 0..steps {
         let t = s as f64 * h;
         for (m, c) in GAUSS3.iter().enumerate() {
@@ -133,6 +148,9 @@ pub fn rollout_sensitivity(
         let rt = quat::rotation(&e).transpose();
         d_phi = rt * &d_phi + &step_jac;
         qb *= e;
+        if nodes {
+            node_out.push((qb, d_phi.clone()));
+        }
     }
     // Final configuration.
     let theta_f = traj.final_angles();
@@ -184,6 +202,7 @@ pub fn rollout_sensitivity(
         d_ee_pos,
         ee_rot: r * end.end_effector.r,
         d_ee_rot,
+        nodes: node_out,
     })
 }
 

@@ -42,7 +42,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if args.validate:
         _mujoco_or_exit()
-    cfg = config.load(args.config) if args.config else config.Config()
+    cfg = config.load(args.config) if args.config else config.default()
     # The output place is checked before the search, and the plan saved before anything is
     # printed: a bad --out or a closed pipe never costs a finished plan.
     out = prepare_folder(args.out or cfg.out_dir)

@@ -6,6 +6,7 @@ A config has four tables, all optional::
                             #   urdf = "arm.urdf" with base_link, tip_link, base,
                             #   max_velocity, max_acceleration, limits (Robot.from_urdf)
     [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
+                            #   objective, final_rotation, max_rotation (degrees),
     [scenario.target]       #   position, quat (cartesian; default: the pose thetaf reaches
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
     [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
@@ -35,12 +36,20 @@ THETAF = (0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4)
 TF = 30.0
 SHAPE_TERMS = _core.DEFAULT_SHAPE_TERMS
 PROBLEM = "cartesian"
+#: What the planner minimises about the base: ``final`` (the rotation left at t_f, eq 4; the
+#: default of a config or a PlanningProblem), ``peak`` (the largest rotation over the
+#: motion, with the final one held within ``final_rotation``) or ``integral``.
+OBJECTIVES = ("final", "peak", "integral")
+OBJECTIVE = "final"
+#: The default scenario (``python -m fbswarm run`` and ``fb.plan()`` without a config)
+#: minimises the peak rotation; shape terms then default to PATH_SHAPE_TERMS.
+DEFAULT_OBJECTIVE = "peak"
 
 PROBLEMS = ("paper", "joint", "cartesian")
 FAMILIES = ("joint", "paper")
 #: The swarm methods; ``local`` (a multi-start local solve) is a planning method too.
 METHODS = ("pso", "qpso", "iqpso", "sapso")
-WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude")
+WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude", "path")
 
 #: The tables and their fields, for the sweep's axis paths; the values are checked by the
 #: Rust schema (``fbswarm::config``), whose test keeps these names in step.
@@ -48,7 +57,7 @@ _SCHEMA = {
     "robot": None,  # validated by Robot.from_dict
     "scenario": {
         "problem", "family", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds", "target",
-        "weights",
+        "weights", "objective", "final_rotation", "max_rotation",
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
                   "options"},
@@ -76,6 +85,9 @@ class Config:
     target_position: list[float] | None = None
     target_quat: list[float] | None = None
     weights: dict[str, float] = field(default_factory=dict)
+    objective: str = OBJECTIVE
+    final_rotation: float | None = None  # degrees; None: 1e-4
+    max_rotation: float | None = None  # degrees; None: no limit
     method: str = "iqpso"
     popsize: int = 30
     maxiter: int = 100
@@ -88,6 +100,12 @@ class Config:
     out_dir: str = "out/run"
     plots: bool = True
     source: str = ""  # the file the config came from, for messages
+
+
+def default() -> Config:
+    """The default scenario: ``cartesian`` at t_f = 30 s to the pose THETAF reaches with the
+    base held fixed, minimising the peak base rotation with the final one held within 1e-4°."""
+    return Config(objective=DEFAULT_OBJECTIVE)
 
 
 def _fail(source: str, where: str | tuple[Any, ...], message: str) -> ConfigError:
@@ -148,7 +166,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
                 raise _fail(source, ("robot",) + exc.loc, exc.msg) from None
 
     sc = checked["scenario"]
-    for key in ("problem", "family", "theta0", "tf", "shape_terms", "steps", "bounds", "weights"):
+    for key in ("problem", "family", "theta0", "tf", "shape_terms", "steps", "bounds", "weights",
+                "objective", "final_rotation", "max_rotation"):
         if key in sc:
             setattr(cfg, key, sc[key])
     if "thetaf" in sc:
@@ -205,6 +224,10 @@ def to_dict(cfg: Config) -> dict[str, Any]:
         scenario["target"] = {"position": cfg.target_position, "quat": cfg.target_quat}
     if cfg.weights:
         scenario["weights"] = dict(cfg.weights)
+    scenario["objective"] = cfg.objective
+    for key in ("final_rotation", "max_rotation"):
+        if getattr(cfg, key) is not None:
+            scenario[key] = getattr(cfg, key)
     optimizer: dict[str, Any] = {
         "method": cfg.method,
         "popsize": cfg.popsize,

@@ -49,6 +49,12 @@ def _number(loc: str, value: Any) -> float:
 class PlanningProblem:
     """A planning problem: ``paper``, ``joint`` or ``cartesian`` (see the README).
 
+    ``objective`` says what is minimised about the base: ``"final"`` (the rotation left at
+    t_f, eq 4), ``"peak"`` (the largest rotation over the motion) or ``"integral"``
+    (∫₀¹ φ² dτ); the last two hold the final rotation within ``final_rotation`` degrees
+    (default 1e-4). ``max_rotation`` (degrees) bounds the rotation over the whole motion for
+    any objective.
+
     Build it from keyword arguments, ``PlanningProblem(problem="joint", thetaf=...)``, or
     from a config, ``PlanningProblem.from_config("plan.toml")``. Calling it on a decision
     vector gives the fitness; ``terms(x)`` every term; ``trajectory(x)`` the trajectory.
@@ -67,11 +73,17 @@ class PlanningProblem:
         steps: int | None = None,
         bounds: Any = None,
         family: str = "joint",
+        objective: str = _config.OBJECTIVE,
+        final_rotation: float | None = None,
+        max_rotation: float | None = None,
     ) -> None:
         # The constructor's arguments, which pickling rebuilds the problem from.
         self._args = {"problem": problem, "robot": robot, "theta0": theta0, "thetaf": thetaf,
                       "target": target, "tf": tf, "shape_terms": shape_terms, "weights": weights,
-                      "steps": steps, "bounds": bounds, "family": family}
+                      "steps": steps, "bounds": bounds, "family": family, "objective": objective,
+                      "final_rotation": final_rotation, "max_rotation": max_rotation}
+        if not isinstance(objective, str):
+            raise FbswarmError("objective", f"expected a string, got {objective!r}")
         if robot is None:
             robot = _core.Robot.default()
         elif isinstance(robot, dict):
@@ -114,6 +126,9 @@ class PlanningProblem:
             steps=steps,
             bounds=lohi,
             family=family,
+            objective=objective,
+            final_rotation=final_rotation,
+            max_rotation=max_rotation,
         )
         self._last: tuple[bytes, dict[str, np.ndarray]] | None = None
 
@@ -137,6 +152,9 @@ class PlanningProblem:
                 steps=cfg.steps,
                 bounds=cfg.bounds,
                 family=cfg.family,
+                objective=cfg.objective,
+                final_rotation=cfg.final_rotation,
+                max_rotation=cfg.max_rotation,
             )
         except _config.ConfigError:
             raise
@@ -155,6 +173,11 @@ class PlanningProblem:
     tf = property(lambda self: self.core.tf)
     steps = property(lambda self: self.core.steps)
     family = property(lambda self: self.core.family)
+    objective = property(lambda self: self.core.base_objective)
+    #: Degrees.
+    final_rotation = property(lambda self: self.core.final_rotation)
+    max_rotation = property(lambda self: self.core.max_rotation)
+    shape_terms = property(lambda self: self.core.shape_terms)
 
     def __call__(self, x: Any) -> float:
         return self.core(x)
@@ -194,12 +217,14 @@ class PlanningProblem:
 
     def scipy(self) -> dict[str, Any]:
         """Keyword arguments of ``scipy.optimize.minimize`` for the local problem, with
-        exact derivatives: ``fun`` = ½‖δq_b‖² and its ``jac``, ``bounds`` (the search box)
-        and ``constraints`` (the end-effector pose as ``eq`` for ``cartesian``; the rate
-        limits as ``ineq`` >= 0 at the trajectory's true peaks). One evaluation serves all
-        of them at a point::
+        exact derivatives: ``fun`` = ½‖r‖² (``final``: r = δq_b) and its ``jac``, ``bounds``
+        (the search box, and the epigraph variable z of ``peak``) and ``constraints`` (the
+        equalities, e.g. the end-effector pose for ``cartesian``, as ``eq``; the rate limits
+        at the trajectory's true peaks and the rotation limits as ``ineq`` >= 0). Its
+        variables are ``problem.core.nlp_start(x)`` (x, and z for ``peak``). One evaluation
+        serves all of them at a point::
 
-            scipy.optimize.minimize(x0=x0, method="SLSQP", **problem.scipy())
+            scipy.optimize.minimize(x0=problem.core.nlp_start(x0), method="SLSQP", **problem.scipy())
         """
         def fun(x: Any) -> float:
             r = self._eval(x)["r"]
@@ -210,13 +235,14 @@ class PlanningProblem:
             return e["jr"].T @ e["r"]
 
         constraints: list[dict[str, Any]] = []
-        if self.kind == "cartesian":
+        probe = self.core.nlp_eval(self.core.nlp_start(self.straight()))
+        if len(probe["ce"]):
             constraints.append({"type": "eq", "fun": lambda x: self._eval(x)["ce"],
                                 "jac": lambda x: self._eval(x)["je"]})
-        if np.isfinite(np.concatenate([self.robot.max_velocity, self.robot.max_acceleration])).any():
+        if len(probe["ci"]):
             constraints.append({"type": "ineq", "fun": lambda x: self._eval(x)["ci"],
                                 "jac": lambda x: self._eval(x)["ji"]})
-        lo, hi = self.bounds
+        lo, hi = self.core.nlp_bounds
         return {"fun": fun, "jac": jac, "bounds": list(zip(lo.tolist(), hi.tolist())),
                 "constraints": constraints}
 
@@ -260,6 +286,16 @@ class PlanResult:
     #: Estimated error (rad) of the final base attitude in the problem's own rollout (its
     #: ``steps``), which the terms and the optimizer use.
     attitude_error_estimate: float = float("nan")
+    #: For ``peak`` and ``integral``: ``"held"`` when the plan keeps the final rotation within
+    #: ``final_rotation``; ``"relaxed"`` when no path found does, and the plan is the least
+    #: peak (integral) among paths whose final rotation is within ``relaxed_final_rotation``
+    #: degrees, the least final rotation found (lexicographic fallback). None for ``final``.
+    objective_case: str | None = None
+    relaxed_final_rotation: float | None = None
+    #: The straight path of the problem (no shaping; the final angles given with the target,
+    #: else the start's): its peak and final base rotation (rad) and end-effector error (m),
+    #: the baseline a plan is read against.
+    straight: dict[str, float] | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         # The recorded rollout is rebuilt from the trajectory (deterministic), not pickled.
@@ -290,11 +326,34 @@ class PlanResult:
         return float(self.feasibility["tf_min"])
 
     @property
+    def peak_rotation(self) -> float:
+        """The largest base rotation angle (rad) over the motion, from the recorded rollout
+        (refined between its samples)."""
+        return float(self.rollout.peak_rotation)
+
+    @property
+    def peak_time(self) -> float:
+        """The time (s) of ``peak_rotation``."""
+        return float(self.rollout.peak_time)
+
+    @property
+    def final_rotation(self) -> float:
+        """The base rotation angle (rad) left at t_f, from the recorded rollout."""
+        return float(self.rollout.attitude_change)
+
+    @property
+    def between_nodes(self) -> float:
+        """How far (rad) the recorded peak exceeds the largest rotation at the problem's own
+        rollout nodes, the ones the ``peak`` objective bounds (0 when it does not)."""
+        return max(0.0, self.peak_rotation - float(self.terms["peak_rotation_rad"]))
+
+    @property
     def violation(self) -> dict[str, float]:
         """Constraint violation per kind: rate-limit excesses (relative) and, for
         ``cartesian``, the end-effector errors (m, rad)."""
         f = self.feasibility
-        return {k: float(f[k]) for k in ("velocity", "acceleration", "ee_position_m", "ee_attitude_rad")}
+        return {k: float(f[k]) for k in ("velocity", "acceleration", "ee_position_m", "ee_attitude_rad",
+                                         "final_rotation_rad", "max_rotation_rad")}
 
     def summary(self) -> dict[str, Any]:
         """The fields of result.json."""
@@ -302,6 +361,20 @@ class PlanResult:
         return {
             "problem": self.problem.kind,
             "family": self.problem.family,
+            "objective": self.problem.objective,
+            "shape_terms": self.problem.shape_terms,
+            "final_rotation_held_deg": (self.problem.final_rotation if self.problem.objective != "final"
+                                        else None),
+            "max_rotation_deg": self.problem.max_rotation,
+            "objective_case": self.objective_case,
+            "relaxed_final_rotation_deg": self.relaxed_final_rotation,
+            "base_peak_rotation_rad": self.peak_rotation,
+            "base_peak_time_s": self.peak_time,
+            "base_final_rotation_rad": self.final_rotation,
+            "base_node_peak_rotation_rad": float(self.terms["peak_rotation_rad"]),
+            "base_peak_between_nodes_rad": self.between_nodes,
+            "base_rotation_integral_rad2": float(self.terms["rotation_integral_rad2"]),
+            "straight": self.straight,
             "method": self.method,
             "seed": self.seed,
             "feasible": self.feasible,
@@ -356,35 +429,69 @@ class PlanResult:
         t = self.terms
         th = np.array2string(self.rollout.theta[-1], precision=4, suppress_small=True)
         v = self.violation
+        obj = self.problem.objective
+        deg = np.degrees
+        what = {"final": "the final base rotation", "peak": "the peak base rotation",
+                "integral": "the integral of the base rotation squared"}[obj]
+        held = ""
+        if obj != "final":
+            held = f", final held <= {self.problem.final_rotation:g} deg"
+            if self.objective_case == "relaxed":
+                held = (f", final NOT held at {self.problem.final_rotation:g} deg: relaxed to the "
+                        f"least found, {self.relaxed_final_rotation:.3g} deg")
         lines = [
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
+            f"  objective              {obj}: {what}{held} (K = {self.problem.shape_terms})",
             f"  feasible               {'yes' if self.feasible else 'NO'}"
             f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
-            f"  base attitude change   {np.degrees(t['attitude_change_rad']):.6g} deg  "
-            f"(|dq_b| = {t['attitude_error']:.3e}, {self.problem.steps} steps, integration error "
-            f"~{self.attitude_error_estimate:.1e} rad)",
-            f"                         {np.degrees(self.rollout.attitude_change):.6g} deg in the "
-            f"{len(self.rollout.t) - 1}-step recorded rollout (~{self.rollout.error_estimate:.1e} rad)",
+            f"  base rotation          final {deg(self.final_rotation):.3g} deg, peak "
+            f"{deg(self.peak_rotation):.4g} deg at t = {self.peak_time:.3g} s "
+            f"({len(self.rollout.t) - 1}-step recorded rollout, ~{self.rollout.error_estimate:.1e} rad)",
+        ]
+        if self.straight is not None:
+            lines.append(f"  straight path          final {deg(self.straight['final_rotation_rad']):.4g} deg, "
+                         f"peak {deg(self.straight['peak_rotation_rad']):.4g} deg"
+                         + (f", misses the target by {self.straight['ee_position_error_m'] * 1e3:.4g} mm"
+                            if self.problem.kind == "cartesian" else ""))
+        lines += [
+            f"  optimised rollout      final {deg(t['attitude_change_rad']):.3g} deg (|dq_b| = "
+            f"{t['attitude_error']:.3e}), node peak {deg(t['peak_rotation_rad']):.4g} deg "
+            f"({self.problem.steps} steps, integration error ~{self.attitude_error_estimate:.1e} rad)",
             f"  base position change   {t['position_change_m'] * 1e3:.4f} mm",
             f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
             f"{v['acceleration']:.2e} (relative)",
-            f"  end-effector error     {t['ee_position_error_m'] * 1e3:.3g} mm, "
-            f"{np.degrees(t['ee_attitude_error_rad']):.3g} deg",
+        ]
+        if self.problem.kind == "cartesian":
+            lines.append(f"  end-effector error     {t['ee_position_error_m'] * 1e3:.3g} mm, "
+                         f"{np.degrees(t['ee_attitude_error_rad']):.3g} deg")
+        lines += [
             f"  final joint angles     {th} rad",
-            f"  fitness (swarm)        {self.fitness:.6e}",
+            f"  fitness                {self.fitness:.6e} (the swarm's penalty fitness at the plan)",
             f"  evaluations            {self.result.nfev} in {self.result.elapsed:.3f} s",
         ]
         return "\n".join(lines + self.warnings())
 
     def warnings(self) -> list[str]:
         """Lines that flag a plan the user should not take at face value."""
+        lines: list[str] = []
+        if self.problem.objective == "peak" and self.between_nodes > 1e-9:
+            lines.append(f"  note: between the {self.problem.steps} rollout nodes the objective bounds, "
+                         f"the base turns {np.degrees(self.between_nodes):.2g} deg further "
+                         f"(recorded peak {np.degrees(self.peak_rotation):.4g} deg); more steps bound it closer.")
+        if self.objective_case == "relaxed":
+            lines.append(f"  warning: no path found keeps the final rotation within "
+                         f"{self.problem.final_rotation:g} deg; the least found is "
+                         f"{self.relaxed_final_rotation:.3g} deg, and the plan is the least "
+                         f"{self.problem.objective} with the final rotation within it. A richer path "
+                         f"(shape_terms) or a longer t_f may do better.")
+            return lines
         if self.feasible:
-            return []
+            return lines
         least = self.least_violation or self.feasibility
         worst = max(_TOLERANCES, key=lambda k: float(least[k]) / _TOLERANCES[k])
-        lines = [f"  warning: NO FEASIBLE PLAN was found at t_f = {self.problem.tf:g} s; the smallest "
-                 f"violation found is {worst} {float(least[worst]):.3e}."]
+        lines += [f"  warning: NO FEASIBLE PLAN was found at t_f = {self.problem.tf:g} s; the smallest "
+                  f"violation found is {worst} {float(least[worst]):.3e}."]
         v = self.violation
         if v["ee_position_m"] <= _TOLERANCES["ee_position_m"] and v["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"]:
             lines.append(f"  This plan does the task and keeps the rate limits from t_f = {self.tf_min:.4g} s "
@@ -414,7 +521,8 @@ class PlanResult:
 
 #: The feasibility tolerances per violation kind (rates relative; m; rad).
 _TOLERANCES = {"velocity": _core.RATE_TOLERANCE, "acceleration": _core.RATE_TOLERANCE,
-               "ee_position_m": _core.POSITION_TOLERANCE, "ee_attitude_rad": _core.ATTITUDE_TOLERANCE}
+               "ee_position_m": _core.POSITION_TOLERANCE, "ee_attitude_rad": _core.ATTITUDE_TOLERANCE,
+               "final_rotation_rad": _core.ROTATION_TOLERANCE, "max_rotation_rad": _core.ROTATION_TOLERANCE}
 
 
 def trajectory_csv(roll: _core.Rollout) -> str:
@@ -456,8 +564,8 @@ def plan(
     """Plans a motion and returns the best feasible plan found.
 
     ``problem`` is a ``PlanningProblem``, a config (``Config``, dict or TOML path) or None for
-    the default scenario (``cartesian`` at t_f = 30 s). Arguments given here override the
-    config's optimizer table.
+    the default scenario (``cartesian`` at t_f = 30 s, objective ``peak``). Arguments given
+    here override the config's optimizer table.
 
     Hybrid by default: the swarm (``method``: pso, qpso, iqpso — the default — or sapso;
     IQPSO with w = 0.5, eq 35, unless ``options`` says otherwise) explores, then a constrained
@@ -477,7 +585,7 @@ def plan(
         prob = problem
         cfg = _config.Config(problem=prob.kind)  # the optimizer defaults only
     else:
-        cfg = _config.Config() if problem is None else _as_config(problem)
+        cfg = _config.default() if problem is None else _as_config(problem)
         prob = PlanningProblem.from_config(cfg)
         recorded = cfg
     if method is not None and not isinstance(method, str):
@@ -516,14 +624,14 @@ def plan(
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % 2**63)
         local, best = prob.core.refine(prob.core.multistart_starts(starts, seed), FINALISTS, SCOUT_ITER)
-        x, least, spent = _plan_point(prob, local, best)
+        x, least, spent, relaxed = _plan_point(prob, local, best)
         res = OptimizeResult(
             x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local) + spent,
             success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
             message=f"multi-start local solve, {len(local)} starts",
         )
         res["swarm_fun"] = float(res.fun)
-        return _result(prob, method, res, local, record_steps, recorded, least)
+        return _result(prob, method, res, local, record_steps, recorded, least, relaxed)
 
     bar = None
     hook = callback
@@ -550,7 +658,7 @@ def plan(
             bar.close()
     res["swarm_fun"] = float(res.fun)
     local: list[dict[str, Any]] = []
-    least = None
+    least = relaxed = None
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
         t0 = time.perf_counter()
         try:
@@ -559,10 +667,10 @@ def plan(
             # The straight path, then uniform draws.
             points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
             local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
-            x, least, spent = _plan_point(prob, local, best)
+            x, least, spent, relaxed = _plan_point(prob, local, best)
         except KeyboardInterrupt:
             # Ctrl-C in the local stage keeps the finished search: the swarm's best.
-            local, least = [], None
+            local, least, relaxed = [], None, None
             res["reason"] = "interrupted"
             res["message"] = f"{res.message}; interrupted in the local stage: the swarm's best"
         else:
@@ -571,7 +679,7 @@ def plan(
             res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
                               f"points, the straight path and {max(draws - 1, 0)} uniform draws")
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
-    return _result(prob, method, res, local, record_steps, recorded, least)
+    return _result(prob, method, res, local, record_steps, recorded, least, relaxed)
 
 
 def _pose_reached(f: dict[str, Any]) -> bool:
@@ -580,31 +688,78 @@ def _pose_reached(f: dict[str, Any]) -> bool:
 
 
 def _plan_point(prob: PlanningProblem, local: list[dict[str, Any]],
-                best: int) -> tuple[np.ndarray, dict[str, Any] | None, int]:
+                best: int) -> tuple[np.ndarray, dict[str, Any] | None, int, float | None]:
     """The plan's decision vector from the local solves, when none is feasible the
     feasibility of the least violating one, and the evaluations spent here. Then a second local stage without the rate limits
     looks for paths that do the task at any speed: a rate violation, unlike a missed target,
     goes away with a longer t_f, so the plan becomes the path that does the task in the
-    shortest duration, if any does."""
+    shortest duration, if any does. The last value is, for a path objective whose final
+    rotation no path found keeps, the least final rotation found (degrees): the plan is then
+    the least path measure among paths within it (see ``_relaxed``)."""
     if local[best]["feasibility"]["feasible"]:
-        return np.asarray(local[best]["x"]), None, 0
+        return np.asarray(local[best]["x"]), None, 0, None
+    doing = [r for r in local if r["feasibility"]["task_feasible"]]
+    if prob.objective != "final" and doing:
+        return _relaxed(prob, doing)
     free, _ = prob.core.refine([r["x"] for r in local], FINALISTS, SCOUT_ITER, rates=False)
     spent = sum(int(r["evaluations"]) for r in free)
     doing = [r for r in local + free if _pose_reached(r["feasibility"])]
     if not doing:
-        return np.asarray(local[best]["x"]), local[best]["feasibility"], spent
+        return np.asarray(local[best]["x"]), local[best]["feasibility"], spent, None
     pick = min(doing, key=lambda r: r["feasibility"]["tf_min"])
-    return np.asarray(pick["x"]), local[best]["feasibility"], spent
+    return np.asarray(pick["x"]), local[best]["feasibility"], spent, None
+
+
+#: The lexicographic fallback's slack on the least final rotation found (relative, and
+#: absolute in degrees).
+RELAX_REL, RELAX_ABS = 1e-3, 1e-7
+
+
+def _relaxed(prob: PlanningProblem, doing: list[dict[str, Any]]) -> tuple[np.ndarray, None, int, float]:
+    """The lexicographic fallback of a path objective when no path found keeps the final
+    rotation: first the least final rotation (``final`` objective, from the paths that do the
+    task), then the least path measure that keeps the final rotation within that value
+    (slack RELAX_REL, RELAX_ABS)."""
+    fin = prob.core.with_objective("final")
+    first, b = fin.refine([r["x"] for r in doing])
+    spent = sum(int(r["evaluations"]) for r in first)
+    least = first[b]
+    if not least["feasibility"]["feasible"]:
+        least = min(doing, key=lambda r: r["attitude_error"])
+    phi = float(np.degrees(2.0 * np.arcsin(min(1.0, float(least["attitude_error"])))))
+    bound = phi * (1.0 + RELAX_REL) + RELAX_ABS
+    relaxed = prob.core.with_objective(final_rotation=bound)
+    second, b2 = relaxed.refine([least["x"]])
+    spent += sum(int(r["evaluations"]) for r in second)
+    x = second[b2]["x"] if second[b2]["feasibility"]["feasible"] else least["x"]
+    return np.asarray(x), None, spent, bound
 
 
 def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list[dict[str, Any]],
             record_steps: int | None, recorded: _config.Config | None,
-            least: dict[str, Any] | None = None) -> PlanResult:
+            least: dict[str, Any] | None = None, relaxed: float | None = None) -> PlanResult:
+    steps = record_steps or max(prob.steps, RECORD_STEPS)
+    tol = None if record_steps else RECORD_TOL
     traj = prob.trajectory(res.x)
-    roll = _core.rollout(prob.robot, traj, steps=record_steps or max(prob.steps, RECORD_STEPS),
-                         tol=None if record_steps else RECORD_TOL)
+    roll = _core.rollout(prob.robot, traj, steps=steps, tol=tol)
     estimate = _core.rollout(prob.robot, traj, steps=prob.steps).error_estimate
+    feasibility = prob.feasibility(res.x)
+    case = None
+    if prob.objective != "final":
+        case = "relaxed" if relaxed is not None else ("held" if feasibility["feasible"] else None)
     return PlanResult(problem=prob, method=method, seed=int(res.seed), result=res,
                       trajectory=traj, rollout=roll, terms=prob.terms(res.x),
-                      feasibility=prob.feasibility(res.x), local=local, config=recorded,
-                      least_violation=least, attitude_error_estimate=float(estimate))
+                      feasibility=feasibility, local=local, config=recorded,
+                      least_violation=least, attitude_error_estimate=float(estimate),
+                      objective_case=case, relaxed_final_rotation=relaxed,
+                      straight=straight_baseline(prob, steps, tol))
+
+
+def straight_baseline(prob: PlanningProblem, steps: int, tol: float | None) -> dict[str, float]:
+    """The straight path's peak and final base rotation (rad, recorded rollout) and its
+    end-effector error (m): what a plan is read against."""
+    x = prob.straight()
+    roll = _core.rollout(prob.robot, prob.trajectory(x), steps=steps, tol=tol)
+    return {"peak_rotation_rad": float(roll.peak_rotation), "peak_time_s": float(roll.peak_time),
+            "final_rotation_rad": float(roll.attitude_change),
+            "ee_position_error_m": float(prob.terms(x)["ee_position_error_m"])}

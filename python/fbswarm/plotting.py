@@ -61,7 +61,12 @@ def plan_figures(res: PlanResult, out: Path) -> list[Path]:
     axes[-1].set_xlabel("t (s)")
     paths.append(save_png(fig, out / "joints.png"))
 
-    paths.append(attitude_figure([(res.method.upper(), r)], out / "base_attitude.png", title))
+    from fbswarm import _core
+
+    straight = _core.rollout(res.problem.robot, res.problem.trajectory(res.problem.straight()),
+                             steps=len(r.t) - 1)
+    paths.append(attitude_figure([(res.method.upper(), r)], out / "base_attitude.png", title,
+                                 baseline=straight))
     paths.append(position_figure([(res.method.upper(), r)], out / "base_position.png", title))
 
     if "best" not in res.result.history:  # a multi-start local solve: no swarm to show
@@ -85,8 +90,10 @@ def plan_figures(res: PlanResult, out: Path) -> list[Path]:
     return paths
 
 
-def attitude_figure(runs: Sequence[tuple[str, Any]], path: Path, title: str = "") -> Path:
-    """Base quaternion components and rotation angle vs time, one column per run."""
+def attitude_figure(runs: Sequence[tuple[str, Any]], path: Path, title: str = "",
+                    baseline: Any = None) -> Path:
+    """Base quaternion components and rotation angle vs time, one column per run, the peak
+    rotation marked; with ``baseline`` (a rollout: the straight path) its rotation too."""
     k = len(runs)
     fig, axes = plt.subplots(2, k, figsize=(4.5 * k, 6), squeeze=False, sharex=True)
     for j, (name, r) in enumerate(runs):
@@ -98,11 +105,17 @@ def attitude_figure(runs: Sequence[tuple[str, Any]], path: Path, title: str = ""
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         ax = axes[1, j]
-        ax.plot(r.t, rotation_angle_deg(r.base_quat), color="C3")
+        ax.plot(r.t, rotation_angle_deg(r.base_quat), color="C3", label="plan")
+        peak, at = np.degrees(r.peak_rotation), r.peak_time
+        ax.plot([at], [peak], "v", color="C3", ms=7, label=f"peak {peak:.3g}° at {at:.3g} s")
+        if baseline is not None:
+            ax.plot(baseline.t, rotation_angle_deg(baseline.base_quat), color="0.5", ls="--",
+                    lw=1, label=f"straight path (peak {np.degrees(baseline.peak_rotation):.3g}°)")
         ax.set_ylabel("base rotation (deg)")
         ax.set_xlabel("t (s)")
         ax.grid(alpha=0.3)
-        ax.set_title(f"final {np.degrees(r.attitude_change):.3g}°", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+        ax.set_title(f"final {np.degrees(r.attitude_change):.3g}°, peak {peak:.3g}°", fontsize=9)
     if title:
         fig.suptitle(title)
     return save_png(fig, path)

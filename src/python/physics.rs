@@ -702,6 +702,8 @@ impl PyJointTrajectory {
 pub struct PyRollout {
     arrays: RolloutArrays,
     final_state: crate::rollout::FinalState,
+    /// The largest base rotation angle over the recording (rad) and its time (s).
+    peak: (f64, f64),
     #[pyo3(get)]
     steps: usize,
     /// Estimated error (rad) of the final base attitude: the angle to a rollout of twice the
@@ -793,6 +795,17 @@ impl PyRollout {
     #[getter]
     fn attitude_error(&self) -> f64 {
         self.final_state.attitude_error()
+    }
+    /// The largest base rotation angle (rad) against the start over the recording, refined
+    /// between samples by a parabola.
+    #[getter]
+    fn peak_rotation(&self) -> f64 {
+        self.peak.0
+    }
+    /// The time (s) of ``peak_rotation``.
+    #[getter]
+    fn peak_time(&self) -> f64 {
+        self.peak.1
     }
     /// Rotation angle (rad) between the start and final base attitudes.
     #[getter]
@@ -887,8 +900,15 @@ fn rollout(
         Ok::<_, Error>((rec, steps, estimate))
     })?
     .map_err(to_py_err)?;
+    let quats: Vec<Quaternion<f64>> = rec
+        .base_quat
+        .chunks_exact(4)
+        .map(|q| Quaternion::new(q[0], q[1], q[2], q[3]))
+        .collect();
+    let peak = crate::disturbance::recorded_peak(&rec.t, &quats);
     Ok(PyRollout {
         final_state: rec.final_state,
+        peak,
         arrays: RolloutArrays::new(py, rec)?,
         steps,
         error_estimate,

@@ -11,6 +11,7 @@ use super::physics::{
 };
 use super::swarm::PyObjective;
 use super::to_py_err;
+use crate::disturbance::{Disturbance, Objective, DEFAULT_FINAL_ROTATION};
 use crate::error::Error;
 use crate::kinematics::end_effector;
 use crate::local::Feasibility;
@@ -30,8 +31,12 @@ pub struct PyProblem {
     inner: Arc<Problem>,
 }
 
-fn weights_from(kind: Kind, d: Option<&Bound<'_, PyDict>>) -> PyResult<Weights> {
-    let mut w = Weights::defaults(kind);
+fn weights_from(
+    kind: Kind,
+    objective: Objective,
+    d: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Weights> {
+    let mut w = Weights::defaults(kind, objective);
     if let Some(d) = d {
         for (k, v) in d.iter() {
             let key: String = k.extract()?;
@@ -45,7 +50,7 @@ fn weights_from(kind: Kind, d: Option<&Bound<'_, PyDict>>) -> PyResult<Weights> 
             let Some((_, slot)) = fields.iter_mut().find(|(name, _)| *name == key) else {
                 return Err(to_py_err(Error::invalid(
                     format!("weights.{key}"),
-                    "unknown weight; expected attitude, position, velocity, acceleration, ee_position or ee_attitude",
+                    "unknown weight; expected attitude, position, velocity, acceleration, ee_position, ee_attitude or path",
                 )));
             };
             **slot = value;
@@ -65,6 +70,9 @@ fn terms_dict<'py>(py: Python<'py>, t: &Terms) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("ee_position_error_m", t.ee_position_error)?;
     d.set_item("ee_attitude_error_rad", t.ee_attitude_error)?;
     d.set_item("ee_quat_error", t.ee_quat_error)?;
+    d.set_item("peak_rotation_rad", t.peak_rotation)?;
+    d.set_item("peak_time_s", t.peak_time)?;
+    d.set_item("rotation_integral_rad2", t.rotation_integral)?;
     Ok(d)
 }
 
@@ -72,7 +80,8 @@ fn terms_dict<'py>(py: Python<'py>, t: &Terms) -> PyResult<Bound<'py, PyDict>> {
 impl PyProblem {
     #[new]
     #[pyo3(signature = (robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None,
-        shape_terms=None, weights=None, steps=None, bounds=None, family="joint"))]
+        shape_terms=None, weights=None, steps=None, bounds=None, family="joint",
+        objective="final", final_rotation=None, max_rotation=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         robot: &PyRobot,
@@ -87,10 +96,24 @@ impl PyProblem {
         steps: Option<&Bound<'_, PyAny>>,
         bounds: Option<(Vec<f64>, Vec<f64>)>,
         family: &str,
+        objective: &str,
+        final_rotation: Option<super::Real>,
+        max_rotation: Option<super::Real>,
     ) -> PyResult<Self> {
         let kind = Kind::parse(problem).map_err(to_py_err)?;
         let family = CartesianFamily::parse(family).map_err(to_py_err)?;
-        let w = weights_from(kind, weights)?;
+        let objective = Objective::parse(objective).map_err(to_py_err)?;
+        let w = weights_from(kind, objective, weights)?;
+        // Degrees in, radians in the core.
+        let degrees = |name: &str, v: Option<super::Real>| -> PyResult<Option<f64>> {
+            v.map(|v| v.get(name).map(f64::to_radians)).transpose()
+        };
+        let disturbance = Disturbance {
+            objective,
+            final_rotation: degrees("final_rotation", final_rotation)?
+                .unwrap_or(DEFAULT_FINAL_ROTATION),
+            max_rotation: degrees("max_rotation", max_rotation)?,
+        };
         let thetaf = thetaf.map(|t| vec1(&t));
         let steps = match steps {
             None => None,
@@ -99,7 +122,7 @@ impl PyProblem {
         // None: the problem's default (the paper problem has none).
         let shape_terms = match shape_terms {
             None if kind == Kind::Paper => 0,
-            None => DEFAULT_SHAPE_TERMS,
+            None => crate::problem::default_shape_terms(objective),
             Some(k) => super::usize_arg("shape_terms", k, 0, MAX_SHAPE_TERMS)?,
         };
         let target = if kind == Kind::Cartesian {
@@ -158,9 +181,72 @@ impl PyProblem {
             w,
             steps,
             bounds,
+            disturbance,
         )
         .map_err(to_py_err)?;
         Ok(PyProblem { inner: Arc::new(p) })
+    }
+
+    /// The same problem with another objective or other rotation limits (degrees; None
+    /// keeps the current value, ``max_rotation=-1`` removes the limit).
+    #[pyo3(signature = (objective=None, final_rotation=None, max_rotation=None))]
+    fn with_objective(
+        &self,
+        objective: Option<&str>,
+        final_rotation: Option<super::Real>,
+        max_rotation: Option<super::Real>,
+    ) -> PyResult<Self> {
+        let mut p = (*self.inner).clone();
+        if let Some(o) = objective {
+            p.disturbance.objective = Objective::parse(o).map_err(to_py_err)?;
+        }
+        if let Some(v) = final_rotation {
+            p.disturbance.final_rotation = v.get("final_rotation")?.to_radians();
+        }
+        if let Some(v) = max_rotation {
+            let m = v.get("max_rotation")?;
+            p.disturbance.max_rotation = (m >= 0.0).then(|| m.to_radians());
+        }
+        p.disturbance.validate().map_err(to_py_err)?;
+        Ok(PyProblem { inner: Arc::new(p) })
+    }
+
+    /// The objective: ``"final"``, ``"peak"`` or ``"integral"``.
+    #[getter]
+    fn base_objective(&self) -> &'static str {
+        self.inner.disturbance.objective.name()
+    }
+
+    /// The final rotation held by ``peak`` and ``integral`` (degrees).
+    #[getter]
+    fn final_rotation(&self) -> f64 {
+        self.inner.disturbance.final_rotation.to_degrees()
+    }
+
+    /// The max rotation held at every node (degrees), or None.
+    #[getter]
+    fn max_rotation(&self) -> Option<f64> {
+        self.inner.disturbance.max_rotation.map(f64::to_degrees)
+    }
+
+    /// The local problem's box: the search box, and for ``peak`` its epigraph variable z.
+    #[getter]
+    fn nlp_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (lo, hi) = self.inner.nlp_bounds();
+        (lo.into_pyarray(py), hi.into_pyarray(py))
+    }
+
+    /// The local problem's variables at ``x``: x, and for ``peak`` z = its node peak.
+    fn nlp_start<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = self.inner.nlp_start(&vec1(&x)).map_err(to_py_err)?;
+        Ok(v.into_pyarray(py))
     }
 
     #[getter]
@@ -290,10 +376,13 @@ impl PyProblem {
         terms_dict(py, &t)
     }
 
-    /// The local problem at ``x`` with exact derivatives: objective residual ``r`` = δq_b
-    /// (the objective is ½‖r‖²) and its Jacobian ``jr``; equalities ``ce`` = 0 with ``je``
-    /// (the end-effector position error and δq_e, ``cartesian`` only); inequalities
-    /// ``ci`` >= 0 with ``ji`` (1 − rate peak / limit per joint and finite limit).
+    /// The local problem at ``v`` (``x``, then z for ``peak``; see ``nlp_start``) with exact
+    /// derivatives: objective residual ``r`` (the objective is ½‖r‖²: δq_b for ``final``, z
+    /// for ``peak``, the weighted node rotation vectors for ``integral``) and its Jacobian
+    /// ``jr``; equalities ``ce`` = 0 with ``je`` (the end-effector position error and δq_e,
+    /// ``cartesian``; vec q_b(t_f) when the final rotation is held below 1e-3 rad);
+    /// inequalities ``ci`` >= 0 with ``ji`` (1 − rate peak / limit per joint and finite
+    /// limit; the final-rotation ball; z − φ_k at the nodes for ``peak``; 1 − φ_k / max).
     fn nlp_eval<'py>(
         &self,
         py: Python<'py>,
@@ -432,6 +521,9 @@ impl PyProblem {
                 d.set_item("start", r.start.into_pyarray(py))?;
                 d.set_item("x", r.x.into_pyarray(py))?;
                 d.set_item("attitude_error", r.attitude_error)?;
+                d.set_item("value", r.value)?;
+                d.set_item("peak_rotation", r.path.peak)?;
+                d.set_item("rotation_integral", r.path.integral)?;
                 d.set_item("feasibility", feasibility_dict(py, &r.feasibility)?)?;
                 d.set_item("status", r.status.name())?;
                 d.set_item("iterations", r.iterations)?;
@@ -539,6 +631,9 @@ fn feasibility_dict<'py>(py: Python<'py>, f: &Feasibility) -> PyResult<Bound<'py
     d.set_item("ee_position_m", f.ee_position)?;
     d.set_item("ee_attitude_rad", f.ee_attitude)?;
     d.set_item("tf_min", f.tf_min)?;
+    d.set_item("final_rotation_rad", f.final_rotation)?;
+    d.set_item("max_rotation_rad", f.max_rotation)?;
+    d.set_item("task_feasible", f.task_feasible())?;
     d.set_item("violation", f.violation())?;
     Ok(d)
 }
@@ -560,8 +655,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_check_config, m)?)?;
     // Feasibility tolerances: rate peaks (relative), end-effector position (m), attitude (rad).
     m.add("DEFAULT_SHAPE_TERMS", DEFAULT_SHAPE_TERMS)?;
+    m.add("PATH_SHAPE_TERMS", crate::problem::PATH_SHAPE_TERMS)?;
     m.add("RATE_TOLERANCE", crate::local::RATE_TOLERANCE)?;
     m.add("POSITION_TOLERANCE", crate::local::POSITION_TOLERANCE)?;
     m.add("ATTITUDE_TOLERANCE", crate::local::ATTITUDE_TOLERANCE)?;
+    m.add("ROTATION_TOLERANCE", crate::disturbance::ROTATION_TOLERANCE)?;
     m.add_class::<PyProblem>()
 }
