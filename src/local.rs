@@ -318,10 +318,6 @@ impl Problem {
         };
         let (r, jr) = match d.objective {
             BaseObjective::Final => (qf.as_slice().to_vec(), wide(jqf)),
-            BaseObjective::Peak if std::env::var("FB_PEAKP").is_ok() => {
-                let p: i32 = std::env::var("FB_PEAKP").unwrap().parse().unwrap();
-                power_residuals(&out.nodes, dim, nv, p)
-            }
             BaseObjective::Peak => {
                 let z = v[dim];
                 for (phi, mut g) in node_phi() {
@@ -334,7 +330,7 @@ impl Problem {
                 jr[(0, dim)] = 1.0;
                 (vec![z], jr)
             }
-            BaseObjective::Integral => power_residuals(&out.nodes, dim, nv, 1),
+            BaseObjective::Integral => integral_residuals(&out.nodes, dim, nv),
         };
         if let (Some(m), false) = (d.max_rotation, d.objective == BaseObjective::Peak) {
             for (phi, g) in node_phi() {
@@ -490,21 +486,14 @@ impl Problem {
     /// iterations): their slow tail changes the plan by less than 1e-5 degrees.
     pub fn solve_options(&self, options: &nlp::Options) -> nlp::Options {
         let mut o = options.clone();
-        if std::env::var("FB_TRACE").is_ok() {
-            o.trace = true;
-        }
         if self.disturbance.objective != BaseObjective::Final {
             o.hessian = nlp::Hessian::Structured;
             o.acceptable = Some((10, 1e-7));
-            o.max_iter = o.max_iter.max(PATH_MAX_ITER);
-            o.max_eval = o.max_eval.max(3 * PATH_MAX_ITER);
-        }
-        if let Ok(h) = std::env::var("FB_HESSIAN") {
-            o.hessian = match h.as_str() {
-                "gn" => nlp::Hessian::GaussNewton,
-                "s" => nlp::Hessian::Structured,
-                _ => nlp::Hessian::Hybrid,
-            };
+            let d = nlp::Options::default();
+            if (o.max_iter, o.max_eval) == (d.max_iter, d.max_eval) {
+                o.max_iter = PATH_MAX_ITER;
+                o.max_eval = 3 * PATH_MAX_ITER;
+            }
         }
         o
     }
@@ -760,13 +749,12 @@ fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
 }
 
-/// Residuals r_k = √w_k φ_k^(p−1) Log Q_k of the node attitudes (trapezoid weights w_k),
-/// so ½‖r‖² = ½ Σ_k w_k φ_k^(2p) ≈ ½ ∫₀¹ φ^(2p) dτ, and their Jacobian (rows × nv).
-fn power_residuals(
+/// Residuals r_k = √w_k Log Q_k of the node attitudes (trapezoid weights w_k), so
+/// ½‖r‖² = ½ Σ_k w_k φ_k² ≈ ½ ∫₀¹ φ² dτ, and their Jacobian (rows × nv).
+fn integral_residuals(
     nodes: &[(Quaternion<f64>, DMatrix<f64>)],
     dim: usize,
     nv: usize,
-    p: i32,
 ) -> (Vec<f64>, DMatrix<f64>) {
     let steps = nodes.len();
     let mut r = Vec::with_capacity(3 * steps);
@@ -774,16 +762,9 @@ fn power_residuals(
     for (k, (q, j)) in nodes.iter().enumerate() {
         let sw = disturbance::trapezoid_weight(k + 1, steps).sqrt();
         let (lv, jinv) = disturbance::rotation_vector(q);
-        let phi = lv.norm();
-        let scale = sw * phi.powi(p - 1);
-        r.extend((lv * scale).iter());
-        // d(φ^(p−1) ℓ) = φ^(p−1) J_r⁻¹ δ + (p − 1) φ^(p−2) ℓ âᵀ δ, with ℓ = φ â.
-        let mut m = jinv * scale;
-        if p > 1 && phi > 0.0 {
-            let a = lv / phi;
-            m += (lv * a.transpose()) * (sw * (p - 1) as f64 * phi.powi(p - 2));
-        }
-        jr.view_mut((3 * k, 0), (3, dim)).copy_from(&(m * j));
+        r.extend((lv * sw).iter());
+        jr.view_mut((3 * k, 0), (3, dim))
+            .copy_from(&(jinv * j * sw));
     }
     (r, jr)
 }

@@ -465,6 +465,41 @@ impl Problem {
         self.lower.len()
     }
 
+    /// Shape terms per joint (0 for the paper problem).
+    pub fn shape_terms(&self) -> usize {
+        match &self.task {
+            Task::Joint { k, .. } | Task::Cartesian { k, .. } => *k,
+            Task::Paper => 0,
+        }
+    }
+
+    /// A decision vector of this problem's family with `k` shape terms per joint, in this
+    /// problem's layout: the family is nested (b_k gains the factor (2τ − 1)), so the K − k
+    /// coefficients added per joint are zero and the trajectory is the same.
+    pub fn lift(&self, x: &[f64], k: usize) -> Result<Vec<f64>> {
+        let n = self.robot.dof();
+        let big = self.shape_terms();
+        if k > big || (self.kind == Kind::Paper && k > 0) {
+            return Err(Error::invalid(
+                "k",
+                format!("must be at most the problem's shape terms ({big}), got {k}"),
+            ));
+        }
+        let head = self.dim() - n * big;
+        if x.len() != head + n * k {
+            return Err(Error::invalid(
+                "x",
+                format!("needs {} values for {k} shape terms, got {}", head + n * k, x.len()),
+            ));
+        }
+        let mut out = x[..head].to_vec();
+        for i in 0..n {
+            out.extend_from_slice(&x[head + i * k..head + (i + 1) * k]);
+            out.extend(std::iter::repeat_n(0.0, big - k));
+        }
+        Ok(out)
+    }
+
     /// The trajectory of decision vector `x`.
     pub fn trajectory(&self, x: &[f64]) -> Result<Trajectory> {
         if x.len() != self.dim() {

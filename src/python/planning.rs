@@ -302,10 +302,20 @@ impl PyProblem {
 
     #[getter]
     fn shape_terms(&self) -> usize {
-        match &self.inner.task {
-            Task::Joint { k, .. } | Task::Cartesian { k, .. } => *k,
-            Task::Paper => 0,
-        }
+        self.inner.shape_terms()
+    }
+
+    /// ``x`` of the same family with ``k`` shape terms per joint, in this problem's layout
+    /// (zero coefficients added: the same trajectory).
+    fn lift<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyArrayLike1<'py, f64, AllowTypeChange>,
+        k: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let k = super::usize_arg("k", k, 0, MAX_SHAPE_TERMS)?;
+        let v = self.inner.lift(&vec1(&x), k).map_err(to_py_err)?;
+        Ok(v.into_pyarray(py))
     }
 
     /// Target end-effector (position, quaternion) of the cartesian problem, else None.
