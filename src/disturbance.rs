@@ -209,12 +209,12 @@ mod tests {
             d[c] = e;
             let plus = q * quat::exp_pure(&(d * 0.5));
             let minus = q * quat::exp_pure(&(d * -0.5));
-            let fd = (rotation(&plus) - rotation(&minus)) / e;
+            let fd = (rotation(&plus) - rotation(&minus)) / (2.0 * e);
             assert!((fd - rotation_gradient(&q)[c]).abs() < 1e-8, "{c}: {fd}");
             let (vp, _) = rotation_vector(&plus);
             let (vm, _) = rotation_vector(&minus);
             let (_, j) = rotation_vector(&q);
-            assert!(((vp - vm) / e - j.column(c)).norm() < 1e-8, "{c}");
+            assert!(((vp - vm) / (2.0 * e) - j.column(c)).norm() < 1e-8, "{c}");
         }
     }
 

@@ -489,7 +489,11 @@ impl Problem {
         if x.len() != head + n * k {
             return Err(Error::invalid(
                 "x",
-                format!("needs {} values for {k} shape terms, got {}", head + n * k, x.len()),
+                format!(
+                    "needs {} values for {k} shape terms, got {}",
+                    head + n * k,
+                    x.len()
+                ),
             ));
         }
         let mut out = x[..head].to_vec();

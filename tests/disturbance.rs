@@ -125,7 +125,16 @@ fn path_objectives_and_limits_match_central_differences_on_random_robots() {
             } else {
                 Kind::Cartesian
             };
-            let p = problem(robot.clone(), kind, th0.clone(), thf.clone(), 2, 10.0, 12, d);
+            let p = problem(
+                robot.clone(),
+                kind,
+                th0.clone(),
+                thf.clone(),
+                2,
+                10.0,
+                12,
+                d,
+            );
             let x = random_x(&p, &mut rng);
             let mut v = p.nlp_start(&x).unwrap();
             if objective == Objective::Peak {
@@ -207,9 +216,15 @@ fn rotation_limits_enter_feasibility() {
         p.feasibility(&[0.0; 7]).unwrap()
     };
     let (a, b, c) = (f(held), f(limited), f(loose));
-    assert!((a.final_rotation - (19.47f64 - 1.0).to_radians()).abs() < 0.01, "{a:?}");
+    assert!(
+        (a.final_rotation - (19.47f64 - 1.0).to_radians()).abs() < 0.01,
+        "{a:?}"
+    );
     assert!(!a.feasible() && a.task_feasible());
-    assert!(b.max_rotation > 0.1 && !b.feasible() && b.task_feasible(), "{b:?}");
+    assert!(
+        b.max_rotation > 0.1 && !b.feasible() && b.task_feasible(),
+        "{b:?}"
+    );
     assert!(c.feasible(), "{c:?}");
 }
 

@@ -20,7 +20,7 @@ def test_cli_run_writes_results_and_plots(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg_path), "--out", str(out),
                            "--seed", "7", "--quiet"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "base attitude change" in proc.stdout
+    assert "base rotation          final" in proc.stdout and "straight path" in proc.stdout
     result = json.loads((out / "result.json").read_text())
     for key in ("problem", "method", "seed", "x", "fitness", "terms", "nfev", "elapsed_s", "final_theta",
                 "base_attitude_change_rad", "base_position_change_m", "ee_position_error_m",

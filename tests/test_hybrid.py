@@ -113,8 +113,11 @@ def test_slsqp_through_scipy_keywords_solves_the_default_cartesian_task():
 
 def test_the_default_plan_is_feasible_reaches_its_target_and_keeps_the_base_almost_still():
     res = fb.plan()
-    assert res.problem.kind == "cartesian" and res.problem.tf == 30.0 and res.problem.dim == 21
-    assert res.feasible
+    assert res.problem.kind == "cartesian" and res.problem.tf == 30.0
+    assert res.problem.objective == "peak" and res.problem.dim == 7 * (1 + fb._core.PATH_SHAPE_TERMS)
+    assert res.feasible and res.objective_case == "held"
+    # The peak is the objective: well below what the final objective's plans turn (46-49°).
+    assert math.degrees(res.peak_rotation) < 25.0
     f = res.feasibility
     assert f["ee_position_m"] <= 1e-6 and f["ee_attitude_rad"] <= 1e-6
     assert f["velocity"] <= 1e-9 and f["acceleration"] <= 1e-9

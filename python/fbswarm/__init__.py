@@ -39,11 +39,13 @@ from fbswarm._core import (  # noqa: E402
 from fbswarm import functions  # noqa: E402
 from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize, minimize_runs  # noqa: E402
 from fbswarm.planning import PlanningProblem, PlanResult, plan  # noqa: E402
+from fbswarm.front import FrontResult, front  # noqa: E402
 from fbswarm.sweep import sweep  # noqa: E402
 from fbswarm.validate import Validation, validate  # noqa: E402
 
 __all__ = [
     "FbswarmError",
+    "FrontResult",
     "JointTrajectory",
     "Kinematics",
     "OptimizeResult",
@@ -56,6 +58,7 @@ __all__ = [
     "__version__",
     "base_twist",
     "functions",
+    "front",
     "generalized_jacobian",
     "kinematics",
     "lambda_schedule",

@@ -19,10 +19,12 @@ __all__ = [
     "Kinematics",
     "MAX_RECORD_VALUES",
     "Objective",
+    "PATH_SHAPE_TERMS",
     "POSITION_TOLERANCE",
     "PaperTrajectory",
     "Problem",
     "RATE_TOLERANCE",
+    "ROTATION_TOLERANCE",
     "Robot",
     "Rollout",
     "TestFunction",
@@ -175,6 +177,10 @@ class Rollout:
     @property
     def attitude_error(self) -> float: ...
     @property
+    def peak_rotation(self) -> float: ...
+    @property
+    def peak_time(self) -> float: ...
+    @property
     def attitude_change(self) -> float: ...
     @property
     def position_change(self) -> float: ...
@@ -184,7 +190,9 @@ def rollout(
 ) -> Rollout: ...
 
 RATE_TOLERANCE: float
+ROTATION_TOLERANCE: float
 DEFAULT_SHAPE_TERMS: int
+PATH_SHAPE_TERMS: int
 POSITION_TOLERANCE: float
 ATTITUDE_TOLERANCE: float
 
@@ -204,7 +212,26 @@ class Problem:
         steps: int | None = None,
         bounds: tuple[Sequence[float], Sequence[float]] | None = None,
         family: str = "joint",
+        objective: str = "final",
+        final_rotation: float | None = None,
+        max_rotation: float | None = None,
     ) -> Self: ...
+    def with_objective(
+        self,
+        objective: str | None = None,
+        final_rotation: float | None = None,
+        max_rotation: float | None = None,
+    ) -> Problem: ...
+    @property
+    def base_objective(self) -> str: ...
+    @property
+    def final_rotation(self) -> float: ...
+    @property
+    def max_rotation(self) -> float | None: ...
+    @property
+    def nlp_bounds(self) -> tuple[_Array, _Array]: ...
+    def nlp_start(self, x: ArrayLike) -> _Array: ...
+    def lift(self, x: ArrayLike, k: int) -> _Array: ...
     @property
     def kind(self) -> str: ...
     @property

@@ -134,6 +134,37 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_front(args: argparse.Namespace) -> int:
+    from fbswarm.front import front
+
+    if args.scheduler is None and args.workers != 0:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise UserError('the front runs on workers with dask: pip install "fbswarm[dask]" '
+                            "(--workers 0 plans the points here, one after another)") from None
+    res = front(args.config, tf=args.tf, points=args.points, objective=args.objective,
+                workers=args.workers, scheduler=args.scheduler, out=args.out, progress=not args.quiet)
+    print(f"{'t_f (s)':>8} {'feasible':>8} {'peak (deg)':>11} {'final (deg)':>11} {'t_f,min (s)':>11}")
+    for r in res.rows:
+        fmt = (lambda v, f: "-" if v is None else format(v, f))
+        print(f"{r['tf_s']:8.4g} {'yes' if r['feasible'] else 'NO':>8} {fmt(r['peak_rotation_deg'], '11.4g')} "
+              f"{fmt(r['final_rotation_deg'], '11.3g')} {fmt(r['tf_min_s'], '11.4g')}")
+    print("wrote " + ", ".join(str(p) for p in res.files))
+    return 0
+
+
+def _tf_range(text: str) -> tuple[float, float]:
+    parts = text.split("..")
+    try:
+        a, b = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A..B (seconds), got {text!r}") from None
+    if not (0 < a <= b < float("inf")):
+        raise argparse.ArgumentTypeError(f"needs 0 < A <= B, got {text!r}")
+    return a, b
+
+
 def _positive(text: str) -> float:
     try:
         value = float(text)
@@ -231,6 +262,24 @@ def build_parser() -> argparse.ArgumentParser:
     fun.add_argument("--maxiter", type=int, default=100, help="iterations N (default 100)")
     fun.add_argument("--out", default="out/functions", help="output folder (default out/functions)")
     fun.set_defaults(func=_cmd_functions)
+    frt = sub.add_parser(
+        "front", help="the disturbance-duration front: plan a scenario over a range of t_f",
+        description="Plans CONFIG (default: the default scenario) at POINTS durations over "
+                    "A..B seconds, as run would at each, and writes front.csv, front.json "
+                    "and front.png (peak and final base rotation against t_f).")
+    frt.add_argument("config", nargs="?", help="planning config (.toml); the default scenario if omitted")
+    frt.add_argument("--tf", type=_tf_range, default=(10.0, 60.0), metavar="A..B",
+                     help="durations in s (default 10..60)")
+    frt.add_argument("--points", type=int, default=11, help="number of durations (default 11)")
+    frt.add_argument("--objective", choices=("final", "peak", "integral"),
+                     help="the objective (overrides the config's)")
+    frt.add_argument("--workers", type=int,
+                     help="local Dask worker processes (default: one per core; 0: plan here)")
+    frt.add_argument("--scheduler", help="address of a running Dask scheduler")
+    frt.add_argument("--out", default="out/front", help="output folder (default out/front)")
+    frt.add_argument("--quiet", action="store_true", help="no progress bar")
+    frt.set_defaults(func=_cmd_front)
+
     swp = sub.add_parser(
         "sweep",
         help="plan every item of a sweep file (a base config and axes), locally or on a Dask cluster",

@@ -190,3 +190,33 @@ def sweep_figures(rows: list[dict[str, Any]], axes: list[str], out: Path) -> lis
     ax2.set_title("runtime distribution")
     paths.append(save_png(fig, out / "summary.png"))
     return paths
+
+
+def front_figure(rows: list[dict[str, Any]], path: Path, title: str = "") -> Path:
+    """The disturbance–duration front: peak and final base rotation against t_f (log scale),
+    feasible points filled, infeasible ones as crosses; below, the duration each point's
+    path needs (t_f,min) against the line t_f,min = t_f."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True,
+                                   gridspec_kw={"height_ratios": [2, 1]})
+    tf = np.array([r["tf_s"] for r in rows], dtype=float)
+    ok = np.array([bool(r["feasible"]) for r in rows])
+    for key, color, label in (("peak_rotation_deg", "C3", "peak rotation"),
+                              ("final_rotation_deg", "C0", "final rotation")):
+        y = np.array([np.nan if r[key] is None else max(r[key], 1e-12) for r in rows], dtype=float)
+        ax1.plot(tf, y, "-", color=color, lw=1, alpha=0.6)
+        ax1.plot(tf[ok], y[ok], "o", color=color, label=f"{label} (feasible)")
+        if (~ok).any():
+            ax1.plot(tf[~ok], y[~ok], "x", color=color, ms=8, label=f"{label} (infeasible)")
+    ax1.set_yscale("log")
+    ax1.set_ylabel("base rotation (deg)")
+    ax1.grid(alpha=0.3, which="both")
+    ax1.legend(fontsize=8, loc="best")
+    ax1.set_title(f"disturbance–duration front{': ' + title if title else ''}", fontsize=10)
+    tmin = np.array([np.nan if r["tf_min_s"] is None else r["tf_min_s"] for r in rows], dtype=float)
+    ax2.plot(tf, tmin, "o-", color="C2", label="t_f,min of the path (s)")
+    ax2.plot(tf, tf, ":", color="k", lw=0.8, label="t_f,min = t_f")
+    ax2.set_xlabel("duration t_f (s)")
+    ax2.set_ylabel("t_f,min (s)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8, loc="best")
+    return save_png(fig, path)
