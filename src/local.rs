@@ -40,6 +40,9 @@ pub const RATE_TOLERANCE: f64 = 1e-9;
 pub const POSITION_TOLERANCE: f64 = 1e-6;
 pub const ATTITUDE_TOLERANCE: f64 = 1e-6;
 
+/// The shape terms of the continuation start of a path objective with more terms.
+pub const CONTINUE_FROM: usize = 2;
+
 /// Most iterations of a path objective's local solve (its convergence is linear).
 pub const PATH_MAX_ITER: usize = 200;
 
@@ -539,8 +542,9 @@ impl Problem {
     /// For the path objectives (`peak`, `integral`), the race is run on the `final`
     /// objective first: its solves converge fast and end on paths that do the task and
     /// leave no rotation, which are feasible starts for the path objective; the
-    /// `finalists` best of them are then solved for the path objective, and every result is
-    /// judged by it.
+    /// `finalists` best of them and the straight path are then solved for the path
+    /// objective, and every result is judged by it (the straight path's result takes the
+    /// place of the worst one, if it is better).
     pub fn refine_race(
         &self,
         starts: &[Vec<f64>],
@@ -552,17 +556,33 @@ impl Problem {
         if self.disturbance.objective == BaseObjective::Final {
             return self.race(starts, scout_iter, finalists, options, rates);
         }
-        let first = self
-            .with_objective(BaseObjective::Final)
-            .race(starts, scout_iter, finalists, options, rates)?;
+        // Continuation, beside the final race: the path objective solved from the straight
+        // path with fewer terms; the family is nested, so its plan lifted is a start here.
+        let small =
+            (self.shape_terms() > CONTINUE_FROM).then(|| self.with_shape_terms(CONTINUE_FROM));
+        let (first, coarse) = rayon::join(
+            || {
+                self.with_objective(BaseObjective::Final)
+                    .race(starts, scout_iter, finalists, options, rates)
+            },
+            || {
+                small
+                    .as_ref()
+                    .map(|p| p.refine(&p.straight(), options, rates))
+                    .transpose()
+            },
+        );
+        let (first, coarse) = (first?, coarse?);
         let mut order: Vec<usize> = (0..first.len()).collect();
         order.sort_by(|&a, &b| compare(&first[a], &first[b]).then(a.cmp(&b)));
         order.truncate(finalists);
         let mut again: Vec<Vec<f64>> = order.iter().map(|&i| first[i].x.clone()).collect();
-        // The first start as it is, too (the straight path, when the caller puts it first):
-        // the path objective's basin need not be one the final objective ends in.
-        if let Some(s0) = starts.first() {
-            again.push(s0.clone());
+        // The straight path as it is, too: the path objective's basin need not be one the
+        // final objective ends in (measured: from the straight path the peak solve ends lower
+        // than from the final race's best points on the default task).
+        again.push(self.straight());
+        if let Some(c) = &coarse {
+            again.push(self.lift(&c.x, CONTINUE_FROM)?);
         }
         let mut results: Vec<LocalResult> = first
             .iter()
@@ -574,11 +594,11 @@ impl Problem {
             })
             .collect::<Result<_>>()?;
         let mut second = self.refine_all(&again, options, rates)?;
-        let direct = if starts.is_empty() {
-            None
-        } else {
-            second.pop()
-        };
+        let mut extra = second.split_off(order.len());
+        if let (Some(r), Some(c)) = (extra.last_mut(), &coarse) {
+            r.iterations += c.iterations;
+            r.evaluations += c.evaluations;
+        }
         for (i, mut r) in order.into_iter().zip(second) {
             let before = &results[i];
             r.start = before.start.clone();
@@ -586,15 +606,20 @@ impl Problem {
             r.evaluations += before.evaluations;
             results[i] = r;
         }
-        if let Some(mut r) = direct {
-            let before = &results[0];
-            r.iterations += before.iterations;
-            r.evaluations += before.evaluations;
-            if compare(&r, before).is_lt() {
-                results[0] = r;
-            } else {
-                results[0].iterations = r.iterations;
-                results[0].evaluations = r.evaluations;
+        // The straight path's and the continuation's solves stand in for the worst results,
+        // so that the plan can be one of them.
+        for r in extra {
+            let worst = (0..results.len())
+                .max_by(|&a, &b| compare(&results[a], &results[b]).then(a.cmp(&b)));
+            if let Some(w) = worst {
+                if compare(&r, &results[w]).is_lt() {
+                    let spent = (results[w].iterations, results[w].evaluations);
+                    results[w] = LocalResult {
+                        iterations: r.iterations + spent.0,
+                        evaluations: r.evaluations + spent.1,
+                        ..r
+                    };
+                }
             }
         }
         Ok(results)

@@ -504,6 +504,31 @@ impl Problem {
         Ok(out)
     }
 
+    /// The same problem with `k` shape terms per joint (at most its own): each joint's box
+    /// keeps its first k coefficients' bounds (the default box gives every term of a joint
+    /// the same width).
+    pub fn with_shape_terms(&self, k: usize) -> Problem {
+        let n = self.robot.dof();
+        let big = self.shape_terms();
+        let k = k.min(big);
+        let head = self.dim() - n * big;
+        let keep = |v: &[f64]| -> Vec<f64> {
+            let mut out = v[..head].to_vec();
+            for i in 0..n {
+                out.extend_from_slice(&v[head + i * big..head + i * big + k]);
+            }
+            out
+        };
+        let mut p = self.clone();
+        p.lower = keep(&self.lower);
+        p.upper = keep(&self.upper);
+        match &mut p.task {
+            Task::Joint { k: kk, .. } | Task::Cartesian { k: kk, .. } => *kk = k,
+            Task::Paper => {}
+        }
+        p
+    }
+
     /// The trajectory of decision vector `x`.
     pub fn trajectory(&self, x: &[f64]) -> Result<Trajectory> {
         if x.len() != self.dim() {

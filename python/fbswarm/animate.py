@@ -299,8 +299,12 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
         text = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=7)
         artists.append((box, arm, trail, text))
     side = fig.add_subplot(grid[0, k])
-    for m, a in zip(motions, angles):
-        side.plot(m.t, a, label=m.label if k > 1 else None)
+    for j, (m, a) in enumerate(zip(motions, angles)):
+        line, = side.plot(m.t, a, label=m.label if k > 1 else None)
+        top = int(np.argmax(a))
+        side.plot([m.t[top]], [a[top]], "v", color=line.get_color(), ms=6)
+        side.annotate(f"peak {a[top]:.3g}°", (m.t[top], a[top]), textcoords="offset points",
+                      xytext=(4, 4 + 10 * j), fontsize=7, color=line.get_color())
     cursor = side.axvline(0.0, color="k", lw=0.9)
     side.set_xlabel("t (s)")
     side.set_ylabel("base rotation (deg)")
