@@ -24,16 +24,33 @@ read, from ``fb.Robot.default().to_dict()``)
     Everything is integrated in τ = t/t_f (the base motion is geometric).
 
 Integrator and grids
-    Attitude: 4th-order Magnus method on 2 Gauss–Legendre nodes per step,
-    Q_{k+1} = Q_k ⊗ exp(h/4 (ω1 + ω2) + √3/24 h² ω1 × ω2) (ω = dangle/dτ), unit norm kept
-    exactly; ``--steps`` fixed steps (default 64; ``--check`` prints its error against fbswarm).
-    Rate limits |θ̇_i| ≤ θ̇max, |θ̈_i| ≤ θ̈max are imposed on ``--grid`` (default 150) uniform
-    interior samples of τ. fbswarm imposes them at the exact peaks of the closed-form
-    trajectory, so a sampled solution can exceed a limit slightly between samples: the table's
-    ``rate_exc`` is that excess at the true peaks (relative, from ``prob.feasibility``), and
-    ``feas`` is fbswarm's own verdict (rates within 1e-9 relative, pose within 1e-6 m / rad).
-    The peak-objective nodes are the Magnus step ends; the reported peak of every plan comes from
-    a fine fbswarm rollout (``--peak-steps``, default 2000).
+    Attitude: the 6th-order Magnus method on 3 Gauss–Legendre nodes per step (Blanes–Casas–Ros
+    form, written for dQ/dτ = Q ⊗ (0, ω/2), ω = d(angle)/dτ), Q_{k+1} = Q_k ⊗ exp(Ω_k), so the
+    unit norm holds exactly; ``--steps`` fixed steps, default 32 (fbswarm's problem default):
+    on the straight path Q(t_f) is within 2.4e-12 of a 4000-step fbswarm rollout and the
+    error falls 64× per step doubling (``--check`` prints the study).
+    Rate limits |θ̇_i| <= θ̇max, |θ̈_i| <= θ̈max are imposed on ``--grid`` (default 150) uniform
+    interior samples of τ (both vanish at τ = 0, 1 by construction). fbswarm imposes them at the
+    exact peaks of the closed-form trajectory (roots of the next derivative), so a sampled
+    solution can exceed a limit between samples: ``rate exc`` is that excess at the true peaks
+    (relative, ``prob.feasibility``) and ``feas`` is fbswarm's verdict (rates within 1e-9
+    relative, pose within 1e-6 m / rad, and for ``peak`` the final rotation limit); ``--margin``
+    shrinks the sampled limits. The ``peak`` nodes are the 32 Magnus step ends, as fbswarm's;
+    every plan's reported peak comes from a fine fbswarm rollout (``--peak-steps``, 2000), its
+    final rotation from ``prob.terms``.
+    ``peak`` is posed with y = sin²(z/2) (monotone in z on [0, π]): min y, ‖vec Q_k‖² <= y, and
+    the final limit as a box on the components of vec Q(t_f), |v_i| <= sin(φmax/2)/√3, in units
+    of the limit (a squared-norm form has a vanishing gradient at the limit, and IPOPT relaxes
+    bounds by 1e-8·max(1, |bound|)).
+
+Derivatives and timing
+    CasADi's AD gives the exact gradient, Jacobian and Lagrangian Hessian (``--hessian lbfgs``
+    for IPOPT's quasi-Newton instead): the trajectory samples are one SX function of x, the
+    attitude chain an MX graph of SX step functions. IPOPT (MUMPS, tol ``--tol`` 1e-10, at most
+    ``--max-iter`` 500 iterations) runs each start to the end, one thread; its time is the sum
+    of the solves, the time to build the NLP and its derivatives is printed apart.
+    fbswarm's time is ``PlanResult.result.elapsed`` (its local stage: short scouting solves of
+    all starts, then the 3 best to convergence; rayon may use both cores).
 
 Usage: python benches/ipopt_compare.py [--objective final|peak|both] [--scenarios default,k4,other]
        [--K K] [--starts 6] [--quick] [--check] [--json FILE]
@@ -196,7 +213,8 @@ class Arm:
 
 # ---------------------------------------------------------------- the problem in CasADi
 class CasadiProblem:
-    def __init__(self, arm: Arm, theta0, target, K: int, steps: int, grid: int, tf: float = TF):
+    def __init__(self, arm: Arm, theta0, target, K: int, steps: int, grid: int, tf: float = TF,
+                 margin: float = 0.0):
         self.arm, self.K, self.N, self.tf = arm, K, steps, tf
         n = arm.n
         self.dim = n + n * K
@@ -242,7 +260,7 @@ class CasadiProblem:
         th_n, dth_n, _ = at(nodes)
         _, d1, d2 = at(np.arange(1, grid + 1) / (grid + 1))
         self.samples = ca.Function("samples", [x], [th_n, dth_n, ca.vertcat(ca.vec(d1) / tf, ca.vec(d2) / tf ** 2)])
-        self.rate_lim = np.concatenate([np.tile(arm.vmax, grid), np.tile(arm.amax, grid)])
+        self.rate_lim = (1 - margin) * np.concatenate([np.tile(arm.vmax, grid), np.tile(arm.amax, grid)])
         X = ca.MX.sym("x", self.dim)
         th_n, dth_n, self.rates = self.samples(X)
         Qk, Qs = ca.DM([1, 0, 0, 0]), []
@@ -268,13 +286,17 @@ class CasadiProblem:
             w, f = self.X, 0.5 * ca.dot(vq, vq)
             lbx, ubx = np.asarray(lo), np.asarray(hi)
         else:
-            z = ca.MX.sym("z")
-            w, f = ca.vertcat(self.X, z), z
-            sf = math.sin(math.radians(FINAL_ROTATION_DEG) / 2)
-            g += [ca.sum1(self.Qs[1:4, :] ** 2).T - ca.sin(z / 2) ** 2, ca.dot(vq, vq) / sf ** 2]
-            lbg += [np.full(self.N, -np.inf), [-np.inf]]
-            ubg += [np.zeros(self.N), [1.0]]
-            lbx, ubx = np.append(lo, 0.0), np.append(hi, math.pi)
+            # Epigraph in y = sin²(z/2), monotone in z on [0, π]: ‖vec Q_k‖² <= y at every node;
+            # the final rotation as a box on the components of vec Q(t_f), |v_i| <= sin(φmax/2)/√3
+            # (inside the ball ‖v‖ <= sin(φmax/2); a squared-norm form has a vanishing gradient).
+            y = ca.MX.sym("y")
+            w, f = ca.vertcat(self.X, y), y
+            sf = math.sin(math.radians(FINAL_ROTATION_DEG) / 2) / math.sqrt(3)
+            # (In units of the limit: IPOPT relaxes bounds by 1e-8 · max(1, |bound|).)
+            g += [ca.sum1(self.Qs[1:4, :] ** 2).T - y, vq / sf]
+            lbg += [np.full(self.N, -np.inf), -np.ones(3)]
+            ubg += [np.zeros(self.N), np.ones(3)]
+            lbx, ubx = np.append(lo, 0.0), np.append(hi, 1.0)
         nlp = {"x": w, "f": f, "g": ca.vertcat(*g)}
         return (ca.nlpsol("ipopt_" + objective, "ipopt", nlp, opts), lbx, ubx,
                 np.concatenate(lbg), np.concatenate(ubg))
@@ -309,7 +331,11 @@ def row(scen, obj, solver, x, prob, peak_steps, secs, extra=None):
 
 
 # ---------------------------------------------------------------- runs
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
 def run_ipopt(cp, prob, objective, starts, args):
+    """One IPOPT solve per start; the NLP (and its derivatives) is built once, timed apart."""
     opts = {"print_time": False, "ipopt": {"print_level": 0, "max_iter": args.max_iter,
                                            "tol": args.tol, "sb": "yes"}}
     if args.hessian == "lbfgs":
@@ -320,63 +346,63 @@ def run_ipopt(cp, prob, objective, starts, args):
     results = []
     for i, x0 in enumerate(starts):
         x0 = np.asarray(x0, dtype=float)
-        if objective == "peak":
+        if objective == "peak":  # y starts just above the start's own largest ‖vec Q_k‖²
             qs = np.array(cp.outputs(x0)[4]).T
-            x0 = np.append(x0, rot_angle(qs).max() + 1e-3)
+            x0 = np.append(x0, min(1.0, np.sum(qs[:, 1:] ** 2, axis=1).max() + 1e-4))
         t0 = time.perf_counter()
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         secs = time.perf_counter() - t0
         st = solver.stats()
-        x = np.array(sol["x"]).ravel()[:cp.dim]
-        results.append({"start": i, "x": x, "secs": secs, "status": st["return_status"],
-                        "iter": int(st["iter_count"])})
+        w = np.array(sol["x"]).ravel()
+        node_peak = (2 * math.asin(math.sqrt(max(0.0, min(1.0, w[-1])))) if objective == "peak"
+                     else float(rot_angle(np.array(cp.outputs(w)[4]).T).max()))
+        results.append({"start": i, "x": w[:cp.dim], "secs": secs, "status": st["return_status"],
+                        "iter": int(st["iter_count"]), "node_peak_deg": math.degrees(node_peak),
+                        "hess_share": st["t_wall_nlp_hess_l"] / secs if "t_wall_nlp_hess_l" in st else 0.0})
     return results, setup
-
-
-def best_of(rows):
-    """fbswarm's choice rule: feasible first, then the least objective; else least violation."""
-    key = lambda r: (not r["feas"], r["obj_deg"] if r["feas"] else r["ee_m"] + r["ee_rad"] + r["rate_exc"])
-    return min(rows, key=key)
 
 
 def scenario(name, objective, args, arm, report):
     th0, thf, K = SCENARIOS[name]
     K = args.K or K
+    fb_side = True
     try:
         prob = make_problem(th0, thf, K, objective)
     except TypeError:
-        print(f"[{name}/{objective}] fbswarm peak objective not available")
-        if objective == "peak":
-            prob = make_problem(th0, thf, K)  # the IPOPT side still runs; fbswarm's does not
-            fb_peak = False
-        else:
+        if objective != "peak":
             raise
-    else:
-        fb_peak = True
-    cp = CasadiProblem(arm, th0, prob.target, K, args.steps, args.grid)
+        print(f"[{name}/{objective}] fbswarm peak objective not available")
+        prob, fb_side = make_problem(th0, thf, K), False  # IPOPT still runs; fbswarm does not
+    t0 = time.perf_counter()
+    cp = CasadiProblem(arm, th0, prob.target, K, args.steps, args.grid, margin=args.margin)
+    built = time.perf_counter() - t0
     starts = prob.core.multistart_starts(args.starts, args.seed)
     res, setup = run_ipopt(cp, prob, objective, starts, args)
     rows = []
     for r in res:
         rw = row(name, objective, f"ipopt#{r['start']}", r["x"], prob, args.peak_steps, r["secs"],
-                 {"status": r["status"], "iter": r["iter"]})
+                 {k: r[k] for k in ("status", "iter", "node_peak_deg", "hess_share")})
         rows.append(rw)
-        print(f"  [{name}/{objective}] start {r['start']}: {r['status']}, {r['iter']} it, "
-              f"{r['secs']:.2f} s, obj {rw['obj_deg']:.3e} deg, feas {rw['feas']} "
-              f"(ee {rw['ee_m']:.1e} m, rate exc {rw['rate_exc']:.1e})", flush=True)
+        print(f"  [{name}/{objective} K={K}] start {r['start']}: {r['status']}, {r['iter']} it, "
+              f"{r['secs']:.2f} s ({100 * r['hess_share']:.0f}% in the Hessian), objective {rw['obj_deg']:.4g} deg (final {rw['final_deg']:.3g}, "
+              f"peak {rw['peak_deg']:.4g}), exact rate excess {rw['rate_exc']:.1e}, ee {rw['ee_m']:.1e} m",
+              flush=True)
     total = sum(r["secs"] for r in res)
-    best = dict(best_of(rows), solver=f"ipopt best/{len(res)}", time_s=total, setup_s=setup)
+    # IPOPT's own pick: a solve it reports as solved, then the least objective.
+    best = dict(min(rows, key=lambda r: (r["status"] not in SOLVED, r["obj_deg"])),
+                solver=f"ipopt best/{len(res)}", time_s=total, setup_s=built + setup, K=K)
+    print(f"  [{name}/{objective} K={K}] IPOPT: {total:.1f} s over {len(res)} starts "
+          f"(+ {built + setup:.1f} s to build the NLP and its derivatives)", flush=True)
     out = [best] + (rows if args.per_start else [])
-    if objective == "final" or fb_peak:
+    if fb_side:
         methods = [("fbswarm local", {"method": "local"})] + ([] if args.quick else [("fbswarm hybrid", {})])
         for label, kw in methods:
             t0 = time.perf_counter()
             pr = fb.plan(prob, seed=args.seed, starts=args.starts, **kw)
-            wall = time.perf_counter() - t0
             rw = row(name, objective, label, pr.x, prob, args.peak_steps, float(pr.result.elapsed),
-                     {"wall_s": wall, "fb_feasible": pr.feasible})
-            if objective == "peak" and hasattr(pr, "peak_rotation"):
-                rw["fb_peak_deg"] = math.degrees(pr.peak_rotation)
+                     {"wall_s": time.perf_counter() - t0, "K": K})
+            if hasattr(pr, "peak_rotation"):
+                rw["fb_recorded_peak_deg"] = math.degrees(pr.peak_rotation)
             rw["ratio"] = total / rw["time_s"]
             out.append(rw)
     report.extend(out)
@@ -424,20 +450,24 @@ def check(arm, args):
     return worst < 1e-6
 
 
+COLUMNS = [  # key, header, width, format
+    ("scenario", "scenario", 8, "{}"), ("K", "K", 2, "{}"), ("objective", "obj", 5, "{}"),
+    ("solver", "solver", 14, "{}"), ("obj_deg", "obj deg", 9, "{:.3e}"),
+    ("final_deg", "final deg", 9, "{:.2e}"), ("peak_deg", "peak deg", 8, "{:.3f}"),
+    ("feas", "feas", 5, "{}"), ("ee_m", "ee err m", 8, "{:.1e}"), ("rate_exc", "rate exc", 8, "{:.1e}"),
+    ("time_s", "time s", 7, "{:.2f}"), ("ratio", "ratio", 6, "{:.1f}"), ("status", "ipopt status", 12, "{}")]
+
+
+STATUS = {"Solve_Succeeded": "solved", "Solved_To_Acceptable_Level": "acceptable",
+          "Infeasible_Problem_Detected": "infeasible", "Maximum_Iterations_Exceeded": "max_iter"}
+
+
 def table(report):
-    cols = [("scenario", "{:8s}"), ("objective", "{:6s}"), ("solver", "{:15s}"), ("obj_deg", "{:10.3e}"),
-            ("final_deg", "{:10.3e}"), ("peak_deg", "{:8.3f}"), ("feas", "{!s:5}"), ("ee_m", "{:8.1e}"),
-            ("rate_exc", "{:8.1e}"), ("time_s", "{:8.2f}"), ("ratio", "{:6.2f}")]
-    head = " ".join(f"{c:>{len(fmt.format(0) if 'e' in fmt or 'f' in fmt else fmt.format('x'))}s}"
-                    for c, fmt in cols)
-    print(head)
+    print(" ".join(f"{h:>{w}s}" for _, h, w, _ in COLUMNS))
     for r in report:
-        cells = []
-        for c, fmt in cols:
-            v = r.get(c)
-            w = len(fmt.format(0) if ("e}" in fmt or "f}" in fmt) else fmt.format("x"))
-            cells.append(" " * w if v is None else fmt.format(v))
-        print(" ".join(cells))
+        cells = ["" if r.get(k) is None else fmt.format(r[k]) for k, _, _, fmt in COLUMNS]
+        cells[-1] = STATUS.get(cells[-1], cells[-1])
+        print(" ".join(f"{c:>{w}s}" for c, (_, _, w, _) in zip(cells, COLUMNS)))
 
 
 def main(argv=None):
@@ -449,6 +479,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--steps", type=int, default=32, help="Magnus6 steps of the CasADi rollout")
     ap.add_argument("--grid", type=int, default=150, help="rate-limit samples")
+    ap.add_argument("--margin", type=float, default=0.0,
+                    help="shrink the sampled rate limits by this relative margin")
     ap.add_argument("--peak-steps", type=int, default=2000, help="fbswarm rollout steps for the peak")
     ap.add_argument("--hessian", choices=("exact", "lbfgs"), default="exact",
                     help="IPOPT's Hessian: exact (CasADi AD) or limited-memory BFGS")
@@ -476,8 +508,10 @@ def main(argv=None):
             scenario(nm, obj, args, arm, report)
     print()
     table(report)
-    print(f"\ntotal {time.perf_counter() - t0:.1f} s; IPOPT rows: time = sum over starts; "
-          f"ratio = IPOPT total / this fbswarm time")
+    print(f"\nIPOPT 'best/N' rows: time = the sum of the N solves (building the NLP apart), status of the "
+          f"best start; ratio = IPOPT time / that fbswarm plan's time. feas, rate exc (relative, exact "
+          f"peaks), final and peak (fine rollout) are all fbswarm's evaluation of each plan.\n"
+          f"total run time {time.perf_counter() - t0:.1f} s")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"args": vars(args), "rows": report}, fh, indent=1)

@@ -145,10 +145,11 @@ def _cmd_front(args: argparse.Namespace) -> int:
                             "(--workers 0 plans the points here, one after another)") from None
     res = front(args.config, tf=args.tf, points=args.points, objective=args.objective,
                 workers=args.workers, scheduler=args.scheduler, out=args.out, progress=not args.quiet)
-    print(f"{'t_f (s)':>8} {'feasible':>8} {'peak (deg)':>11} {'final (deg)':>11} {'t_f,min (s)':>11}")
+    print(f"{'t_f (s)':>8} {'feasible':>8} {'case':>8} {'peak (deg)':>11} {'final (deg)':>11} {'t_f,min (s)':>11}")
     for r in res.rows:
         fmt = (lambda v, f: "-" if v is None else format(v, f))
-        print(f"{r['tf_s']:8.4g} {'yes' if r['feasible'] else 'NO':>8} {fmt(r['peak_rotation_deg'], '11.4g')} "
+        print(f"{r['tf_s']:8.4g} {'yes' if r['feasible'] else 'NO':>8} {r['objective_case'] or '-':>8} "
+              f"{fmt(r['peak_rotation_deg'], '11.4g')} "
               f"{fmt(r['final_rotation_deg'], '11.3g')} {fmt(r['tf_min_s'], '11.4g')}")
     print("wrote " + ", ".join(str(p) for p in res.files))
     return 0
