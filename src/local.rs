@@ -542,9 +542,10 @@ impl Problem {
     /// For the path objectives (`peak`, `integral`), the race is run on the `final`
     /// objective first: its solves converge fast and end on paths that do the task and
     /// leave no rotation, which are feasible starts for the path objective; the
-    /// `finalists` best of them and the straight path are then solved for the path
-    /// objective, and every result is judged by it (the straight path's result takes the
-    /// place of the worst one, if it is better).
+    /// `finalists` best of them, the straight path and (with more than [`CONTINUE_FROM`]
+    /// shape terms) the path objective's plan of [`CONTINUE_FROM`] terms from the straight
+    /// path, lifted, are then solved for the path objective, and every result is judged by it
+    /// (the last two take the places of the worst results when they are better).
     pub fn refine_race(
         &self,
         starts: &[Vec<f64>],
