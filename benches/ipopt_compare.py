@@ -53,7 +53,10 @@ Derivatives and timing
     all starts, then the 3 best to convergence; rayon may use both cores).
 
 Usage: python benches/ipopt_compare.py [--objective final|peak|both] [--scenarios default,k4,other]
-       [--K K] [--starts 6] [--quick] [--check] [--json FILE]
+       [--K K] [--starts 6] [--seed 1] [--margin 0] [--per-start] [--quick] [--check] [--json FILE]
+Scenarios: ``default`` (DESIGN §3, K = 2), ``k4`` (the same task, K = 4) and ``other``
+(θ0 = (0.3, 0.2, −0.4, 0.8, 0.2, 0.3, −0.2), target reached by θf = (−0.6, 1.1, 0.5, 1.5, −0.3,
+0.6, 0.9) with the base fixed, K = 2), all at t_f = 30 s with fbswarm's default box.
 """
 from __future__ import annotations
 
@@ -245,7 +248,8 @@ class CasadiProblem:
         c1 = br(b1, b2)
         c2 = -br(b1, 2 * b3 + c1) / 60
         v = b1 + b3 / 12 + br(-20 * b1 - b3 + c1, b2 + c2) / 240
-        self.step = ca.Function("step", [Q] + [z for j in range(3) for z in (tq[j], dq[j])], [qmul(Q, qexp(v))])
+        ins = [Q] + [z for j in range(3) for z in (tq[j], dq[j])]
+        self.step = ca.Function("step", ins, [qmul(Q, qexp(v))])
         thq = ca.SX.sym("th", n)
         _, _, pe, qe = arm.frames(thq)
         self.pose = ca.Function("pose", [thq], [pe, qe, arm.mass_moment(thq)])
@@ -259,7 +263,8 @@ class CasadiProblem:
         at = lambda taus: [ca.horzcat(*c) for c in zip(*(self.traj(t, x) for t in taus))]
         th_n, dth_n, _ = at(nodes)
         _, d1, d2 = at(np.arange(1, grid + 1) / (grid + 1))
-        self.samples = ca.Function("samples", [x], [th_n, dth_n, ca.vertcat(ca.vec(d1) / tf, ca.vec(d2) / tf ** 2)])
+        rates = ca.vertcat(ca.vec(d1) / tf, ca.vec(d2) / tf ** 2)
+        self.samples = ca.Function("samples", [x], [th_n, dth_n, rates])
         self.rate_lim = (1 - margin) * np.concatenate([np.tile(arm.vmax, grid), np.tile(arm.amax, grid)])
         X = ca.MX.sym("x", self.dim)
         th_n, dth_n, self.rates = self.samples(X)
@@ -384,7 +389,8 @@ def scenario(name, objective, args, arm, report):
                  {k: r[k] for k in ("status", "iter", "node_peak_deg", "hess_share")})
         rows.append(rw)
         print(f"  [{name}/{objective} K={K}] start {r['start']}: {r['status']}, {r['iter']} it, "
-              f"{r['secs']:.2f} s ({100 * r['hess_share']:.0f}% in the Hessian), objective {rw['obj_deg']:.4g} deg (final {rw['final_deg']:.3g}, "
+              f"{r['secs']:.2f} s ({100 * r['hess_share']:.0f}% in the Hessian), objective "
+              f"{rw['obj_deg']:.4g} deg (final {rw['final_deg']:.3g}, "
               f"peak {rw['peak_deg']:.4g}), exact rate excess {rw['rate_exc']:.1e}, ee {rw['ee_m']:.1e} m",
               flush=True)
     total = sum(r["secs"] for r in res)
@@ -418,7 +424,7 @@ def check(arm, args):
     tp, tq = (np.array(v).ravel() for v in cp.pose(ca.DM(THETAF))[:2])
     print(f"target: |p - fbswarm| {np.abs(tp - prob.target[0]).max():.1e} m, "
           f"|q - fbswarm| {min(np.abs(tq - prob.target[1]).max(), np.abs(tq + prob.target[1]).max()):.1e}")
-    worst = 0.0
+    worst = worst_traj = 0.0
     for label, x in xs.items():
         t = np.linspace(0, TF, 301)
         mine = [np.array(v).T for v in cp.traj.map(len(t))(ca.DM(t / TF).T, x)]
@@ -427,27 +433,36 @@ def check(arm, args):
         dtraj = max(np.abs(m - np.asarray(r)).max() for m, r in zip(mine, ref))
         roll = fb.rollout(prob.robot, prob.trajectory(x), steps=4000)
         Qf, bp, ep, eq = (np.array(v).ravel() for v in cp.outputs(x)[:4])
-        rv = lambda q: (2 * np.arctan2(np.linalg.norm(q[1:]), q[0]) / max(np.linalg.norm(q[1:]), 1e-300)) * q[1:]
+        def rv(q):  # rotation vector
+            s_ = np.linalg.norm(q[1:])
+            return 2 * np.arctan2(s_, q[0]) / max(s_, 1e-300) * q[1:]
         qd = lambda a, b: min(np.abs(a - b).max(), np.abs(a + b).max())
         d = {"traj": dtraj, "rotvec": np.abs(rv(Qf) - rv(roll.base_quat[-1])).max(),
              "base_pos": np.abs(bp - roll.base_pos[-1]).max(), "ee_pos": np.abs(ep - roll.ee_pos[-1]).max(),
              "ee_quat": qd(eq, roll.ee_quat[-1]),
              "angle": abs(rot_angle(Qf)[0] - prob.terms(x)["attitude_change_rad"])}
         worst = max(worst, *(d[k] for k in d if k != "traj"))
+        worst_traj = max(worst_traj, dtraj)
         print(f"{label:8s}: final rotation {math.degrees(rot_angle(Qf)[0]):.6f} deg (fbswarm "
-              f"{math.degrees(prob.terms(x)['attitude_change_rad']):.6f}), peak "
+              f"{math.degrees(prob.terms(x)['attitude_change_rad']):.6f}), node peak "
               f"{math.degrees(rot_angle(np.array(cp.outputs(x)[4]).T).max()):.4f} deg; max |diff|: "
               + ", ".join(f"{k} {v:.1e}" for k, v in d.items()))
+    print("  (traj: θ, θ̇, θ̈ against trajectory(x).evaluate; rotvec, base_pos, ee_pos, ee_quat: final "
+          "values against a 4000-step fbswarm rollout; angle: against prob.terms, 32 Magnus6 steps)")
     # Convergence of the Magnus steps on the straight path (reference: fbswarm, 4000 steps).
+    print(f"our Magnus6 ({args.steps} steps in the check above) on the straight path, step study:")
     x = xs["straight"]
     ref = prob.trajectory(x)
     q_ref = fb.rollout(prob.robot, ref, steps=4000).base_quat[-1]
     for n_steps in (8, 16, 32, 64):
         c2 = CasadiProblem(arm, THETA0, prob.target, 2, n_steps, 4)
         q = np.array(c2.outputs(x)[0]).ravel()
-        print(f"  Magnus6, {n_steps:4d} steps: |Q_f - ref| {min(np.abs(q - q_ref).max(), np.abs(q + q_ref).max()):.2e}")
-    print(f"check: worst physics difference {worst:.1e} ({'OK' if worst < 1e-6 else 'FAILED'} at 1e-6)")
-    return worst < 1e-6
+        err = min(np.abs(q - q_ref).max(), np.abs(q + q_ref).max())
+        print(f"  {n_steps:4d} steps: max |Q_f - Q_f,ref| {err:.2e}")
+    ok = worst < 1e-6 and worst_traj < 1e-12
+    print(f"check: worst physics difference {worst:.1e} (at most 1e-6), trajectory {worst_traj:.1e} "
+          f"(at most 1e-12): {'OK' if ok else 'FAILED'}")
+    return ok
 
 
 COLUMNS = [  # key, header, width, format
