@@ -4,16 +4,23 @@ The physics and the optimizers run in the Rust extension ``fbswarm._core``; this
 re-exports them and adds configuration, experiments and plotting.
 """
 
+# The interpreter has loaded these before any package, and ``_signal`` is the built-in module
+# under ``signal`` (no file to read, no enum to import): the start-up handler below is in place
+# after as little work as possible.
+import _signal
 import os as _os
-import signal as _signal
 import sys as _sys
 
 
 def _interrupted_while_starting(signum: int, frame: object) -> None:
     """Ctrl-C while the command line is still importing: exit as an interrupted command does
-    (code 130, one line), not with a traceback. ``cli.main`` restores Python's handler."""
+    (code 130, one line), not with a traceback. ``cli.main`` restores Python's handler before
+    any work, so nothing is lost: the process ends at once, as no exception raised inside an
+    import can be swallowed by the importing code or turned into an ImportError there (numpy's
+    C extensions do that)."""
     _sys.stderr.write("interrupted\n")
-    raise SystemExit(130)
+    _sys.stderr.flush()
+    _os._exit(130)
 
 
 # Only when this import starts the command line (``python -m fbswarm``: argv[0] is "-m" while
