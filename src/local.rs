@@ -25,7 +25,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
 use crate::disturbance::{
-    self, Objective as BaseObjective, PathMeasures, FINAL_EQUALITY_BELOW, ROTATION_TOLERANCE,
+    self, Objective as BaseObjective, FINAL_EQUALITY_BELOW, ROTATION_TOLERANCE,
 };
 use crate::error::Result;
 use crate::nlp::{self, Eval, Nlp};
@@ -119,9 +119,11 @@ pub struct LocalResult {
     pub x: Vec<f64>,
     /// ‖δq_b‖ at x.
     pub attitude_error: f64,
-    /// The objective's measure at x ([`Problem::measure`]) and the node measures.
+    /// The objective's measure at x ([`Problem::measure`]).
     pub value: f64,
-    pub path: PathMeasures,
+    /// The largest node rotation (rad) and ∫₀¹ φ² dτ (rad²) at x.
+    pub peak_rotation: f64,
+    pub rotation_integral: f64,
     pub feasibility: Feasibility,
     pub status: nlp::Status,
     pub iterations: usize,
@@ -513,11 +515,8 @@ impl Problem {
             feasibility: self.feasibility(&x)?,
             attitude_error: terms.attitude_error,
             value: self.measure(&terms),
-            path: PathMeasures {
-                peak: terms.peak_rotation,
-                peak_node: 0,
-                integral: terms.rotation_integral,
-            },
+            peak_rotation: terms.peak_rotation,
+            rotation_integral: terms.rotation_integral,
             x,
             start,
             status,

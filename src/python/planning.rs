@@ -532,8 +532,8 @@ impl PyProblem {
                 d.set_item("x", r.x.into_pyarray(py))?;
                 d.set_item("attitude_error", r.attitude_error)?;
                 d.set_item("value", r.value)?;
-                d.set_item("peak_rotation", r.path.peak)?;
-                d.set_item("rotation_integral", r.path.integral)?;
+                d.set_item("peak_rotation", r.peak_rotation)?;
+                d.set_item("rotation_integral", r.rotation_integral)?;
                 d.set_item("feasibility", feasibility_dict(py, &r.feasibility)?)?;
                 d.set_item("status", r.status.name())?;
                 d.set_item("iterations", r.iterations)?;
