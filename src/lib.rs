@@ -9,6 +9,7 @@ pub mod config;
 pub mod disturbance;
 pub mod error;
 pub mod functions;
+pub mod ik;
 pub mod kinematics;
 pub mod local;
 pub mod momentum;

@@ -229,9 +229,10 @@ impl Problem {
         usize::from(self.disturbance.objective == BaseObjective::Peak)
     }
 
-    /// The box of the local problem: the search box, and z ∈ [0, max rotation or π].
+    /// The box of the local problem: the local box (see [`Problem::local_lower`]), and
+    /// z ∈ [0, max rotation or π].
     pub fn nlp_bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        let (mut lo, mut hi) = (self.lower.clone(), self.upper.clone());
+        let (mut lo, mut hi) = (self.local_lower.clone(), self.local_upper.clone());
         if self.extra_variables() == 1 {
             lo.push(0.0);
             hi.push(
@@ -427,13 +428,13 @@ impl Problem {
         })
     }
 
-    /// One constrained local solve from `x0` (clipped into the box); without `rates`, the
-    /// rate limits are left out (a path that reaches the task at any speed: its `tf_min`
+    /// One constrained local solve from `x0` (clipped into the local box); without `rates`,
+    /// the rate limits are left out (a path that reaches the task at any speed: its `tf_min`
     /// says how long it needs).
     pub fn refine(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
         let start: Vec<f64> = x0
             .iter()
-            .zip(self.lower.iter().zip(&self.upper))
+            .zip(self.local_lower.iter().zip(&self.local_upper))
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect();
         let nlp = ProblemNlp(self, rates, options.cancel.as_deref());

@@ -235,6 +235,10 @@ pub struct Problem {
     pub integrator: Integrator,
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
+    /// The local stage's box: the search box when bounds were given (a hard bound), else the
+    /// search box with its shape coefficients' half-widths [`LOCAL_BOX_SCALE`] times wider.
+    pub local_lower: Vec<f64>,
+    pub local_upper: Vec<f64>,
     /// What is minimised about the base, and the rotation limits held.
     pub disturbance: Disturbance,
 }
@@ -272,18 +276,27 @@ fn check_shape_terms(k: usize) -> Result<()> {
 
 /// Largest |b_1'(τ)| = max |192 τ²(1−τ)²(1−2τ)| ≈ 3.4346, attained at τ = ½ ± √5/10
 /// (with x = 1 − 2τ, b_1' = 12 (1 − x²)² x, extremal at x² = 1/5).
+#[cfg(test)]
 fn max_bump_rate() -> f64 {
     let tau = 0.5 - 5f64.sqrt() / 10.0;
     192.0 * tau * tau * (1.0 - tau) * (1.0 - tau) * (1.0 - 2.0 * tau)
 }
 
+/// The local stage's box for the shape coefficients of a default search box is this many
+/// times the swarm's: the swarm's box is where good paths are dense, the local solver's
+/// constraints are the rate limits and the task (joint limits hold by construction).
+pub const LOCAL_BOX_SCALE: f64 = 4.0;
+
 impl Problem {
     /// Builds and validates a problem. `bounds` None gives the default search box:
     /// for β (paper, cartesian), ±6Δ_i/t_f⁵ with Δ_i the sweep of u_i whose peak joint rate
     /// is twice the velocity limit (|θ̇| <= α_i1 · 1.875 Δ_i / t_f) or twice the acceleration
-    /// limit (|θ̈| ≈ α_i1 · 5.774 Δ_i / t_f²), capped at π; for c (joint), the bump amplitude
-    /// whose own peak rate is twice the velocity limit, capped at π/2. The swarm so covers
-    /// every feasible motion and some infeasible ones the penalties push back.
+    /// limit (|θ̈| ≈ α_i1 · 5.774 Δ_i / t_f²), capped at π; for the coefficient c_ik of shape
+    /// term k (joint), the one whose own term's peak rate is twice the velocity limit,
+    /// |c| max|b_k'| α_i1 / t_f = 2 θ̇max_i, capped where the term's own sweep of u_i reaches
+    /// π/2 (|c| max|b_k| = π/2). The swarm so covers every feasible motion and some
+    /// infeasible ones the penalties push back; the local stage searches the wider box of
+    /// [`LOCAL_BOX_SCALE`].
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         robot: Arc<Robot>,
@@ -366,9 +379,11 @@ impl Problem {
             Task::Cartesian { k, .. } => n + n * k,
             Task::Paper => n,
         };
-        // Half-width of the box for one shape coefficient of joint i.
-        let bump = |i: usize| {
-            (2.0 * vmax[i] * tf / (alpha1[i] * max_bump_rate())).min(std::f64::consts::FRAC_PI_2)
+        // Half-width of the box for shape coefficient j (joint j / K, term j % K).
+        let extrema = crate::trajectory::shape_extrema();
+        let bump = |j: usize, k: usize| {
+            let (i, [amplitude, rate]) = (j / k, extrema[j % k]);
+            (2.0 * vmax[i] * tf / (alpha1[i] * rate)).min(std::f64::consts::FRAC_PI_2 / amplitude)
         };
         // Half-width of the box for β_i.
         let sweep = |i: usize| {
@@ -376,6 +391,7 @@ impl Problem {
             let by_a = 2.0 * amax[i] * tf * tf / (alpha1[i] * 5.774);
             6.0 * by_v.min(by_a).min(std::f64::consts::PI) / tf.powi(5)
         };
+        let given = bounds.is_some();
         let (lower, upper) = match bounds {
             Some((lo, hi)) => {
                 if lo.len() != dim || hi.len() != dim {
@@ -400,19 +416,19 @@ impl Problem {
             }
             None => {
                 let half: Vec<f64> = match &task {
-                    Task::Joint { k, .. } => (0..n * k).map(|j| bump(j / k)).collect(),
+                    Task::Joint { k, .. } => (0..n * k).map(|j| bump(j, *k)).collect(),
                     Task::Cartesian {
                         k,
                         family: CartesianFamily::Paper,
                         ..
                     } => (0..n)
                         .map(sweep)
-                        .chain((0..n * k).map(|j| bump(j / k)))
+                        .chain((0..n * k).map(|j| bump(j, *k)))
                         .collect(),
                     // θf: half-widths around the middle of the limits, see below.
                     Task::Cartesian { k, .. } => (0..n)
                         .map(|i| alpha1[i] * (1.0 - FINAL_ANGLE_MARGIN))
-                        .chain((0..n * k).map(|j| bump(j / k)))
+                        .chain((0..n * k).map(|j| bump(j, *k)))
                         .collect(),
                     Task::Paper => (0..n).map(sweep).collect(),
                 };
@@ -445,6 +461,27 @@ impl Problem {
                 )
             }
         };
+        // The local box: the shape coefficients' (the last n·K) half-widths scaled.
+        let (local_lower, local_upper) = if given {
+            (lower.clone(), upper.clone())
+        } else {
+            let shaped = dim
+                - match &task {
+                    Task::Joint { k, .. } | Task::Cartesian { k, .. } => n * k,
+                    Task::Paper => 0,
+                };
+            let widen = |v: &[f64], j: usize| {
+                if j < shaped {
+                    v[j]
+                } else {
+                    v[j] * LOCAL_BOX_SCALE
+                }
+            };
+            (
+                (0..dim).map(|j| widen(&lower, j)).collect(),
+                (0..dim).map(|j| widen(&upper, j)).collect(),
+            )
+        };
         Ok(Problem {
             robot,
             kind,
@@ -456,6 +493,8 @@ impl Problem {
             integrator: Integrator::Magnus6,
             lower,
             upper,
+            local_lower,
+            local_upper,
             disturbance,
         })
     }
@@ -505,8 +544,8 @@ impl Problem {
     }
 
     /// The same problem with `k` shape terms per joint (at most its own): each joint's box
-    /// keeps its first k coefficients' bounds (the default box gives every term of a joint
-    /// the same width).
+    /// keeps its first k coefficients' bounds (the default box's widths depend on the term,
+    /// not on K).
     pub fn with_shape_terms(&self, k: usize) -> Problem {
         let n = self.robot.dof();
         let big = self.shape_terms();
@@ -522,6 +561,8 @@ impl Problem {
         let mut p = self.clone();
         p.lower = keep(&self.lower);
         p.upper = keep(&self.upper);
+        p.local_lower = keep(&self.local_lower);
+        p.local_upper = keep(&self.local_upper);
         match &mut p.task {
             Task::Joint { k: kk, .. } | Task::Cartesian { k: kk, .. } => *kk = k,
             Task::Paper => {}
@@ -679,6 +720,20 @@ mod tests {
             "{}",
             max_bump_rate()
         );
+    }
+
+    #[test]
+    fn shape_extrema_of_the_first_terms_match_their_closed_forms() {
+        let e = crate::trajectory::shape_extrema();
+        // b_1: peak 1 at τ = ½, rate max_bump_rate(); b_2 = (1 − x²)³ x with x = 2τ − 1:
+        // peak at x² = 1/7, (6/7)³/√7.
+        assert!((e[0][0] - 1.0).abs() < 1e-12, "{:?}", e[0]);
+        assert!((e[0][1] - max_bump_rate()).abs() < 1e-9, "{:?}", e[0]);
+        let b2 = (6.0f64 / 7.0).powi(3) / 7f64.sqrt();
+        assert!((e[1][0] - b2).abs() < 1e-10, "{} vs {b2}", e[1][0]);
+        for k in 1..MAX_SHAPE_TERMS {
+            assert!(e[k][0] < e[k - 1][0] && e[k][1] > 0.0, "term {}", k + 1);
+        }
     }
 
     #[test]

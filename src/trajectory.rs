@@ -60,6 +60,50 @@ fn shapes(tau: f64, out: &mut [(f64, f64, f64)]) {
     }
 }
 
+/// max |b_k(τ)| and max |b_k'(τ)| over τ ∈ [0, 1] of every shape function k = 1..64 (index
+/// k − 1): dense samples refined by the parabola through the largest and its neighbours.
+/// b_1 peaks at 1 (τ = ½) with the rate 3.4346; the higher terms are smaller and slower, so
+/// a box sized from b_1 is too narrow for them.
+pub fn shape_extrema() -> &'static [[f64; 2]; MAX_SHAPE_TERMS] {
+    static EXTREMA: std::sync::OnceLock<[[f64; 2]; MAX_SHAPE_TERMS]> = std::sync::OnceLock::new();
+    EXTREMA.get_or_init(|| {
+        const SAMPLES: usize = 20_000;
+        let mut values = vec![[(0.0, 0.0, 0.0); MAX_SHAPE_TERMS]; SAMPLES + 1];
+        for (i, v) in values.iter_mut().enumerate() {
+            shapes(i as f64 / SAMPLES as f64, v);
+        }
+        let mut out = [[0.0; 2]; MAX_SHAPE_TERMS];
+        for (k, o) in out.iter_mut().enumerate() {
+            for (d, slot) in o.iter_mut().enumerate() {
+                let f = |i: usize| {
+                    let t = values[i][k];
+                    if d == 0 {
+                        t.0.abs()
+                    } else {
+                        t.1.abs()
+                    }
+                };
+                let m = (0..=SAMPLES)
+                    .max_by(|&a, &b| f(a).total_cmp(&f(b)))
+                    .unwrap_or(0);
+                *slot = if m == 0 || m == SAMPLES {
+                    f(m)
+                } else {
+                    // Vertex of the parabola through (−1, a), (0, b), (1, c).
+                    let (a, b, c) = (f(m - 1), f(m), f(m + 1));
+                    let den = a - 2.0 * b + c;
+                    if den < 0.0 {
+                        b - (a - c) * (a - c) / (8.0 * den)
+                    } else {
+                        b
+                    }
+                };
+            }
+        }
+        out
+    })
+}
+
 /// Which polynomial u_i(τ) the trajectory follows; both may add shape terms
 /// Σ_k c_ik b_k(τ), b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}, which vanish with their first two
 /// derivatives at both ends.
