@@ -164,12 +164,25 @@ pub enum BoundaryName {
     Reflect,
 }
 
-/// An end-effector target pose: position (m) and unit quaternion (scalar first).
+/// An end-effector target pose: position (m) and its attitude as `quat` (a unit quaternion,
+/// scalar first) or `rotation` (a unit quaternion or a 3×3 rotation matrix, rows).
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Target {
     pub position: Vec<Real>,
-    pub quat: Vec<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quat: Option<Vec<Real>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<Rotation>,
+}
+
+/// A target attitude: a unit quaternion (4 numbers, scalar first) or a rotation matrix (3
+/// rows of 3).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum Rotation {
+    Quat(Vec<Real>),
+    Matrix(Vec<Vec<Real>>),
 }
 
 /// Fitness weights (each >= 0); those not given keep the problem's defaults.
@@ -337,7 +350,32 @@ impl PlanConfig {
         }
         if let Some(t) = &sc.target {
             lengths(Loc::parse("scenario.target.position"), &t.position, 3)?;
-            lengths(Loc::parse("scenario.target.quat"), &t.quat, 4)?;
+            match (&t.quat, &t.rotation) {
+                (Some(q), None) => lengths(Loc::parse("scenario.target.quat"), q, 4)?,
+                (None, Some(Rotation::Quat(q))) => {
+                    lengths(Loc::parse("scenario.target.rotation"), q, 4)?
+                }
+                (None, Some(Rotation::Matrix(rows))) => {
+                    if rows.len() != 3 || rows.iter().any(|r| r.len() != 3) {
+                        return Err(Error::invalid(
+                            Loc::parse("scenario.target.rotation"),
+                            "needs a unit quaternion (4 numbers) or 3 rows of 3 numbers",
+                        ));
+                    }
+                }
+                (Some(_), Some(_)) => {
+                    return Err(Error::invalid(
+                        Loc::parse("scenario.target"),
+                        "give quat or rotation, not both",
+                    ))
+                }
+                (None, None) => {
+                    return Err(Error::invalid(
+                        Loc::parse("scenario.target"),
+                        "needs quat or rotation (a unit quaternion or a 3×3 rotation matrix)",
+                    ))
+                }
+            }
         }
         if let Some(w) = &sc.weights {
             for (name, v) in [

@@ -348,6 +348,17 @@ pub fn solutions(
     near: &[f64],
     options: &IkOptions,
 ) -> Result<Vec<IkSolution>> {
+    solutions_with(robot, target, near, &[], options)
+}
+
+/// [`solutions`] with more start configurations, solved after `near` and before the draws.
+pub fn solutions_with(
+    robot: &Robot,
+    target: &Frame,
+    near: &[f64],
+    extra: &[Vec<f64>],
+    options: &IkOptions,
+) -> Result<Vec<IkSolution>> {
     options.validate()?;
     check_target(target)?;
     let n = robot.dof();
@@ -363,6 +374,15 @@ pub fn solutions(
     let (lo, hi) = joint_box(robot);
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(options.seed);
     let mut starts = vec![near.to_vec()];
+    for (j, e) in extra.iter().enumerate() {
+        if e.len() != n || e.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                format!("starts[{j}]"),
+                format!("needs {n} finite values"),
+            ));
+        }
+        starts.push(e.clone());
+    }
     for _ in 0..options.seeds {
         starts.push(
             (0..n)

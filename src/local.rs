@@ -739,11 +739,42 @@ impl Problem {
         taken
     }
 
+    /// Straight paths (no shaping) to up to `count` of a cartesian target's other final
+    /// configurations ([`Task::Cartesian`]'s `finals`, nearest to θ0 first), each more than
+    /// [`crate::ik::DISTINCT`] from those taken and from the straight path's.
+    pub fn final_starts(&self, count: usize) -> Vec<Vec<f64>> {
+        let n = self.robot.dof();
+        let Task::Cartesian { finals, .. } = &self.task else {
+            return Vec::new();
+        };
+        let mut taken = vec![self.straight()];
+        for f in finals {
+            if taken.len() > count {
+                break;
+            }
+            if taken
+                .iter()
+                .all(|t| (0..n).any(|i| (t[i] - f[i]).abs() > crate::ik::DISTINCT))
+            {
+                let mut x = vec![0.0; self.dim()];
+                for i in 0..n {
+                    x[i] = f[i].clamp(self.lower[i], self.upper[i]);
+                }
+                taken.push(x);
+            }
+        }
+        taken.remove(0);
+        taken
+    }
+
     /// `count` starts for a multi-start local solve without the swarm: the straight
-    /// decision vector, then points drawn uniformly in the box from `seed`.
+    /// decision vector, the straight paths to up to [`crate::problem::FINAL_STARTS`] other
+    /// final configurations of a cartesian target, then points drawn uniformly in the box
+    /// from `seed`.
     pub fn multistart_starts(&self, count: usize, seed: u64) -> Vec<Vec<f64>> {
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut starts = vec![self.straight()];
+        starts.extend(self.final_starts(crate::problem::FINAL_STARTS.min(count.saturating_sub(2))));
         while starts.len() < count {
             starts.push(
                 (0..self.dim())

@@ -17,6 +17,7 @@ use nalgebra::Quaternion;
 
 use crate::disturbance::{Disturbance, Objective as BaseObjective};
 use crate::error::{Error, Result};
+use crate::ik::{self, IkOptions};
 use crate::kinematics::{end_effector, Kinematics};
 use crate::quat;
 use crate::robot::{Frame, Robot};
@@ -187,13 +188,24 @@ pub enum Task {
     /// terms per joint; and the final angles given with it, if any (those the target was
     /// computed from with the base held fixed): the straight path to them is where a user who
     /// ignores base motion would start, and one start of the local stage.
+    ///
+    /// For the joint family, `finals` holds the distinct final configurations that reach the
+    /// target with the base held at its start (inverse kinematics and the self-motion
+    /// manifold, nearest to θ0 first), and a pose-only target takes the nearest of them as
+    /// its `thetaf`; when none reaches it, `reach` is the best attempt's residual (m, rad).
     Cartesian {
         target: Frame,
         k: usize,
         family: CartesianFamily,
         thetaf: Option<Vec<f64>>,
+        finals: Vec<Vec<f64>>,
+        reach: Option<(f64, f64)>,
     },
 }
+
+/// Final configurations of a cartesian target that become straight-path starts of the local
+/// stage (besides the straight path to its `thetaf`).
+pub const FINAL_STARTS: usize = 4;
 
 /// The terms of one evaluation, so a result can be explained.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -352,11 +364,32 @@ impl Problem {
                     // Validates the final angles (length, finite, within the limits).
                     Trajectory::joint(&robot, &theta0, thf, &[], 0, tf)?;
                 }
+                let (mut thetaf, mut finals, mut reach) = (thetaf, Vec::new(), None);
+                if family == CartesianFamily::Joint {
+                    let extra: Vec<Vec<f64>> = thetaf.iter().cloned().collect();
+                    let sols = ik::solutions_with(
+                        &robot,
+                        &target,
+                        &theta0,
+                        &extra,
+                        &IkOptions::default(),
+                    )?;
+                    if sols[0].reached() {
+                        if thetaf.is_none() {
+                            thetaf = Some(sols[0].angles.clone());
+                        }
+                        finals = sols.into_iter().map(|s| s.angles).collect();
+                    } else {
+                        reach = Some((sols[0].position_error, sols[0].attitude_error));
+                    }
+                }
                 Task::Cartesian {
                     target,
                     k,
                     family,
                     thetaf,
+                    finals,
+                    reach,
                 }
             }
         };
@@ -733,6 +766,78 @@ mod tests {
         assert!((e[1][0] - b2).abs() < 1e-10, "{} vs {b2}", e[1][0]);
         for k in 1..MAX_SHAPE_TERMS {
             assert!(e[k][0] < e[k - 1][0] && e[k][1] > 0.0, "term {}", k + 1);
+        }
+    }
+
+    /// The smallest c > 0 whose single-term path (joint 0, term k, θ0 = θf at the middle of
+    /// the limits) reaches joint 0's velocity limit, by bisection on the exact peak.
+    fn rate_limited_coefficient(p: &Problem, k: usize) -> f64 {
+        let kk = p.shape_terms();
+        let peak = |c: f64| {
+            let mut x = vec![0.0; p.dim()];
+            x[k - 1] = c;
+            let (v, _) = p.trajectory(&x).unwrap().rate_peaks();
+            v[0].value
+        };
+        let vmax = p.robot.max_velocity()[0];
+        let (mut lo, mut hi) = (0.0, 1e-3);
+        while peak(hi) < vmax {
+            lo = hi;
+            hi *= 1.5;
+        }
+        assert!(kk >= k);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if peak(mid) < vmax {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+
+    #[test]
+    fn per_term_boxes_contain_the_rate_feasible_coefficients() {
+        let robot = Arc::new(Robot::default_robot());
+        let mid: Vec<f64> = robot
+            .lower_limits()
+            .iter()
+            .zip(robot.upper_limits())
+            .map(|(l, h)| (l + h) / 2.0)
+            .collect();
+        let k = 4;
+        let p = Problem::new(
+            robot.clone(),
+            Kind::Joint,
+            mid.clone(),
+            Some(mid),
+            None,
+            k,
+            CartesianFamily::Joint,
+            30.0,
+            Weights::defaults(Kind::Joint, BaseObjective::Final),
+            None,
+            None,
+            Disturbance::default(),
+        )
+        .unwrap();
+        let alpha1 = (robot.upper_limits()[0] - robot.lower_limits()[0]) / 2.0;
+        let first_term_box = (2.0 * robot.max_velocity()[0] * 30.0 / (alpha1 * max_bump_rate()))
+            .min(std::f64::consts::FRAC_PI_2);
+        for term in 1..=k {
+            let c = rate_limited_coefficient(&p, term);
+            let hi = p.upper[term - 1];
+            assert!(
+                c < hi && -c > p.lower[term - 1],
+                "term {term}: {c} outside ±{hi}"
+            );
+            // The local box is wider still.
+            assert!(p.local_upper[term - 1] >= LOCAL_BOX_SCALE * hi * (1.0 - 1e-12));
+            if term == 4 {
+                // A box sized from b_1 alone would cut this term's feasible range.
+                assert!(c > first_term_box, "{c} vs {first_term_box}");
+            }
         }
     }
 

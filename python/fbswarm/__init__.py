@@ -45,6 +45,7 @@ from fbswarm._core import (  # noqa: E402
 )
 from fbswarm import functions  # noqa: E402
 from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize, minimize_runs  # noqa: E402
+from fbswarm.ik import IkSolution, inverse_kinematics  # noqa: E402
 from fbswarm.planning import PlanningProblem, PlanResult, plan  # noqa: E402
 from fbswarm.front import FrontResult, front  # noqa: E402
 from fbswarm.sweep import sweep  # noqa: E402
@@ -53,6 +54,7 @@ from fbswarm.validate import Validation, validate  # noqa: E402
 __all__ = [
     "FbswarmError",
     "FrontResult",
+    "IkSolution",
     "JointTrajectory",
     "Kinematics",
     "OptimizeResult",
@@ -67,6 +69,7 @@ __all__ = [
     "functions",
     "front",
     "generalized_jacobian",
+    "inverse_kinematics",
     "kinematics",
     "lambda_schedule",
     "minimize",

@@ -14,7 +14,9 @@ __all__ = [
     "ATTITUDE_TOLERANCE",
     "DEFAULT_SHAPE_TERMS",
     "DEFAULT_STEPS",
+    "FINAL_STARTS",
     "FbswarmError",
+    "IK_TOLERANCE",
     "JointTrajectory",
     "Kinematics",
     "MAX_RECORD_VALUES",
@@ -31,6 +33,7 @@ __all__ = [
     "Trajectory",
     "__version__",
     "_check_config",
+    "_inverse_kinematics",
     "_lambda_schedule",
     "_minimize",
     "_minimize_runs",
@@ -195,6 +198,8 @@ DEFAULT_SHAPE_TERMS: int
 PATH_SHAPE_TERMS: int
 POSITION_TOLERANCE: float
 ATTITUDE_TOLERANCE: float
+IK_TOLERANCE: float
+FINAL_STARTS: int
 
 @final
 class Problem:
@@ -249,6 +254,12 @@ class Problem:
     @property
     def thetaf(self) -> _Array | None: ...
     @property
+    def straight_thetaf(self) -> _Array | None: ...
+    @property
+    def finals(self) -> _Array: ...
+    @property
+    def reach(self) -> tuple[float, float] | None: ...
+    @property
     def shape_terms(self) -> int: ...
     @property
     def target(self) -> tuple[_Array, _Array] | None: ...
@@ -275,6 +286,7 @@ class Problem:
         self, points: ArrayLike, fitness: ArrayLike, count: int, min_distance: float = 0.05
     ) -> list[list[float]]: ...
     def multistart_starts(self, count: int, seed: int) -> list[list[float]]: ...
+    def final_starts(self, count: int) -> list[list[float]]: ...
     def straight(self) -> _Array: ...
     def trajectory(self, x: ArrayLike) -> Trajectory: ...
 
@@ -303,6 +315,16 @@ class Objective:
     def __call__(self, x: ArrayLike) -> Any: ...
 
 def _check_config(data: dict[str, Any]) -> dict[str, dict[str, Any]]: ...
+def _inverse_kinematics(
+    robot: Robot,
+    position: Sequence[float],
+    rotation: Sequence[float],
+    near: Sequence[float] | None = None,
+    seeds: int | None = None,
+    seed: int = 0,
+    self_motion: bool = True,
+    max_solutions: int | None = None,
+) -> list[tuple[_Array, float, float]]: ...
 def _minimize(
     fun: TestFunction | Objective | Callable[..., Any],
     bounds: Any,

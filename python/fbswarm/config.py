@@ -7,7 +7,7 @@ A config has four tables, all optional::
                             #   max_velocity, max_acceleration, limits (Robot.from_urdf)
     [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
                             #   objective, final_rotation, max_rotation (degrees),
-    [scenario.target]       #   position, quat (cartesian; default: the pose thetaf reaches
+    [scenario.target]       #   position, quat or rotation (3×3) (cartesian; default: the pose thetaf reaches
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
     [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
                             #   options = {...}
@@ -83,7 +83,7 @@ class Config:
     steps: int | None = None
     bounds: list[list[float]] | None = None
     target_position: list[float] | None = None
-    target_quat: list[float] | None = None
+    target_quat: list[Any] | None = None  # a unit quaternion or a 3×3 rotation matrix
     weights: dict[str, float] = field(default_factory=dict)
     objective: str = OBJECTIVE
     final_rotation: float | None = None  # degrees; None: 1e-4
@@ -175,7 +175,12 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
     elif cfg.robot is not None and len(cfg.robot["joints"]) != len(THETAF):
         cfg.thetaf = None
     if "target" in sc:
-        cfg.target_position, cfg.target_quat = sc["target"]["position"], sc["target"]["quat"]
+        t = sc["target"]
+        cfg.target_position = t["position"]
+        cfg.target_quat = t["quat"] if "quat" in t else t["rotation"]
+        if "thetaf" not in sc:
+            # A pose-only target: the final angles follow from it (inverse kinematics).
+            cfg.thetaf = None
     op = checked["optimizer"]
     for key in ("method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts", "options"):
         if key in op:
@@ -221,7 +226,9 @@ def to_dict(cfg: Config) -> dict[str, Any]:
     if cfg.bounds is not None:
         scenario["bounds"] = copy.deepcopy(cfg.bounds)
     if cfg.target_position is not None:
-        scenario["target"] = {"position": cfg.target_position, "quat": cfg.target_quat}
+        rot = cfg.target_quat
+        key = "quat" if rot is not None and len(rot) == 4 and not hasattr(rot[0], "__len__") else "rotation"
+        scenario["target"] = {"position": cfg.target_position, key: rot}
     if cfg.weights:
         scenario["weights"] = dict(cfg.weights)
     scenario["objective"] = cfg.objective

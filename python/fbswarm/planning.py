@@ -12,6 +12,7 @@ import numpy as np
 
 from fbswarm import _core
 from fbswarm import config as _config
+from fbswarm import ik as _ik
 from fbswarm import output
 from fbswarm.errors import FbswarmError
 from fbswarm.output import atomic_write
@@ -108,11 +109,7 @@ class PlanningProblem:
             if arr.ndim != 2 or arr.shape[1] != 2:
                 raise FbswarmError("bounds", f"expected (lo, hi) pairs, got shape {arr.shape}")
             lohi = (arr[:, 0].tolist(), arr[:, 1].tolist())
-        if target is not None and (isinstance(target, (str, bytes)) or not hasattr(target, "__len__")
-                                   or len(target) != 2):
-            raise FbswarmError("target", "expected a pair (position, quat)")
-        tpos, tquat = (None, None) if target is None else (_floats("target.position", target[0]),
-                                                           _floats("target.quat", target[1]))
+        tpos, tquat = (None, None) if target is None else _ik.pose("target", target)
         self.core = _core.Problem(
             robot,
             problem,
@@ -191,9 +188,24 @@ class PlanningProblem:
     def trajectory(self, x: Any) -> _core.Trajectory:
         return self.core.trajectory(x)
 
+    @property
+    def finals(self) -> np.ndarray:
+        """The distinct final configurations (m × n) that reach a cartesian target with the
+        base held at its start, by inverse kinematics and the arm's self-motion, nearest to θ0
+        first; their straight paths are starts of the local stage. Empty for the other problems
+        and when none reaches the target (see ``reach``)."""
+        return np.asarray(self.core.finals)
+
+    @property
+    def reach(self) -> tuple[float, float] | None:
+        """For a cartesian target no configuration reaches with the base held at its start:
+        the best attempt's (position error m, attitude error rad); else None."""
+        return self.core.reach
+
     def straight(self) -> np.ndarray:
         """The decision vector of no shaping: c = 0, β = 0, and free final angles at the thetaf
-        given with the target (the straight path to the base-fixed solution), else θ0."""
+        given with the target (the straight path to the base-fixed solution), else, for a
+        pose-only target, the nearest configuration to θ0 that reaches it (``finals[0]``), else θ0."""
         return np.asarray(self.core.straight())
 
     def feasibility(self, x: Any) -> dict[str, Any]:
@@ -409,6 +421,8 @@ class PlanResult:
             "tf": self.problem.tf,
             "steps": self.problem.steps,
             "config": None if self.config is None else _config.to_dict(self.config),
+            "target_reach": (None if self.problem.reach is None else
+                             {"position_m": self.problem.reach[0], "attitude_rad": self.problem.reach[1]}),
             **self._problem_record(),
         }
 
@@ -490,6 +504,10 @@ class PlanResult:
             return lines
         least = self.least_violation or self.feasibility
         worst = max(_TOLERANCES, key=lambda k: float(least[k]) / _TOLERANCES[k])
+        if self.problem.reach is not None:
+            lines.append(f"  warning: the target is out of reach of the arm with the base held at its start: "
+                         f"the best inverse kinematics solution misses it by {self.problem.reach[0]:.3g} m "
+                         f"and {np.degrees(self.problem.reach[1]):.3g} deg.")
         lines += [f"  warning: NO FEASIBLE PLAN was found at t_f = {self.problem.tf:g} s; the smallest "
                   f"violation found is {worst} {float(least[worst]):.3e}."]
         v = self.violation
@@ -664,7 +682,8 @@ def plan(
         try:
             points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
             draws = starts - len(points)
-            # The straight path, then uniform draws.
+            # The straight path, straight paths to other final configurations, uniform draws.
+            finals = len(prob.core.final_starts(max(0, min(_core.FINAL_STARTS, draws - 2)))) if draws else 0
             points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
             local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
             x, least, spent, relaxed = _plan_point(prob, local, best)
@@ -677,7 +696,9 @@ def plan(
             res["x"], res["fun"] = x, float(prob(x))
             res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
             res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
-                              f"points, the straight path and {max(draws - 1, 0)} uniform draws")
+                              f"points, the straight path, " + (f"{finals} other final configurations "
+                                                                 "of the target, " if finals else "")
+                              + f"{max(draws - 1 - finals, 0)} uniform draws")
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
     return _result(prob, method, res, local, record_steps, recorded, least, relaxed)
 

@@ -84,6 +84,7 @@ impl PyProblem {
         objective="final", final_rotation=None, max_rotation=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
+        py: Python<'_>,
         robot: &PyRobot,
         problem: &str,
         theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
@@ -128,7 +129,7 @@ impl PyProblem {
         let target = if kind == Kind::Cartesian {
             Some(match (target_pos, target_quat) {
                 (Some(p), Some(q)) => Frame {
-                    r: rotation_of("target.quat", &q)?,
+                    r: target_rotation("target.rotation", &q)?,
                     p: position_of("target.position", &p)?,
                 },
                 (None, None) => {
@@ -169,20 +170,29 @@ impl PyProblem {
         } else {
             None
         };
-        let p = Problem::new(
-            robot.inner.clone(),
-            kind,
-            vec1(&theta0),
-            if kind == Kind::Paper { None } else { thetaf },
-            target,
-            shape_terms,
-            family,
-            tf,
-            w,
-            steps,
-            bounds,
-            disturbance,
-        )
+        let theta0 = vec1(&theta0);
+        let thetaf = if kind == Kind::Paper { None } else { thetaf };
+        let inner = robot.inner.clone();
+        // A cartesian target's final configurations are solved for on the pool.
+        let pool = super::pool()?;
+        let p = super::detached(py, || {
+            pool.install(|| {
+                Problem::new(
+                    inner,
+                    kind,
+                    theta0,
+                    thetaf,
+                    target,
+                    shape_terms,
+                    family,
+                    tf,
+                    w,
+                    steps,
+                    bounds,
+                    disturbance,
+                )
+            })
+        })?
         .map_err(to_py_err)?;
         Ok(PyProblem { inner: Arc::new(p) })
     }
@@ -286,6 +296,48 @@ impl PyProblem {
     fn thetaf<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
         match &self.inner.task {
             Task::Joint { thetaf, .. } => Some(thetaf.clone().into_pyarray(py)),
+            _ => None,
+        }
+    }
+
+    /// The distinct final configurations that reach a ``cartesian`` target with the base held
+    /// at its start (inverse kinematics and self-motion, nearest to θ0 first; m × n), the
+    /// first of which is the straight path's end when the target came without θf. Empty when
+    /// none reaches it or for the other problems.
+    #[getter]
+    fn finals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.inner.robot.dof();
+        let rows: Vec<Vec<f64>> = match &self.inner.task {
+            Task::Cartesian { finals, .. } => finals.clone(),
+            _ => Vec::new(),
+        };
+        let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+        Ok(
+            numpy::ndarray::Array2::from_shape_vec((rows.len(), n), flat)
+                .map_err(|e| super::invalid("finals", e.to_string()))?
+                .into_pyarray(py),
+        )
+    }
+
+    /// For a ``cartesian`` target no final configuration reaches with the base held at its
+    /// start: the best attempt's (position error m, attitude error rad); else None.
+    #[getter]
+    fn reach(&self) -> Option<(f64, f64)> {
+        match &self.inner.task {
+            Task::Cartesian { reach, .. } => *reach,
+            _ => None,
+        }
+    }
+
+    /// The final angles of the straight path: θf of the ``joint`` problem; for ``cartesian``,
+    /// those given with the target or else the nearest that reaches it; None otherwise.
+    #[getter]
+    fn straight_thetaf<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        match &self.inner.task {
+            Task::Joint { thetaf, .. } => Some(thetaf.clone().into_pyarray(py)),
+            Task::Cartesian {
+                thetaf: Some(t), ..
+            } => Some(t.clone().into_pyarray(py)),
             _ => None,
         }
     }
@@ -573,6 +625,13 @@ impl PyProblem {
             .distinct_starts(&flat, &vec1(&fitness), count, min_distance))
     }
 
+    /// Straight paths to up to ``count`` of a cartesian target's other final configurations
+    /// (see ``finals``), distinct from each other and from the straight path.
+    fn final_starts(&self, count: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<f64>>> {
+        let count = super::usize_arg("count", count, 0, 1000)?;
+        Ok(self.inner.final_starts(count))
+    }
+
     /// ``count`` starts (at most 1000) for a multi-start local solve: the straight decision
     /// vector, then points drawn uniformly in the box from ``seed``.
     fn multistart_starts(&self, count: &Bound<'_, PyAny>, seed: u64) -> PyResult<Vec<Vec<f64>>> {
@@ -661,8 +720,105 @@ fn _check_config<'py>(py: Python<'py>, data: &Bound<'py, PyAny>) -> PyResult<Bou
     Ok(pythonize::pythonize(py, &value)?)
 }
 
+/// The rotation of a target given as a unit quaternion (4 values, scalar first) or a
+/// rotation matrix (9 values, row-major), at `field`.
+fn target_rotation(field: &str, v: &[f64]) -> PyResult<nalgebra::Matrix3<f64>> {
+    match v.len() {
+        4 => rotation_of(field, v),
+        9 => {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(super::invalid(field, "needs finite values"));
+            }
+            let r = nalgebra::Matrix3::from_row_slice(v);
+            let off = (r.transpose() * r - nalgebra::Matrix3::identity()).amax();
+            if off > 1e-6 || r.determinant() <= 0.0 {
+                return Err(super::invalid(
+                    field,
+                    format!(
+                        "must be a rotation matrix (orthonormal with determinant +1); \
+                         RᵀR is {off:.1e} from the identity, det R = {:.6}",
+                        r.determinant()
+                    ),
+                ));
+            }
+            // The nearest rotation, so rounding in the given matrix does not carry on.
+            Ok(quat::rotation(&quat::from_rotation(
+                &r,
+                &Quaternion::identity(),
+            )))
+        }
+        n => Err(super::invalid(
+            field,
+            format!("needs a unit quaternion (4 values) or a 3×3 rotation matrix, got {n} values"),
+        )),
+    }
+}
+
+/// Inverse kinematics with the base held at its start (base frame = inertial frame): every
+/// distinct configuration found that puts the end-effector at (``position``, ``rotation``),
+/// nearest to ``near`` first, as (angles, position error m, attitude error rad). When none
+/// reaches the pose, the best attempt alone.
+#[pyfunction]
+#[pyo3(signature = (robot, position, rotation, near=None, seeds=None, seed=0, self_motion=true,
+    max_solutions=None))]
+#[allow(clippy::too_many_arguments)]
+fn _inverse_kinematics<'py>(
+    py: Python<'py>,
+    robot: &PyRobot,
+    position: Vec<f64>,
+    rotation: Vec<f64>,
+    near: Option<Vec<f64>>,
+    seeds: Option<&Bound<'py, PyAny>>,
+    seed: u64,
+    self_motion: bool,
+    max_solutions: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Vec<(Bound<'py, PyArray1<f64>>, f64, f64)>> {
+    let target = Frame {
+        r: target_rotation("target.rotation", &rotation)?,
+        p: position_of("target.position", &position)?,
+    };
+    let n = robot.inner.dof();
+    let near = match near {
+        Some(v) => v,
+        None => {
+            let (lo, hi) = (robot.inner.lower_limits(), robot.inner.upper_limits());
+            (0..n).map(|i| (lo[i] + hi[i]) / 2.0).collect()
+        }
+    };
+    let mut options = crate::ik::IkOptions {
+        seed,
+        self_motion,
+        ..Default::default()
+    };
+    if let Some(v) = seeds {
+        options.seeds = super::usize_arg("seeds", v, 0, 10_000)?;
+    }
+    if let Some(v) = max_solutions {
+        options.max_solutions = super::usize_arg("max_solutions", v, 1, crate::ik::MAX_SOLUTIONS)?;
+    }
+    let inner = robot.inner.clone();
+    let pool = super::pool()?;
+    let sols = super::detached(py, || {
+        pool.install(|| crate::ik::solutions(&inner, &target, &near, &options))
+    })?
+    .map_err(to_py_err)?;
+    Ok(sols
+        .into_iter()
+        .map(|s| {
+            (
+                s.angles.into_pyarray(py),
+                s.position_error,
+                s.attitude_error,
+            )
+        })
+        .collect())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_check_config, m)?)?;
+    m.add_function(wrap_pyfunction!(_inverse_kinematics, m)?)?;
+    m.add("IK_TOLERANCE", crate::ik::IK_TOLERANCE)?;
+    m.add("FINAL_STARTS", crate::problem::FINAL_STARTS)?;
     // Feasibility tolerances: rate peaks (relative), end-effector position (m), attitude (rad).
     m.add("DEFAULT_SHAPE_TERMS", DEFAULT_SHAPE_TERMS)?;
     m.add("PATH_SHAPE_TERMS", crate::problem::PATH_SHAPE_TERMS)?;
