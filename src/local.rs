@@ -740,27 +740,42 @@ impl Problem {
     }
 
     /// Straight paths (no shaping) to up to `count` of a cartesian target's other final
-    /// configurations ([`Task::Cartesian`]'s `finals`, nearest to θ0 first), each more than
-    /// [`crate::ik::DISTINCT`] from those taken and from the straight path's.
+    /// configurations ([`Task::Cartesian`]'s `finals`), each more than
+    /// [`crate::ik::DISTINCT`] from those taken and from the straight path's: those whose
+    /// straight path has the least objective measure first (its final rotation for `final`,
+    /// its peak rotation or ∫φ² for the path objectives), one rollout each.
     pub fn final_starts(&self, count: usize) -> Vec<Vec<f64>> {
         let n = self.robot.dof();
         let Task::Cartesian { finals, .. } = &self.task else {
             return Vec::new();
         };
-        let mut taken = vec![self.straight()];
-        for f in finals {
-            if taken.len() > count {
-                break;
-            }
-            if taken
-                .iter()
-                .all(|t| (0..n).any(|i| (t[i] - f[i]).abs() > crate::ik::DISTINCT))
-            {
+        if count == 0 {
+            return Vec::new();
+        }
+        let candidates: Vec<(f64, Vec<f64>)> = finals
+            .par_iter()
+            .map(|f| {
                 let mut x = vec![0.0; self.dim()];
                 for i in 0..n {
                     x[i] = f[i].clamp(self.lower[i], self.upper[i]);
                 }
-                taken.push(x);
+                let m = self.terms(&x).map_or(f64::INFINITY, |t| self.measure(&t));
+                (m, x)
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        order.sort_by(|&a, &b| candidates[a].0.total_cmp(&candidates[b].0).then(a.cmp(&b)));
+        let mut taken = vec![self.straight()];
+        for i in order {
+            if taken.len() > count {
+                break;
+            }
+            let x = &candidates[i].1;
+            if taken
+                .iter()
+                .all(|t| (0..n).any(|j| (t[j] - x[j]).abs() > crate::ik::DISTINCT))
+            {
+                taken.push(x.clone());
             }
         }
         taken.remove(0);
