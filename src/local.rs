@@ -752,8 +752,9 @@ impl Problem {
         if count == 0 {
             return Vec::new();
         }
+        // Sequential (~2 ms for 64): callers need no thread pool.
         let candidates: Vec<(f64, Vec<f64>)> = finals
-            .par_iter()
+            .iter()
             .map(|f| {
                 let mut x = vec![0.0; self.dim()];
                 for i in 0..n {
