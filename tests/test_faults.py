@@ -366,3 +366,95 @@ def test_integer_arguments_of_the_local_solver_are_named_when_bad():
     with pytest.raises(fb.FbswarmError) as info:
         prob.core.distinct_starts(np.zeros((2, prob.dim)), [1.0, 2.0], 2**70)
     assert info.value.loc == ("count",)
+
+
+# The save: the plan first, durable on its own, then the plots.
+
+def _tiny_plan():
+    return fb.plan(popsize=4, maxiter=1, refine=False)
+
+
+def _interrupt_self(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # the handler runs at the next bytecode, inside this call's caller
+    raise AssertionError("Ctrl-C did not arrive")
+
+
+def test_ctrl_c_during_the_plots_keeps_the_plan_and_names_the_missing_plots(tmp_path, monkeypatch):
+    from fbswarm import output, plotting
+
+    res = _tiny_plan()
+    out = tmp_path / "o"
+    monkeypatch.setattr(plotting, "plan_figures", _interrupt_self)
+    with pytest.raises(output.SaveInterrupted) as info:
+        res.save(out)
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]
+    assert json.loads((out / "result.json").read_text())["fitness"] == pytest.approx(res.result.fun)
+    assert info.value.missing == res.plot_names() and "joints.png" in str(info.value)
+
+
+def test_ctrl_c_while_the_plan_is_written_comes_after_it_is_in_place(tmp_path, monkeypatch):
+    from fbswarm import output, plotting
+
+    res = _tiny_plan()
+    out = tmp_path / "o"
+    res.save(out)  # a previous plan with its plots
+    real = output.atomic_write
+
+    def write_then_interrupt(path, data, durable=False):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        return real(path, data, durable)
+
+    monkeypatch.setattr(output, "atomic_write", write_then_interrupt)
+    drawn = []
+    monkeypatch.setattr(plotting, "plan_figures", lambda *a: drawn.append(1))
+    with pytest.raises(output.SaveInterrupted) as info:
+        res.save(out)
+    # The new plan is in place; the previous plan's plots went with the previous plan.
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]
+    assert info.value.missing == res.plot_names() and not drawn
+
+
+def test_a_folder_named_like_an_output_fails_before_the_search(tmp_path):
+    out = tmp_path / "q"
+    (out / "result.json").mkdir(parents=True)
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text("[optimizer]\nmaxiter = 1000000\n")
+    proc = run_cli("run", cfg, "--out", out, "--quiet", timeout=300)
+    _one_line_error(proc)
+    assert "result.json" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+
+
+def test_the_move_of_an_output_set_is_all_or_nothing(tmp_path, monkeypatch):
+    from fbswarm import output
+
+    res = _tiny_plan()
+    out = tmp_path / "o"
+    res.save(out, plots=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    other = fb.plan(popsize=4, maxiter=1, refine=False, seed=7)
+    real = os.replace
+    calls = []
+
+    def fail_second_placement(src, dst):
+        if ".staging-" in str(src):
+            calls.append(dst)
+            if len(calls) == 2:
+                raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", fail_second_placement)
+    with pytest.raises(OSError):
+        other.save(out, plots=False)
+    monkeypatch.undo()
+    assert len(calls) == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # A folder that appears under an output's name after the check: nothing is moved.
+    (out / "trajectory.csv").unlink()
+    (out / "trajectory.csv").mkdir()
+    with pytest.raises(fb.FbswarmError, match="trajectory.csv"):
+        other.save(out, plots=False)
+    assert (out / "result.json").read_bytes() == before["result.json"]
+

@@ -43,11 +43,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.validate:
         _mujoco_or_exit()
     cfg = config.load(args.config) if args.config else config.default()
-    # The output place is checked before the search, and the plan saved before anything is
-    # printed: a bad --out or a closed pipe never costs a finished plan.
-    out = prepare_folder(args.out or cfg.out_dir)
+    # The output place, with every name to be written there, is checked before the search, and
+    # the plan saved before anything is printed: a bad --out or a closed pipe never costs a
+    # finished plan.
+    names = [*planning.PLAN_FILES, *(planning.PLOT_FILES if cfg.plots else ()),
+             *(["plan.gif"] if args.animate else []), *(["validate.json"] if args.validate else [])]
+    out = prepare_folder(args.out or cfg.out_dir, names)
     res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
                         refine=False if args.no_refine else None)
+    # A Ctrl-C during the save raises output.SaveInterrupted once the plan is in place (main
+    # prints it: which PNGs are missing), exit code 130.
     res.save(out, plots=cfg.plots)
     interrupted = res.result.reason == "interrupted"
     print(res.text())

@@ -2,11 +2,12 @@
 
 Every file is written to a temporary name in its folder and renamed into place, so an
 interrupted write never leaves a half-written file; its mode is 0666 less the umask, as any
-other tool's output. An *output set* (``run``'s result.json, trajectory.csv and PNGs) is
-written into a staging folder inside the output folder and moved into place under a lock on
-that folder with Ctrl-C held back, so an interrupted save leaves the previous set and two runs
-into one folder never mix their files. This module imports nothing of fbswarm (plotting and
-planning both use it).
+other tool's output. An *output set* (``run``'s result.json and trajectory.csv, then its PNGs)
+is written into a staging folder inside the output folder and moved into place under a lock on
+that folder with Ctrl-C held back, all or nothing: every name is checked before the first
+move, and a move that fails puts back what was there. So an interrupted or failed save leaves
+the previous set, and two runs into one folder never mix their files. This module imports
+nothing of fbswarm but its error (plotting and planning both use it).
 """
 
 from __future__ import annotations
@@ -40,9 +41,9 @@ def current_umask() -> int:
     return mask
 
 
-def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> Path:
+def atomic_write(path: str | os.PathLike[str], data: str | bytes, durable: bool = False) -> Path:
     """Writes ``data`` to ``path`` through a temporary file in the same folder (mode 0666
-    less the umask)."""
+    less the umask); with ``durable``, the data reach the disk before the rename."""
     path = Path(path)
     raw = data.encode("utf-8") if isinstance(data, str) else data
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -50,6 +51,9 @@ def atomic_write(path: str | os.PathLike[str], data: str | bytes) -> Path:
         with os.fdopen(fd, "wb") as f:
             os.fchmod(f.fileno(), 0o666 & ~current_umask())
             f.write(raw)
+            if durable:
+                f.flush()
+                os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -61,8 +65,8 @@ def json_text(obj: Any) -> str:
     return json.dumps(obj, indent=2) + "\n"
 
 
-def write_json(path: str | os.PathLike[str], obj: Any) -> Path:
-    return atomic_write(path, json_text(obj))
+def write_json(path: str | os.PathLike[str], obj: Any, durable: bool = False) -> Path:
+    return atomic_write(path, json_text(obj), durable=durable)
 
 
 def csv_text(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
@@ -77,9 +81,19 @@ def write_csv(path: str | os.PathLike[str], header: Sequence[str], rows: Iterabl
     return atomic_write(path, csv_text(header, rows))
 
 
-def prepare_folder(folder: str | os.PathLike[str]) -> Path:
-    """Creates ``folder`` (and its parents) and checks that files can be written in it, so a
-    long run learns before it starts that it could not save. Raises ``FbswarmError``."""
+def check_names(folder: str | os.PathLike[str], names: Iterable[str]) -> None:
+    """Raises ``FbswarmError`` when one of ``names`` in ``folder`` is something a file cannot
+    replace (a folder)."""
+    for name in names:
+        path = Path(folder) / name
+        if path.is_dir() and not path.is_symlink():
+            raise FbswarmError((), "is a folder where a file is to be written", file=str(path))
+
+
+def prepare_folder(folder: str | os.PathLike[str], names: Iterable[str] = ()) -> Path:
+    """Creates ``folder`` (and its parents) and checks that files can be written in it, under
+    each of ``names`` too, so a long run learns before it starts that it could not save.
+    Raises ``FbswarmError``."""
     path = Path(folder)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -95,6 +109,7 @@ def prepare_folder(folder: str | os.PathLike[str]) -> Path:
         os.unlink(tmp)
     except OSError as exc:
         raise FbswarmError((), f"cannot write in this folder: {exc.strerror or exc}", file=str(path)) from None
+    check_names(path, names)
     return path
 
 
@@ -115,41 +130,129 @@ def _folder_lock(folder: Path) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _no_interrupt() -> Iterator[None]:
-    """Holds Ctrl-C back until the block ends, then delivers it. (A signal mask would not
-    do: the kernel may hand the signal to another thread, rayon's, whose handler run on the
-    main thread all the same.) Only the main thread has Python signal handlers."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+def interrupts_held() -> Iterator[list[int]]:
+    """Holds Ctrl-C back while the block runs and yields the list of those that came (one
+    entry each); the caller decides what to do with them. (A signal mask would not do: the
+    kernel may hand the signal to another thread, rayon's, whose handler runs on the main
+    thread all the same.) Only the main thread has Python signal handlers: elsewhere nothing
+    is held."""
     held: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
     old = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
     try:
-        yield
+        yield held
     finally:
         signal.signal(signal.SIGINT, old)
-        if held:
-            if callable(old):
-                old(signal.SIGINT, None)  # Python's own handler raises KeyboardInterrupt
-            elif old == signal.SIG_DFL:
-                os.kill(os.getpid(), signal.SIGINT)
+
+
+def _deliver(held: list[int]) -> None:
+    """Delivers a held Ctrl-C as the handler now in place would have."""
+    if not held:
+        return
+    handler = signal.getsignal(signal.SIGINT)
+    if callable(handler):
+        handler(signal.SIGINT, None)  # Python's own handler raises KeyboardInterrupt
+    elif handler == signal.SIG_DFL:
+        os.kill(os.getpid(), signal.SIGINT)
 
 
 @contextlib.contextmanager
-def output_set(folder: str | os.PathLike[str]) -> Iterator[Path]:
+def _no_interrupt() -> Iterator[None]:
+    """Holds Ctrl-C back until the block ends, then delivers it."""
+    with interrupts_held() as held:
+        yield
+    _deliver(held)
+
+
+def _fsync_folder(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _move_into(out: Path, files: Sequence[Path], remove: Iterable[str] = ()) -> None:
+    """Moves ``files`` into ``out`` (each replacing a file of its name) and removes the names
+    ``remove`` there, all or nothing: every name is checked first, and when a move fails the
+    files that were there are put back before the error propagates."""
+    names = [f.name for f in files]
+    remove = [r for r in remove if r not in names]
+    check_names(out, names + remove)
+    backup = Path(tempfile.mkdtemp(dir=out, prefix=".previous-"))
+    kept: list[str] = []  # names whose previous file is in backup
+    placed: list[str] = []
+    try:
+        for name in names + remove:
+            if os.path.lexists(out / name):
+                try:  # a second name for the old file: out keeps it until the new one replaces it
+                    os.link(out / name, backup / name, follow_symlinks=False)
+                except OSError:
+                    os.replace(out / name, backup / name)
+                kept.append(name)
+        for f in files:
+            os.replace(f, out / f.name)
+            placed.append(f.name)
+        for name in remove:
+            if os.path.lexists(out / name):
+                os.unlink(out / name)
+    except BaseException:
+        for name in placed:
+            if name not in kept:
+                with contextlib.suppress(OSError):
+                    os.unlink(out / name)
+        for name in kept:
+            with contextlib.suppress(OSError):
+                os.replace(backup / name, out / name)
+        raise
+    finally:
+        shutil.rmtree(backup, ignore_errors=True)
+    _fsync_folder(out)
+
+
+class SaveInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a save after its first part was in place: ``saved`` names the files that
+    are, ``missing`` those not written, in ``folder``."""
+
+    def __init__(self, folder: Path, saved: Sequence[str], missing: Sequence[str]) -> None:
+        self.folder, self.saved, self.missing = Path(folder), list(saved), list(missing)
+        super().__init__(f"interrupted: {', '.join(self.saved)} saved in {self.folder}"
+                         + (f"; not written: {', '.join(self.missing)}" if self.missing else ""))
+
+
+@contextlib.contextmanager
+def output_set(folder: str | os.PathLike[str], remove: Iterable[str] = (),
+               unless_changed: tuple[str, os.stat_result] | None = None) -> Iterator[Path]:
     """Yields a staging folder to write a set of files into; when the block ends, the files
-    replace those of the same names in ``folder`` together. An error or Ctrl-C inside the
-    block leaves ``folder`` as it was."""
+    replace those of the same names in ``folder`` together, and the names ``remove`` (files of
+    a previous set that this one has not) go with them, all or nothing. An error or Ctrl-C
+    inside the block, or a move that fails, leaves ``folder`` as it was. With
+    ``unless_changed = (name, stat)``, the set is dropped when ``folder/name`` is no longer
+    the file of that ``os.stat`` (another save replaced it meanwhile)."""
     out = prepare_folder(folder)
     stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
     try:
         yield stage
         with _no_interrupt(), _folder_lock(out):
-            for f in sorted(stage.iterdir()):
-                os.replace(f, out / f.name)
+            if unless_changed is not None:
+                name, st = unless_changed
+                try:
+                    now = os.stat(out / name)
+                except OSError:
+                    return
+                if (now.st_ino, now.st_dev) != (st.st_ino, st.st_dev):
+                    return
+            _move_into(out, sorted(stage.iterdir()), remove)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
 
-__all__ = ["atomic_write", "csv_text", "current_umask", "json_text", "output_set", "prepare_folder",
-           "write_csv", "write_json"]
+__all__ = ["SaveInterrupted", "atomic_write", "check_names", "csv_text", "current_umask",
+           "interrupts_held", "json_text", "output_set", "prepare_folder", "write_csv", "write_json"]

@@ -501,22 +501,45 @@ class PlanResult:
                          f"t_f = {self.tf_min:.4g} s on.")
         return lines
 
-    def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
-        """Writes result.json, trajectory.csv and (with ``plots``) PNGs into ``out_dir``.
+    def plot_names(self) -> list[str]:
+        """The PNGs ``save`` writes for this plan."""
+        return [n for n in PLOT_FILES if n != "convergence.png" or "best" in self.result.history]
 
-        The set is written into a staging folder and moved into place together
-        (``fbswarm.output.output_set``): an interrupted save leaves the previous set, and two
-        saves into one folder do not mix their files.
+    def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
+        """Writes result.json and trajectory.csv, then (with ``plots``) the PNGs, into ``out_dir``.
+
+        The plan comes first: its two files are written durably into a staging folder and
+        moved into place together with Ctrl-C held back, replacing the previous plan and
+        removing its PNGs (``fbswarm.output.output_set``, all or nothing). The PNGs follow as a
+        second set. An error before the plan is in place leaves the folder as it was; a Ctrl-C
+        then, or during the PNGs, keeps the plan and raises ``fbswarm.output.SaveInterrupted``
+        (a ``KeyboardInterrupt``) naming the PNGs not written. Two saves into one folder do not
+        mix their files.
         """
         out = Path(out_dir)
-        with output.output_set(out) as stage:
-            output.write_json(stage / "result.json", self.summary())
-            atomic_write(stage / "trajectory.csv", trajectory_csv(self.rollout))
-            if plots:
+        names = self.plot_names() if plots else []
+        with output.interrupts_held() as held:
+            with output.output_set(out, remove=PLOT_FILES) as stage:
+                output.write_json(stage / "result.json", self.summary(), durable=True)
+                atomic_write(stage / "trajectory.csv", trajectory_csv(self.rollout), durable=True)
+            plan_file = os.stat(out / "result.json")
+        if held:
+            raise output.SaveInterrupted(out, PLAN_FILES, names)
+        if not names:
+            return out
+        try:
+            with output.output_set(out, unless_changed=("result.json", plan_file)) as stage:
                 from fbswarm import plotting
 
                 plotting.plan_figures(self, stage)
+        except KeyboardInterrupt:
+            raise output.SaveInterrupted(out, PLAN_FILES, [n for n in names if not (out / n).exists()]) from None
         return out
+
+
+#: The files of a saved plan, and its PNGs (convergence.png only after a swarm).
+PLAN_FILES = ("result.json", "trajectory.csv")
+PLOT_FILES = ("joints.png", "base_attitude.png", "base_position.png", "convergence.png")
 
 
 #: The feasibility tolerances per violation kind (rates relative; m; rad).
@@ -679,7 +702,14 @@ def plan(
             res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
                               f"points, the straight path and {max(draws - 1, 0)} uniform draws")
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
-    return _result(prob, method, res, local, record_steps, recorded, least, relaxed)
+    # The search is done: a Ctrl-C while its result is recorded must not lose it. It ends the
+    # run as one in the search does (reason "interrupted"), with the complete plan.
+    with output.interrupts_held() as held:
+        out = _result(prob, method, res, local, record_steps, recorded, least, relaxed)
+    if held and out.result.reason != "interrupted":
+        out.result["reason"] = "interrupted"
+        out.result["message"] = f"{out.result.message}; Ctrl-C after the search (the plan is complete)"
+    return out
 
 
 def _pose_reached(f: dict[str, Any]) -> bool:
