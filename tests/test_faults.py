@@ -305,18 +305,28 @@ def test_bools_are_not_numbers_anywhere_at_the_seam():
 def test_ctrl_c_while_the_cli_starts_exits_130_without_a_traceback(tmp_path):
     cfg = tmp_path / "slow.toml"
     cfg.write_text("[optimizer]\nmaxiter = 1000000\n")
-    for delay in (0.02, 0.06, 0.1, 0.15, 0.25):
+    # From Python's start-up through the imports to the search, on an idle or a loaded machine.
+    for delay in (0.02, 0.06, 0.1, 0.15, 0.25, 0.4, 0.7, 1.0):
         proc = subprocess.Popen([sys.executable, "-m", "fbswarm", "run", str(cfg), "--quiet", "--out",
                                  str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=60)
-        if "Traceback" in stderr:
-            # Python's own start-up (site), before any of fbswarm runs, is out of reach.
+        try:
+            time.sleep(delay)
+            proc.send_signal(signal.SIGINT)
+            # Exiting takes a save of the best plan at most (seconds, on a loaded machine); a
+            # run that went on (the signal lost) fails here, and is killed below.
+            _, stderr = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate()
+        if "Traceback" in stderr or "Fatal Python error" in stderr:
+            # Python's own start-up (site and its .pth files), before any of fbswarm runs, is
+            # out of reach.
             assert "fbswarm/" not in stderr, (delay, stderr)
             continue
         # -SIGINT: before Python set up its handler (the default action, no output)
         assert proc.returncode in (130, -signal.SIGINT), (delay, proc.returncode, stderr)
+        assert len(stderr.splitlines()) <= 1, (delay, stderr)
 
 
 def test_local_starts_are_bounded_before_allocating():
@@ -416,6 +426,36 @@ def test_ctrl_c_while_the_plan_is_written_comes_after_it_is_in_place(tmp_path, m
     assert info.value.missing == res.plot_names() and not drawn
 
 
+@pytest.mark.parametrize("signals", [1, 2])
+def test_ctrl_c_during_the_cli_save_exits_130_with_the_plan_saved(tmp_path, signals):
+    out = tmp_path / "o"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[optimizer]\npopsize = 6\nmaxiter = 3\n')
+    proc = subprocess.Popen([sys.executable, "-m", "fbswarm", "run", str(cfg), "--quiet", "--no-refine",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not list(out.glob(".staging-*")) and proc.poll() is None:
+            assert time.monotonic() < deadline, "no save began"
+            time.sleep(0.005)
+        for _ in range(signals):
+            proc.send_signal(signal.SIGINT)
+            time.sleep(0.05)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    assert "Traceback" not in stderr, stderr
+    if proc.returncode == 0:  # the save was over before the signal came: nothing to test
+        pytest.skip("the run ended before Ctrl-C")
+    assert proc.returncode == 130, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names[:2] == ["base_attitude.png", "base_position.png"] or names == ["result.json", "trajectory.csv"]
+    json.loads((out / "result.json").read_text())
+
+
 def test_a_folder_named_like_an_output_fails_before_the_search(tmp_path):
     out = tmp_path / "q"
     (out / "result.json").mkdir(parents=True)
@@ -458,3 +498,18 @@ def test_the_move_of_an_output_set_is_all_or_nothing(tmp_path, monkeypatch):
         other.save(out, plots=False)
     assert (out / "result.json").read_bytes() == before["result.json"]
 
+
+def test_a_closed_pipe_is_exit_141_without_a_message(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[optimizer]\npopsize = 4\nmaxiter = 1\n')
+    out = tmp_path / "o"
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the first line (``run | head -1`` at its worst)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg), "--out", str(out), "--quiet",
+                               "--no-refine"], stdout=w, stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(w)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == "", proc.stderr
+    assert (out / "result.json").exists() and (out / "joints.png").exists()

@@ -304,24 +304,57 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt_once(signum: int, frame: object) -> None:
+    """Ctrl-C in the command line: a KeyboardInterrupt the first time, which ends the command
+    (saving what it has); later ones are ignored, so that the ending is not cut short."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     import signal
 
     import fbswarm
+    from fbswarm.output import SaveInterrupted
 
+    # As the process's command line (fbswarm's start-up handler is in place): Ctrl-C from here
+    # on is ``_interrupt_once``, and once interrupted the process ends ignoring further ones
+    # (Python's finalisation would set the default action back, which kills with no word).
+    # Called from Python: the caller's handler is left alone.
+    as_command = signal.getsignal(signal.SIGINT) is getattr(fbswarm, "_interrupted_while_starting", None)
     try:
-        if signal.getsignal(signal.SIGINT) is getattr(fbswarm, "_interrupted_while_starting", None):
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-        parser = build_parser()
-        args = parser.parse_args(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        if as_command:
+            signal.signal(signal.SIGINT, _interrupt_once)
+        code = _main(argv)
+    except KeyboardInterrupt as exc:
+        if as_command:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print(str(exc) if isinstance(exc, SaveInterrupted) else "interrupted", file=sys.stderr)
         return 130
+    if code == 130 and as_command:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the flush at exit
+        return code
+    except BrokenPipeError:
+        # The reader of stdout went away (``run | head``); what was to be saved is saved.
+        # (Before OSError, of which it is one.) Python's flush of stdout at exit would fail
+        # again: stdout goes to /dev/null from here.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except (UserError, ValueError, OSError, OverflowError, RecursionError) as exc:
         # OverflowError: an integer argument too large for the core; RecursionError: an
         # input nested too deeply to read.
@@ -330,11 +363,3 @@ def main(argv: list[str] | None = None) -> int:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"error: {text}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # The reader of stdout went away (``run | head``); what was to be saved is saved.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141
