@@ -149,20 +149,34 @@ impl<'a> Tree<'a> {
             }
             children.entry(j.parent.link.as_str()).or_default().push(j);
         }
-        // Every link must reach a root going up: no cycles.
+        // Every link must reach a root going up: no cycles. Each link is walked over once:
+        // a walk ends at a root or at a link known to reach one (linear in the links).
+        const WALKING: u8 = 1;
+        const ROOTED: u8 = 2;
+        let mut state: HashMap<&str, u8> = HashMap::with_capacity(urdf.links.len());
+        let mut walk = Vec::new();
         for l in &urdf.links {
             let mut at = l.name.as_str();
-            for _ in 0..=urdf.links.len() {
+            loop {
+                match state.get(at) {
+                    Some(&ROOTED) => break,
+                    Some(&WALKING) => {
+                        return Err(in_file(
+                            format!("link \'{}'", l.name),
+                            "lies on a cycle of joints (URDF describes a tree)",
+                        ))
+                    }
+                    _ => {}
+                }
+                state.insert(at, WALKING);
+                walk.push(at);
                 match parent_joint.get(at) {
                     Some(j) => at = j.parent.link.as_str(),
                     None => break,
                 }
             }
-            if parent_joint.contains_key(at) {
-                return Err(in_file(
-                    format!("link \'{}'", l.name),
-                    "lies on a cycle of joints (URDF describes a tree)",
-                ));
+            for w in walk.drain(..) {
+                state.insert(w, ROOTED);
             }
         }
         Ok(Tree {
@@ -196,27 +210,36 @@ impl<'a> Tree<'a> {
         self.children.get(link).map(|v| v.as_slice()).unwrap_or(&[])
     }
 
-    /// Leaves of the subtree at `link`.
+    /// Leaves of the subtree at `link`, in depth-first order (without recursion: a chain may
+    /// be as long as the file).
     fn leaves(&self, link: &'a str, out: &mut Vec<&'a str>) {
-        let kids = self.children(link);
-        if kids.is_empty() {
-            out.push(link);
-        }
-        for j in kids {
-            self.leaves(self.links[j.child.link.as_str()].name.as_str(), out);
+        let mut stack = vec![link];
+        while let Some(at) = stack.pop() {
+            let kids = self.children(at);
+            if kids.is_empty() {
+                out.push(at);
+            }
+            for j in kids.iter().rev() {
+                stack.push(self.links[j.child.link.as_str()].name.as_str());
+            }
         }
     }
 
     /// The mass of the subtree at `link` (frozen at zero joint positions), in `link`'s frame,
-    /// leaving out the branch that starts with joint `skip`.
-    fn rigid_mass(&self, link: &str, skip: Option<&str>) -> Result<Mass> {
-        let mut total = link_mass(self.links[link])?;
-        for j in self.children(link) {
-            if Some(j.name.as_str()) == skip {
-                continue;
+    /// leaving out the branch that starts with joint `skip`. Each link is visited once, its
+    /// mass placed at its frame in `link`'s (the parallel-axis rule makes the sum the same as
+    /// merging branch by branch), without recursion.
+    fn rigid_mass(&self, link: &'a str, skip: Option<&str>) -> Result<Mass> {
+        let mut total = Mass::zero();
+        let mut stack: Vec<(&'a str, Frame)> = vec![(link, Frame::identity())];
+        while let Some((at, frame)) = stack.pop() {
+            total.add(&link_mass(self.links[at])?, &frame);
+            for j in self.children(at) {
+                if at == link && Some(j.name.as_str()) == skip {
+                    continue;
+                }
+                stack.push((j.child.link.as_str(), frame.compose(&pose(&j.origin))));
             }
-            let sub = self.rigid_mass(&j.child.link, None)?;
-            total.add(&sub, &pose(&j.origin));
         }
         Ok(total)
     }
@@ -469,8 +492,93 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Ro
     })
 }
 
+/// Bytes of a URDF file at most (a robot of thousands of links is a few MB).
+pub const MAX_URDF_BYTES: usize = 64 << 20;
+
+/// How deep the elements of a URDF file may nest (a URDF needs 5: robot, link, visual,
+/// geometry, mesh); the reader recurses per level.
+pub const MAX_URDF_DEPTH: usize = 100;
+
+/// The deepest nesting of elements in `text`, read as XML tags without recursion, stopping
+/// once past `limit`. Malformed XML is left for the parser to report.
+fn element_depth(text: &str, limit: usize) -> usize {
+    let b = text.as_bytes();
+    let find = |from: usize, pat: &[u8]| {
+        b[from.min(b.len())..]
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map_or(b.len(), |i| from + i + pat.len())
+    };
+    let (mut i, mut depth, mut deepest) = (0, 0usize, 0usize);
+    while i < b.len() && deepest <= limit {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = find(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = find(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = find(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            // A declaration (DOCTYPE), with an internal subset in brackets.
+            let mut brackets = 0usize;
+            i += 2;
+            while i < b.len() && !(b[i] == b'>' && brackets == 0) {
+                match b[i] {
+                    b'[' => brackets += 1,
+                    b']' => brackets = brackets.saturating_sub(1),
+                    _ => {}
+                }
+                i += 1;
+            }
+            i += 1;
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = find(i + 2, b">");
+        } else {
+            // A start tag: attributes may hold '>' in quotes.
+            i += 1;
+            let mut quote = None;
+            while i < b.len() {
+                match (quote, b[i]) {
+                    (None, b'"' | b'\'') => quote = Some(b[i]),
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            if !(i > 0 && b[i - 1] == b'/') {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            i += 1;
+        }
+    }
+    deepest
+}
+
 /// Parses URDF text and builds the robot; errors name the link, joint or option.
 pub fn robot_from_urdf_str(text: &str, options: &UrdfOptions) -> Result<Robot> {
+    if text.len() > MAX_URDF_BYTES {
+        return Err(Error::invalid(
+            "urdf",
+            format!(
+                "the file has {} bytes, more than the {MAX_URDF_BYTES} a URDF file may have",
+                text.len()
+            ),
+        ));
+    }
+    let depth = element_depth(text, MAX_URDF_DEPTH);
+    if depth > MAX_URDF_DEPTH {
+        return Err(Error::invalid(
+            "urdf",
+            format!("elements nest more than {MAX_URDF_DEPTH} deep (a URDF file needs 5)"),
+        ));
+    }
     let urdf = urdf_rs::read_from_string(text)
         .map_err(|e| Error::invalid("urdf", format!("not a valid URDF file: {e}")))?;
     let spec = spec_from_urdf(&urdf, options)?;
@@ -496,6 +604,18 @@ pub fn robot_from_urdf_str(text: &str, options: &UrdfOptions) -> Result<Robot> {
 pub fn robot_from_urdf(path: impl AsRef<std::path::Path>, options: &UrdfOptions) -> Result<Robot> {
     let file = path.as_ref();
     let name = file.display().to_string();
+    let size = std::fs::metadata(file)
+        .map_err(|e| Error::io(&name, e))?
+        .len();
+    if size > MAX_URDF_BYTES as u64 {
+        return Err(Error::invalid(
+            "urdf",
+            format!(
+                "the file has {size} bytes, more than the {MAX_URDF_BYTES} a URDF file may have"
+            ),
+        )
+        .in_file(&name));
+    }
     let text = std::fs::read_to_string(file).map_err(|e| Error::io(&name, e))?;
     robot_from_urdf_str(&text, options).map_err(|e| e.in_file(&name))
 }

@@ -252,3 +252,40 @@ def test_the_panda_example_plans_and_validates(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "PASSED" in out.stdout
+
+
+def _deep(path, depth):
+    path.write_text('<robot name="r"><link name="a">' + "<x>" * depth + "</x>" * depth + "</link></robot>")
+    return path
+
+
+@pytest.mark.parametrize("depth", [5_000, 20_000, 200_000])
+def test_deeply_nested_urdf_is_an_error_at_urdf_not_a_crash(tmp_path, depth):
+    # In a subprocess: a stack overflow kills the process, which fails the test instead of pytest.
+    import subprocess
+    import sys
+
+    path = _deep(tmp_path / "d.urdf", depth)
+    code = ("import fbswarm as fb\ntry:\n    fb.Robot.from_urdf(%r)\nexcept fb.FbswarmError as e:\n"
+            "    print('LOC', e.loc, e.msg)\n") % str(path)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "LOC ('urdf',)" in proc.stdout and "nest" in proc.stdout, proc.stdout
+
+
+@pytest.mark.slow
+def test_a_deep_urdf_through_a_config_and_run_is_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    _deep(tmp_path / "d.urdf", 20_000)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[robot]\nurdf = "d.urdf"\n[robot.base]\nmass = 100.0\ninertia = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n')
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.config.load(cfg)
+    assert "urdf" in str(info.value) and "nest" in str(info.value)
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "nest" in lines[0], proc.stderr

@@ -271,3 +271,89 @@ fn bad_files_and_options_name_the_link_or_joint() {
     let e = err(&small("revolute", "fixed"), &bad_limits);
     assert!(e.starts_with("joints[1].limits: URDF joint 'j2':"), "{e}");
 }
+
+#[test]
+fn deeply_nested_elements_are_an_error_at_urdf_not_a_stack_overflow() {
+    let tcp = UrdfOptions {
+        tip_link: Some("tcp".into()),
+        ..Default::default()
+    };
+    for depth in [200, 5_000, 20_000, 200_000] {
+        let deep = small("revolute", "fixed").replace(
+            "<link name=\"tcp\"/>",
+            &format!(
+                "<link name=\"tcp\">{}{}</link>",
+                "<x>".repeat(depth),
+                "</x>".repeat(depth)
+            ),
+        );
+        let e = err(&deep, &tcp);
+        assert!(e.starts_with("urdf:") && e.contains("nest"), "{depth}: {e}");
+    }
+    // Comments, declarations, CDATA and quoted '>' are not elements.
+    let decorated = format!(
+        "<?xml version=\"1.0\"?>\n<!DOCTYPE robot [<!ENTITY x \"<y>\">]>\n<!-- {} -->{}",
+        "<x>".repeat(500),
+        small("revolute", "fixed").replace(
+            "<robot name=\"small\">",
+            "<robot name=\"a > b\"><![CDATA[<x><x><x>]]>"
+        )
+    );
+    let r = robot_from_urdf_str(&decorated, &tcp).unwrap();
+    assert_eq!(r.dof(), 2);
+}
+
+/// SMALL with `count` massive links joined by fixed joints, as a chain from l2 to the tool
+/// (`on_chain`) or as a side branch off l2.
+fn with_fixed_links(count: usize, on_chain: bool) -> String {
+    let mut links = String::new();
+    let mut joints = String::new();
+    let mut parent = "l2".to_string();
+    for i in 0..count {
+        let name = format!("f{i}");
+        links += &format!(
+            "<link name=\"{name}\"><inertial><mass value=\"0.001\"/><inertia ixx=\"1e-6\" ixy=\"0\" ixz=\"0\" iyy=\"1e-6\" iyz=\"0\" izz=\"1e-6\"/></inertial></link>\n"
+        );
+        joints += &format!(
+            "<joint name=\"jf{i}\" type=\"fixed\"><parent link=\"{parent}\"/><child link=\"{name}\"/><origin xyz=\"0 0 1e-5\"/></joint>\n"
+        );
+        parent = name;
+    }
+    let mut text = small("revolute", "fixed");
+    if on_chain {
+        // The tool hangs at the end of the fixed chain.
+        text = text.replace(
+            "<parent link=\"l2\"/><child link=\"tcp\"/>",
+            &format!("<parent link=\"{parent}\"/><child link=\"tcp\"/>"),
+        );
+    }
+    text.replace("</robot>", &format!("{links}{joints}</robot>"))
+}
+
+#[test]
+fn thousands_of_fixed_links_merge_without_recursion() {
+    let tcp = UrdfOptions {
+        tip_link: Some("tcp".into()),
+        ..Default::default()
+    };
+    let plain = robot_from_urdf_str(&small("revolute", "fixed"), &tcp).unwrap();
+    let n = 30_000;
+    for on_chain in [false, true] {
+        let r = robot_from_urdf_str(&with_fixed_links(n, on_chain), &tcp).unwrap();
+        assert_eq!(r.dof(), 2);
+        let (m0, m) = (
+            plain.spec().joints[1].link.mass,
+            r.spec().joints[1].link.mass,
+        );
+        assert!(
+            (m - (m0 + n as f64 * 0.001)).abs() < 1e-9,
+            "{on_chain}: {m}"
+        );
+        if on_chain {
+            // The tool sits at the end of the chain: n · 1e-5 m further along z of l2.
+            let ee = end_effector(&r, &[0.0, 0.0]);
+            let ee0 = end_effector(&plain, &[0.0, 0.0]);
+            assert!(((ee.p - ee0.p).norm() - n as f64 * 1e-5).abs() < 1e-9);
+        }
+    }
+}
