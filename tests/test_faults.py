@@ -513,3 +513,60 @@ def test_a_closed_pipe_is_exit_141_without_a_message(tmp_path):
     assert proc.returncode == 141, proc.stderr
     assert proc.stderr == "", proc.stderr
     assert (out / "result.json").exists() and (out / "joints.png").exists()
+
+
+# One exception type: every bad argument is an FbswarmError located at its name.
+
+_R = fb.Robot.default()
+_TH = [0, 0.5, 0, 1.0, 0, 0.5, 0]
+
+
+@pytest.mark.parametrize("make, loc", [
+    (lambda: fb.JointTrajectory(_R, "abc", _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, ["a"] * 7, _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, _TH, _TH, coeffs="x"), ("coeffs",)),
+    (lambda: fb.JointTrajectory(_R, _TH, _TH, coeffs=[[1, 2], [1]]), ("coeffs",)),
+    (lambda: fb.JointTrajectory(_R, np.zeros((7, 1)), _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, None, _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, [True] * 7, _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(None, _TH, _TH), ("robot",)),
+    (lambda: fb.JointTrajectory(_R.to_dict(), _TH, _TH), ("robot",)),
+    (lambda: fb.PaperTrajectory(_R, _TH, None, 10.0), ("beta",)),
+    (lambda: fb.JointTrajectory(_R, _TH, _TH).evaluate("x"), ("t",)),
+    (lambda: fb.functions.sphere("x"), ("x",)),
+    (lambda: fb.plan(options="x", popsize=4, maxiter=1), ("options",)),
+    (lambda: fb.plan(problem=5, popsize=4, maxiter=1), ("config",)),
+    (lambda: fb.rollout(None, fb.JointTrajectory(_R, _TH, _TH)), ("robot",)),
+    (lambda: fb.rollout(_R, None), ("traj",)),
+    (lambda: fb.rollout(_R, fb.JointTrajectory(_R, _TH, _TH), method=None), ("method",)),
+    (lambda: fb.kinematics(_R, _TH, base_quat="x"), ("base_quat",)),
+    (lambda: fb.kinematics(_R, None), ("theta",)),
+    (lambda: fb.base_twist(_R, _TH, None), ("dtheta",)),
+    (lambda: fb.generalized_jacobian(5, _TH), ("robot",)),
+    (lambda: fb.PlanningProblem("joint", weights={1: 2}), ("weights",)),
+    (lambda: fb.Robot.from_urdf("tests/data/panda.urdf", base_link=5), ("base_link",)),
+    (lambda: fb.Robot.load(5), ("path",)),
+    (lambda: fb.PlanningProblem("joint").core("x"), ("x",)),
+    (lambda: fb.PlanningProblem("joint").core.refine("x"), ("starts",)),
+    (lambda: fb.PlanningProblem("joint").core.multistart_starts(2, "x"), ("seed",)),
+    (lambda: fb.PlanningProblem("joint").core.with_objective(5), ("objective",)),
+    (lambda: fb.lambda_schedule(1.0, 10, 0.5, kind=5), ("kind",)),
+])
+def test_a_bad_argument_is_an_fbswarm_error_at_its_name(make, loc):
+    with pytest.raises(fb.FbswarmError) as info:
+        make()
+    assert info.value.loc[:len(loc)] == loc, info.value
+    assert "\n" not in str(info.value) and "ShapeError" not in str(info.value)
+    # A TypeError too, for code that caught pyo3's.
+    assert isinstance(info.value, TypeError) and isinstance(info.value, ValueError)
+
+
+def test_bytes_paths_are_paths(tmp_path):
+    path = os.fsencode(tmp_path / "r.json")
+    _R.save(path)
+    assert fb.Robot.load(path) == _R
+
+
+def test_rows_of_no_coordinates_give_one_value_each():
+    np.testing.assert_array_equal(fb.functions.sphere(np.zeros((3, 0))), np.zeros(3))
+

@@ -5,7 +5,9 @@ Every error about a value the user gave, from the Rust core or from the Python f
 list indices from the top of the input (``("scenario", "weights", "velocity")``,
 ``("joints", 3, "link", "inertia")``), as pydantic-core's ``ErrorDetails.loc``; ``msg`` says
 what is wrong and ``file`` names the file the value came from, if any. It is a
-``ValueError``, so ``except ValueError`` keeps working. ``str(err)`` reads
+``ValueError``, so ``except ValueError`` keeps working, and a ``TypeError`` too: an argument
+of the wrong type (None where a Robot is needed) is one, and ``except TypeError`` around
+such a call keeps working. ``str(err)`` reads
 ``plan.toml: scenario.weights.velocity: must be >= 0, got -1``.
 """
 
@@ -44,9 +46,9 @@ def format_loc(loc: Iterable[LocItem]) -> str:
     return text
 
 
-class FbswarmError(ValueError):
-    """A bad input value: ``loc`` locates it, ``msg`` says what is wrong, ``file`` is the file
-    it was read from (or None)."""
+class FbswarmError(ValueError, TypeError):
+    """A bad input value or argument: ``loc`` locates it, ``msg`` says what is wrong, ``file``
+    is the file it was read from (or None)."""
 
     loc: tuple[LocItem, ...]
     msg: str

@@ -6,7 +6,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -638,6 +638,8 @@ def plan(
         starts = cfg.starts if cfg.starts is not None else STARTS
     if isinstance(starts, bool) or not isinstance(starts, int) or not 1 <= starts <= MAX_STARTS:
         raise FbswarmError("starts", f"must be an integer from 1 to {MAX_STARTS}, got {starts!r}")
+    if options is not None and not isinstance(options, Mapping):
+        raise FbswarmError("options", f"expected a dict of optimizer options, got {type(options).__name__}")
     opts = dict(cfg.options if options is None else options)
     if method == "iqpso":
         opts.setdefault("w", PLANNING_IQPSO_W)

@@ -189,6 +189,195 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Real {
     }
 }
 
+/// What a value of an argument's type is, for the message when one is not.
+pub(crate) trait Expected {
+    const WHAT: &'static str;
+}
+
+impl Expected for String {
+    const WHAT: &'static str = "a string";
+}
+impl Expected for bool {
+    const WHAT: &'static str = "True or False";
+}
+impl Expected for Vec<f64> {
+    const WHAT: &'static str = "a sequence of numbers";
+}
+impl Expected for Vec<Vec<f64>> {
+    const WHAT: &'static str = "a sequence of sequences of numbers";
+}
+impl Expected for (Vec<f64>, Vec<f64>) {
+    const WHAT: &'static str = "a pair (lower, upper) of sequences of numbers";
+}
+impl<'py> Expected for numpy::PyArrayLikeDyn<'py, f64, numpy::AllowTypeChange> {
+    const WHAT: &'static str = "numbers (an array)";
+}
+impl<'py> Expected for numpy::PyReadonlyArray2<'py, f64> {
+    const WHAT: &'static str = "a 2-D array of floats";
+}
+
+/// An argument as given: its value, or why it is not one. Its extraction never fails, so
+/// that the binding raises an `FbswarmError` located at the argument's name (`Arg::get`)
+/// where pyo3 would raise a `TypeError`, or numpy a `ValueError`, that names nothing.
+pub(crate) struct Arg<T>(std::result::Result<T, String>);
+
+impl<T> Arg<T> {
+    /// A default value.
+    pub(crate) fn of(v: T) -> Arg<T> {
+        Arg(Ok(v))
+    }
+
+    /// The value, or an `FbswarmError` at `loc`.
+    pub(crate) fn get(self, loc: &str) -> PyResult<T> {
+        self.0.map_err(|m| invalid(loc, m))
+    }
+}
+
+impl<'a, 'py, T> FromPyObject<'a, 'py> for Arg<T>
+where
+    T: FromPyObject<'a, 'py> + Expected,
+    T::Error: Into<PyErr>,
+{
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match obj.extract::<T>() {
+            Ok(v) => Ok(Arg(Ok(v))),
+            Err(e) => Ok(Arg(Err(not_a(T::WHAT, &obj, e.into())?))),
+        }
+    }
+}
+
+/// The message for `obj`, which is not `what`: "expected a Robot, got None". Only a
+/// `TypeError` or `ValueError` of the conversion is such a message; any other error (a
+/// `KeyboardInterrupt`, a `MemoryError`) propagates.
+fn not_a(what: &str, obj: &Bound<'_, PyAny>, err: PyErr) -> PyResult<String> {
+    let py = obj.py();
+    if !(err.is_instance_of::<pyo3::exceptions::PyTypeError>(py)
+        || err.is_instance_of::<PyValueError>(py))
+    {
+        return Err(err);
+    }
+    let got = if obj.is_none()
+        || obj.is_instance_of::<PyString>()
+        || obj.is_instance_of::<PyBool>()
+        || obj.is_instance_of::<PyInt>()
+        || obj.is_instance_of::<pyo3::types::PyFloat>()
+    {
+        short_repr(obj)
+    } else {
+        format!("a {}", type_name(obj))
+    };
+    let mut text = format!("expected {what}, got {got}");
+    if err.is_instance_of::<PyValueError>(py) {
+        // numpy's reason: "could not convert string to float: 'x'", "inhomogeneous shape"
+        let reason = err.value(py).to_string();
+        if let Some(line) = reason.lines().next() {
+            text = format!("{text} ({line})");
+        }
+    }
+    Ok(text)
+}
+
+/// A 1-D array of numbers (any sequence numpy reads as one), or why the argument is not one.
+pub(crate) struct Vector(std::result::Result<Vec<f64>, String>);
+
+impl Vector {
+    /// The values, or an `FbswarmError` at `loc`.
+    pub(crate) fn get(self, loc: &str) -> PyResult<Vec<f64>> {
+        self.0.map_err(|m| invalid(loc, m))
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Vector {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        const WHAT: &str = "a 1-D array of numbers";
+        if obj.is_none() || obj.is_instance_of::<PyString>() {
+            return Ok(Vector(Err(format!(
+                "expected {WHAT}, got {}",
+                short_repr(&obj)
+            ))));
+        }
+        if let Some(i) = bool_items(&obj) {
+            return Ok(Vector(Err(match i {
+                None => format!("expected {WHAT}, got a bool"),
+                Some(i) => format!("expected {WHAT}, got a bool at [{i}]"),
+            })));
+        }
+        use numpy::PyUntypedArrayMethods;
+        match obj.extract::<numpy::PyArrayLikeDyn<'py, f64, numpy::AllowTypeChange>>() {
+            Ok(a) if a.ndim() == 1 => Ok(Vector(Ok(a.as_array().iter().copied().collect()))),
+            Ok(a) if a.ndim() == 0 => {
+                Ok(Vector(Err(format!("expected {WHAT}, got a single number"))))
+            }
+            Ok(a) => Ok(Vector(Err(format!(
+                "expected {WHAT}, got an array of shape {:?}",
+                a.shape()
+            )))),
+            Err(e) => Ok(Vector(Err(not_a(WHAT, &obj, e)?))),
+        }
+    }
+}
+
+/// `Some(None)` when `obj` is a bool, `Some(Some(i))` when a list or tuple holds one at `i`
+/// (numpy would read it as 0 or 1).
+fn bool_items(obj: &Bound<'_, PyAny>) -> Option<Option<usize>> {
+    if obj.is_instance_of::<PyBool>() {
+        return Some(None);
+    }
+    if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
+        let items = obj.try_iter().ok()?;
+        for (i, item) in items.enumerate() {
+            if item.ok()?.is_instance_of::<PyBool>() {
+                return Some(Some(i));
+            }
+        }
+    }
+    None
+}
+
+/// A file path: a str, an `os.PathLike` or bytes (as `os.fsencode` gives), or why the
+/// argument is not one.
+pub(crate) struct FsPath(std::result::Result<std::path::PathBuf, String>);
+
+impl FsPath {
+    /// The path, or an `FbswarmError` at `loc`.
+    pub(crate) fn get(self, loc: &str) -> PyResult<std::path::PathBuf> {
+        self.0.map_err(|m| invalid(loc, m))
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for FsPath {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let py = obj.py();
+        // os.fspath, then bytes decoded as the file system does (os.fsdecode).
+        let os = py.import("os")?;
+        let path = match os.getattr("fspath")?.call1((&*obj,)) {
+            Ok(p) => p,
+            Err(e) => {
+                return Ok(FsPath(Err(not_a(
+                    "a path (str, bytes or os.PathLike)",
+                    &obj,
+                    e,
+                )?)))
+            }
+        };
+        let path = if path.is_instance_of::<pyo3::types::PyBytes>() {
+            os.getattr("fsdecode")?.call1((path,))?
+        } else {
+            path
+        };
+        Ok(FsPath(path.extract::<std::path::PathBuf>().map_err(|e| {
+            let e: PyErr = e.into();
+            e.value(py).to_string()
+        })))
+    }
+}
+
 /// An integer argument `loc` within `[lo, hi]`. A bool is not a number here, and an integer
 /// that does not fit is out of range (not an OverflowError).
 pub(crate) fn int_arg(loc: &str, v: &Bound<'_, PyAny>, lo: i128, hi: i128) -> PyResult<i128> {

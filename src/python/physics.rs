@@ -3,7 +3,7 @@ use std::sync::Arc;
 
 use nalgebra::{Quaternion, Vector3};
 use numpy::{
-    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLikeDyn, PyArrayMethods,
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyArrayMethods,
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
@@ -18,10 +18,6 @@ use crate::quat;
 use crate::robot::{Frame, Robot, RobotSpec};
 use crate::rollout::{self as core_rollout, Integrator, Record, DEFAULT_STEPS};
 use crate::trajectory::Trajectory;
-
-pub(crate) fn vec1(x: &PyArrayLike1<'_, f64, AllowTypeChange>) -> Vec<f64> {
-    x.as_array().iter().copied().collect()
-}
 
 /// A flat row-major buffer as a (rows, cols) numpy array.
 pub(crate) fn array2<'py>(
@@ -43,6 +39,13 @@ const MAX_EVALUATE_VALUES: usize = 10_000_000;
 #[pyclass(frozen, name = "Robot", module = "fbswarm._core")]
 pub struct PyRobot {
     pub inner: Arc<Robot>,
+}
+
+impl super::Expected for PyRef<'_, PyRobot> {
+    const WHAT: &'static str = "a Robot";
+}
+impl super::Expected for PyRef<'_, PyTrajectory> {
+    const WHAT: &'static str = "a Trajectory (a JointTrajectory or PaperTrajectory)";
 }
 
 /// The rotation of a unit quaternion (scalar first) given by the user as `field`.
@@ -72,13 +75,13 @@ pub(crate) fn position_of(field: &str, p: &[f64]) -> PyResult<Vector3<f64>> {
     Ok(Vector3::new(p[0], p[1], p[2]))
 }
 
-fn base_frame(quat_in: Option<Vec<f64>>, pos: Option<Vec<f64>>) -> PyResult<Frame> {
+fn base_frame(quat_in: Option<super::Vector>, pos: Option<super::Vector>) -> PyResult<Frame> {
     let mut f = Frame::identity();
     if let Some(q) = quat_in {
-        f.r = rotation_of("base_quat", &q)?;
+        f.r = rotation_of("base_quat", &q.get("base_quat")?)?;
     }
     if let Some(p) = pos {
-        f.p = position_of("base_pos", &p)?;
+        f.p = position_of("base_pos", &p.get("base_pos")?)?;
     }
     Ok(f)
 }
@@ -152,7 +155,8 @@ impl PyRobot {
 
     /// Reads a robot from a ``.json`` or ``.toml`` file.
     #[staticmethod]
-    fn load(path: std::path::PathBuf) -> PyResult<Self> {
+    fn load(path: super::FsPath) -> PyResult<Self> {
+        let path = path.get("path")?;
         let robot = Robot::load(&path).map_err(to_py_err)?;
         Ok(PyRobot {
             inner: Arc::new(robot),
@@ -168,17 +172,18 @@ impl PyRobot {
     #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None))]
     #[allow(clippy::too_many_arguments)]
     fn from_urdf(
-        path: std::path::PathBuf,
-        base_link: Option<String>,
-        tip_link: Option<String>,
+        path: super::FsPath,
+        base_link: Option<super::Arg<String>>,
+        tip_link: Option<super::Arg<String>>,
         base: Option<&Bound<'_, PyAny>>,
         max_velocity: Option<&Bound<'_, PyAny>>,
         max_acceleration: Option<&Bound<'_, PyAny>>,
         limits: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let path = path.get("path")?;
         let options = crate::urdf::UrdfOptions {
-            base_link,
-            tip_link,
+            base_link: base_link.map(|b| b.get("base_link")).transpose()?,
+            tip_link: tip_link.map(|t| t.get("tip_link")).transpose()?,
             base: base.map(|b| from_py("base", b)).transpose()?,
             max_velocity: max_velocity.map(|v| rates("max_velocity", v)).transpose()?,
             max_acceleration: max_acceleration
@@ -196,8 +201,8 @@ impl PyRobot {
     }
 
     /// Writes the robot to a ``.json`` or ``.toml`` file (atomically).
-    fn save(&self, path: std::path::PathBuf) -> PyResult<()> {
-        self.inner.save(&path).map_err(to_py_err)
+    fn save(&self, path: super::FsPath) -> PyResult<()> {
+        self.inner.save(&path.get("path")?).map_err(to_py_err)
     }
 
     /// The description as a JSON-serialisable dict; ``Robot.from_dict(r.to_dict())`` gives
@@ -389,12 +394,13 @@ impl PyKinematics {
 #[pyfunction]
 #[pyo3(signature = (robot, theta, base_quat=None, base_pos=None))]
 fn kinematics(
-    robot: &PyRobot,
-    theta: PyArrayLike1<'_, f64, AllowTypeChange>,
-    base_quat: Option<Vec<f64>>,
-    base_pos: Option<Vec<f64>>,
+    robot: super::Arg<PyRef<'_, PyRobot>>,
+    theta: super::Vector,
+    base_quat: Option<super::Vector>,
+    base_pos: Option<super::Vector>,
 ) -> PyResult<PyKinematics> {
-    let q = vec1(&theta);
+    let robot = robot.get("robot")?;
+    let q = theta.get("theta")?;
     check_theta(&robot.inner, "theta", &q)?;
     let base = base_frame(base_quat, base_pos)?;
     Ok(PyKinematics {
@@ -408,12 +414,13 @@ fn kinematics(
 #[pyo3(signature = (robot, theta, dtheta, base_quat=None))]
 fn base_twist<'py>(
     py: Python<'py>,
-    robot: &PyRobot,
-    theta: PyArrayLike1<'py, f64, AllowTypeChange>,
-    dtheta: PyArrayLike1<'py, f64, AllowTypeChange>,
-    base_quat: Option<Vec<f64>>,
+    robot: super::Arg<PyRef<'py, PyRobot>>,
+    theta: super::Vector,
+    dtheta: super::Vector,
+    base_quat: Option<super::Vector>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let (q, dq) = (vec1(&theta), vec1(&dtheta));
+    let robot = robot.get("robot")?;
+    let (q, dq) = (theta.get("theta")?, dtheta.get("dtheta")?);
     check_theta(&robot.inner, "theta", &q)?;
     check_theta(&robot.inner, "dtheta", &dq)?;
     let base = base_frame(base_quat, None)?;
@@ -428,11 +435,12 @@ fn base_twist<'py>(
 #[pyo3(signature = (robot, theta, base_quat=None))]
 fn generalized_jacobian<'py>(
     py: Python<'py>,
-    robot: &PyRobot,
-    theta: PyArrayLike1<'py, f64, AllowTypeChange>,
-    base_quat: Option<Vec<f64>>,
+    robot: super::Arg<PyRef<'py, PyRobot>>,
+    theta: super::Vector,
+    base_quat: Option<super::Vector>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let q = vec1(&theta);
+    let robot = robot.get("robot")?;
+    let q = theta.get("theta")?;
     check_theta(&robot.inner, "theta", &q)?;
     let base = base_frame(base_quat, None)?;
     let j = momentum::generalized_jacobian(&robot.inner, &q, &base);
@@ -447,10 +455,10 @@ fn generalized_jacobian<'py>(
 /// Shape coefficients as (row-major n × K, K); None gives `default_k` zero columns.
 fn coeff_matrix(
     n: usize,
-    coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    coeffs: Option<super::Arg<PyArrayLikeDyn<'_, f64, AllowTypeChange>>>,
     default_k: usize,
 ) -> PyResult<(Vec<f64>, usize)> {
-    match coeffs {
+    match coeffs.map(|c| c.get("coeffs")).transpose()? {
         None => Ok((vec![0.0; n * default_k], default_k)),
         Some(c) => {
             let shape = c.shape().to_vec();
@@ -482,8 +490,9 @@ impl PyTrajectory {
     fn evaluate<'py>(
         &self,
         py: Python<'py>,
-        t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        t: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let t = t.get("t")?;
         let scalar = match t.ndim() {
             0 => true,
             1 => false,
@@ -639,17 +648,18 @@ impl PyPaperTrajectory {
     #[new]
     #[pyo3(signature = (robot, theta0, beta, tf, coeffs=None))]
     fn new(
-        robot: &PyRobot,
-        theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
-        beta: PyArrayLike1<'_, f64, AllowTypeChange>,
+        robot: super::Arg<PyRef<'_, PyRobot>>,
+        theta0: super::Vector,
+        beta: super::Vector,
         tf: super::Real,
-        coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+        coeffs: Option<super::Arg<PyArrayLikeDyn<'_, f64, AllowTypeChange>>>,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let robot = robot.get("robot")?;
+        let (theta0, beta) = (theta0.get("theta0")?, beta.get("beta")?);
         let tf = tf.get("tf")?;
         let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, 0)?;
-        let traj =
-            Trajectory::paper_shaped(&robot.inner, &vec1(&theta0), &vec1(&beta), &flat, k, tf)
-                .map_err(to_py_err)?;
+        let traj = Trajectory::paper_shaped(&robot.inner, &theta0, &beta, &flat, k, tf)
+            .map_err(to_py_err)?;
         Ok(PyClassInitializer::from(PyTrajectory {
             robot: robot.inner.clone(),
             traj,
@@ -677,16 +687,18 @@ impl PyJointTrajectory {
     #[pyo3(signature = (robot, theta0, thetaf, coeffs=None, tf=super::Real::of(10.0)),
         text_signature = "(robot, theta0, thetaf, coeffs=None, tf=10.0)")]
     fn new(
-        robot: &PyRobot,
-        theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
-        thetaf: PyArrayLike1<'_, f64, AllowTypeChange>,
-        coeffs: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+        robot: super::Arg<PyRef<'_, PyRobot>>,
+        theta0: super::Vector,
+        thetaf: super::Vector,
+        coeffs: Option<super::Arg<PyArrayLikeDyn<'_, f64, AllowTypeChange>>>,
         tf: super::Real,
     ) -> PyResult<PyClassInitializer<Self>> {
+        let robot = robot.get("robot")?;
+        let (theta0, thetaf) = (theta0.get("theta0")?, thetaf.get("thetaf")?);
         let tf = tf.get("tf")?;
         let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, 1)?;
-        let traj = Trajectory::joint(&robot.inner, &vec1(&theta0), &vec1(&thetaf), &flat, k, tf)
-            .map_err(to_py_err)?;
+        let traj =
+            Trajectory::joint(&robot.inner, &theta0, &thetaf, &flat, k, tf).map_err(to_py_err)?;
         Ok(PyClassInitializer::from(PyTrajectory {
             robot: robot.inner.clone(),
             traj,
@@ -841,15 +853,19 @@ const DEFAULT_TOLERANCE: f64 = 1e-10;
 /// defaults to 1e-10 rad; with ``steps`` alone, exactly that many. ``method`` is
 /// ``"magnus6"`` (default) or ``"rk4"``. ``Rollout.error_estimate`` gives the estimate.
 #[pyfunction]
-#[pyo3(signature = (robot, traj, steps=None, method="magnus6", tol=None))]
+#[pyo3(signature = (robot, traj, steps=None, method=super::Arg::of("magnus6".to_string()), tol=None),
+    text_signature = "(robot, traj, steps=None, method='magnus6', tol=None)")]
 fn rollout(
     py: Python<'_>,
-    robot: &PyRobot,
-    traj: &PyTrajectory,
+    robot: super::Arg<PyRef<'_, PyRobot>>,
+    traj: super::Arg<PyRef<'_, PyTrajectory>>,
     steps: Option<&Bound<'_, PyAny>>,
-    method: &str,
+    method: super::Arg<String>,
     tol: Option<super::Real>,
 ) -> PyResult<PyRollout> {
+    let (robot_ref, traj_ref) = (robot.get("robot")?, traj.get("traj")?);
+    let (robot, traj): (&PyRobot, &PyTrajectory) = (&robot_ref, &traj_ref);
+    let method = method.get("method")?;
     let tol = tol.map(|t| t.get("tol")).transpose()?;
     // Without steps, the default count refined to the default tolerance.
     let tol = tol.or(steps.is_none().then_some(DEFAULT_TOLERANCE));
@@ -857,7 +873,7 @@ fn rollout(
         None => DEFAULT_STEPS,
         Some(s) => super::usize_arg("steps", s, 1, MAX_STEPS)?,
     };
-    let m = Integrator::parse(method).map_err(to_py_err)?;
+    let m = Integrator::parse(&method).map_err(to_py_err)?;
     if robot.inner.spec() != traj.robot.spec() {
         return Err(to_py_err(Error::invalid(
             "traj",

@@ -2,12 +2,12 @@
 use std::sync::Arc;
 
 use nalgebra::Quaternion;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::physics::{
-    position_of, rotation_of, vec1, PyJointTrajectory, PyPaperTrajectory, PyRobot, PyTrajectory,
+    position_of, rotation_of, PyJointTrajectory, PyPaperTrajectory, PyRobot, PyTrajectory,
 };
 use super::swarm::PyObjective;
 use super::to_py_err;
@@ -34,12 +34,26 @@ pub struct PyProblem {
 fn weights_from(
     kind: Kind,
     objective: Objective,
-    d: Option<&Bound<'_, PyDict>>,
+    d: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Weights> {
     let mut w = Weights::defaults(kind, objective);
     if let Some(d) = d {
+        let d = d
+            .cast::<PyDict>()
+            .map_err(|_| super::invalid("weights", "expected a dict of weight names to numbers"))?;
         for (k, v) in d.iter() {
-            let key: String = k.extract()?;
+            let Ok(key) = k.extract::<String>() else {
+                return Err(super::invalid(
+                    "weights",
+                    format!("the names of weights are strings, got {}", k.repr()?),
+                ));
+            };
+            if v.is_instance_of::<pyo3::types::PyBool>() {
+                return Err(super::invalid(
+                    format!("weights.{key}"),
+                    "expected a number, got a bool",
+                ));
+            }
             let value: f64 = v.extract().map_err(|_| {
                 to_py_err(Error::invalid(
                     format!("weights.{key}"),
@@ -80,29 +94,37 @@ fn terms_dict<'py>(py: Python<'py>, t: &Terms) -> PyResult<Bound<'py, PyDict>> {
 impl PyProblem {
     #[new]
     #[pyo3(signature = (robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None,
-        shape_terms=None, weights=None, steps=None, bounds=None, family="joint",
-        objective="final", final_rotation=None, max_rotation=None))]
+        shape_terms=None, weights=None, steps=None, bounds=None,
+        family=super::Arg::of("joint".to_string()), objective=super::Arg::of("final".to_string()),
+        final_rotation=None, max_rotation=None),
+        text_signature = "(robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None, shape_terms=None, weights=None, steps=None, bounds=None, family='joint', objective='final', final_rotation=None, max_rotation=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        robot: &PyRobot,
-        problem: &str,
-        theta0: PyArrayLike1<'_, f64, AllowTypeChange>,
-        tf: f64,
-        thetaf: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
-        target_pos: Option<Vec<f64>>,
-        target_quat: Option<Vec<f64>>,
+        robot: super::Arg<PyRef<'_, PyRobot>>,
+        problem: super::Arg<String>,
+        theta0: super::Vector,
+        tf: super::Real,
+        thetaf: Option<super::Vector>,
+        target_pos: Option<super::Vector>,
+        target_quat: Option<super::Vector>,
         shape_terms: Option<&Bound<'_, PyAny>>,
-        weights: Option<&Bound<'_, PyDict>>,
+        weights: Option<&Bound<'_, PyAny>>,
         steps: Option<&Bound<'_, PyAny>>,
-        bounds: Option<(Vec<f64>, Vec<f64>)>,
-        family: &str,
-        objective: &str,
+        bounds: Option<super::Arg<(Vec<f64>, Vec<f64>)>>,
+        family: super::Arg<String>,
+        objective: super::Arg<String>,
         final_rotation: Option<super::Real>,
         max_rotation: Option<super::Real>,
     ) -> PyResult<Self> {
-        let kind = Kind::parse(problem).map_err(to_py_err)?;
-        let family = CartesianFamily::parse(family).map_err(to_py_err)?;
-        let objective = Objective::parse(objective).map_err(to_py_err)?;
+        let robot = robot.get("robot")?;
+        let kind = Kind::parse(&problem.get("problem")?).map_err(to_py_err)?;
+        let family = CartesianFamily::parse(&family.get("family")?).map_err(to_py_err)?;
+        let objective = Objective::parse(&objective.get("objective")?).map_err(to_py_err)?;
+        let theta0 = theta0.get("theta0")?;
+        let tf = tf.get("tf")?;
+        let target_pos = target_pos.map(|p| p.get("target.position")).transpose()?;
+        let target_quat = target_quat.map(|q| q.get("target.quat")).transpose()?;
+        let bounds = bounds.map(|b| b.get("bounds")).transpose()?;
         let w = weights_from(kind, objective, weights)?;
         // Degrees in, radians in the core.
         let degrees = |name: &str, v: Option<super::Real>| -> PyResult<Option<f64>> {
@@ -114,7 +136,7 @@ impl PyProblem {
                 .unwrap_or(DEFAULT_FINAL_ROTATION),
             max_rotation: degrees("max_rotation", max_rotation)?,
         };
-        let thetaf = thetaf.map(|t| vec1(&t));
+        let thetaf = thetaf.map(|t| t.get("thetaf")).transpose()?;
         let steps = match steps {
             None => None,
             Some(s) => Some(super::usize_arg("steps", s, 1, MAX_STEPS)?),
@@ -172,7 +194,7 @@ impl PyProblem {
         let p = Problem::new(
             robot.inner.clone(),
             kind,
-            vec1(&theta0),
+            theta0,
             if kind == Kind::Paper { None } else { thetaf },
             target,
             shape_terms,
@@ -192,13 +214,13 @@ impl PyProblem {
     #[pyo3(signature = (objective=None, final_rotation=None, max_rotation=None))]
     fn with_objective(
         &self,
-        objective: Option<&str>,
+        objective: Option<super::Arg<String>>,
         final_rotation: Option<super::Real>,
         max_rotation: Option<super::Real>,
     ) -> PyResult<Self> {
         let mut p = (*self.inner).clone();
         if let Some(o) = objective {
-            p.disturbance.objective = Objective::parse(o).map_err(to_py_err)?;
+            p.disturbance.objective = Objective::parse(&o.get("objective")?).map_err(to_py_err)?;
         }
         if let Some(v) = final_rotation {
             p.disturbance.final_rotation = v.get("final_rotation")?.to_radians();
@@ -243,9 +265,9 @@ impl PyProblem {
     fn nlp_start<'py>(
         &self,
         py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
+        x: super::Vector,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let v = self.inner.nlp_start(&vec1(&x)).map_err(to_py_err)?;
+        let v = self.inner.nlp_start(&x.get("x")?).map_err(to_py_err)?;
         Ok(v.into_pyarray(py))
     }
 
@@ -310,11 +332,11 @@ impl PyProblem {
     fn lift<'py>(
         &self,
         py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
+        x: super::Vector,
         k: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let k = super::usize_arg("k", k, 0, MAX_SHAPE_TERMS)?;
-        let v = self.inner.lift(&vec1(&x), k).map_err(to_py_err)?;
+        let v = self.inner.lift(&x.get("x")?, k).map_err(to_py_err)?;
         Ok(v.into_pyarray(py))
     }
 
@@ -369,19 +391,15 @@ impl PyProblem {
     }
 
     /// The fitness at ``x``.
-    fn __call__(&self, py: Python<'_>, x: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<f64> {
-        let x = vec1(&x);
+    fn __call__(&self, py: Python<'_>, x: super::Vector) -> PyResult<f64> {
+        let x = x.get("x")?;
         let t = super::detached(py, || self.inner.terms(&x))?.map_err(to_py_err)?;
         Ok(t.fitness)
     }
 
     /// Every term of the fitness at ``x``, as a dict.
-    fn terms<'py>(
-        &self,
-        py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let x = vec1(&x);
+    fn terms<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyDict>> {
+        let x = x.get("x")?;
         let t = super::detached(py, || self.inner.terms(&x))?.map_err(to_py_err)?;
         terms_dict(py, &t)
     }
@@ -393,12 +411,8 @@ impl PyProblem {
     /// ``cartesian``; vec q_b(t_f) when the final rotation is held below 1e-3 rad);
     /// inequalities ``ci`` >= 0 with ``ji`` (1 − rate peak / limit per joint and finite
     /// limit; the final-rotation ball; z − φ_k at the nodes for ``peak``; 1 − φ_k / max).
-    fn nlp_eval<'py>(
-        &self,
-        py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let x = vec1(&x);
+    fn nlp_eval<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyDict>> {
+        let x = x.get("x")?;
         let e = super::detached(py, || self.inner.nlp_eval(&x))?.map_err(to_py_err)?;
         let d = PyDict::new(py);
         d.set_item("r", e.r.into_pyarray(py))?;
@@ -414,12 +428,8 @@ impl PyProblem {
     /// ``name: (value, jacobian)``: ``attitude_error`` (δq_b, eq 4), ``base_position`` and
     /// ``ee_position`` at t_f (inertial, m), ``ee_attitude_error`` (δq_e against the target,
     /// ``cartesian`` only), ``velocity_peaks`` and ``acceleration_peaks`` (max |θ̇_i|, |θ̈_i|).
-    fn outputs<'py>(
-        &self,
-        py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let x = vec1(&x);
+    fn outputs<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyDict>> {
+        let x = x.get("x")?;
         let o = super::detached(py, || self.inner.outputs(&x, true))?.map_err(to_py_err)?;
         let d = PyDict::new(py);
         let pair = |v: &[f64], m: &nalgebra::DMatrix<f64>| -> PyResult<_> {
@@ -454,12 +464,8 @@ impl PyProblem {
     /// How far ``x`` is from the constraints, per kind, and the duration its path needs:
     /// ``feasible``, ``velocity`` and ``acceleration`` (largest relative excess of a rate
     /// peak over its limit), ``ee_position_m``, ``ee_attitude_rad``, ``tf_min``.
-    fn feasibility<'py>(
-        &self,
-        py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let x = vec1(&x);
+    fn feasibility<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyDict>> {
+        let x = x.get("x")?;
         let f = super::detached(py, || self.inner.feasibility(&x))?.map_err(to_py_err)?;
         feasibility_dict(py, &f)
     }
@@ -471,17 +477,18 @@ impl PyProblem {
     /// first, then the least base attitude error, else the least violation). ``rates=False``
     /// leaves the rate limits out: paths that reach the task at any speed, whose ``tf_min``
     /// says how long they need.
-    #[pyo3(signature = (starts, finalists=None, scout_iter=None, max_iter=None, rates=true),
+    #[pyo3(signature = (starts, finalists=None, scout_iter=None, max_iter=None, rates=super::Arg::of(true)),
         text_signature = "(self, starts, finalists=None, scout_iter=15, max_iter=None, rates=True)")]
     fn refine<'py>(
         &self,
         py: Python<'py>,
-        starts: Vec<Vec<f64>>,
+        starts: super::Arg<Vec<Vec<f64>>>,
         finalists: Option<&Bound<'py, PyAny>>,
         scout_iter: Option<&Bound<'py, PyAny>>,
         max_iter: Option<&Bound<'py, PyAny>>,
-        rates: bool,
+        rates: super::Arg<bool>,
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
+        let (starts, rates) = (starts.get("starts")?, rates.get("rates")?);
         // Iterations at most per solve.
         const MAX_ITER: usize = 1_000_000;
         let finalists = finalists
@@ -547,17 +554,20 @@ impl PyProblem {
     /// Up to ``count`` distinct starts from a swarm's personal bests ``points`` (M × D) and
     /// their ``fitness``: the best, then each next best farther than ``min_distance`` (a
     /// fraction of the box, max-norm) from those taken.
-    #[pyo3(signature = (points, fitness, count, min_distance=0.05))]
+    #[pyo3(signature = (points, fitness, count, min_distance=super::Real::of(0.05)),
+        text_signature = "(self, points, fitness, count, min_distance=0.05)")]
     fn distinct_starts(
         &self,
-        points: numpy::PyReadonlyArray2<'_, f64>,
-        fitness: PyArrayLike1<'_, f64, AllowTypeChange>,
+        points: super::Arg<numpy::PyReadonlyArray2<'_, f64>>,
+        fitness: super::Vector,
         count: &Bound<'_, PyAny>,
-        min_distance: f64,
+        min_distance: super::Real,
     ) -> PyResult<Vec<Vec<f64>>> {
+        let (points, fitness) = (points.get("points")?, fitness.get("fitness")?);
+        let min_distance = min_distance.get("min_distance")?;
         let count = super::usize_arg("count", count, 0, crate::config::MAX_STARTS)?;
         let a = points.as_array();
-        if a.ncols() != self.inner.dim() || a.nrows() != fitness.len()? {
+        if a.ncols() != self.inner.dim() || a.nrows() != fitness.len() {
             return Err(to_py_err(Error::invalid(
                 "points",
                 format!(
@@ -570,13 +580,18 @@ impl PyProblem {
         let flat: Vec<f64> = a.iter().copied().collect();
         Ok(self
             .inner
-            .distinct_starts(&flat, &vec1(&fitness), count, min_distance))
+            .distinct_starts(&flat, &fitness, count, min_distance))
     }
 
     /// ``count`` starts (at most 1000) for a multi-start local solve: the straight decision
     /// vector, then points drawn uniformly in the box from ``seed``.
-    fn multistart_starts(&self, count: &Bound<'_, PyAny>, seed: u64) -> PyResult<Vec<Vec<f64>>> {
+    fn multistart_starts(
+        &self,
+        count: &Bound<'_, PyAny>,
+        seed: &Bound<'_, PyAny>,
+    ) -> PyResult<Vec<Vec<f64>>> {
         let count = super::usize_arg("count", count, 0, crate::config::MAX_STARTS)?;
+        let seed = super::int_arg("seed", seed, 0, u64::MAX as i128)? as u64;
         Ok(self.inner.multistart_starts(count, seed))
     }
 
@@ -587,12 +602,8 @@ impl PyProblem {
     }
 
     /// The trajectory of ``x`` (a ``JointTrajectory`` or ``PaperTrajectory``).
-    fn trajectory<'py>(
-        &self,
-        py: Python<'py>,
-        x: PyArrayLike1<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let traj = self.inner.trajectory(&vec1(&x)).map_err(to_py_err)?;
+    fn trajectory<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyAny>> {
+        let traj = self.inner.trajectory(&x.get("x")?).map_err(to_py_err)?;
         let joint = matches!(traj.family, Family::Joint { .. });
         let base = PyTrajectory {
             robot: self.inner.robot.clone(),

@@ -28,10 +28,11 @@ use crate::swarm::{
 /// of shape (…).
 fn apply_rows<'py>(
     py: Python<'py>,
-    x: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    x: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     dim: Option<usize>,
     f: impl Fn(&[f64]) -> f64,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let x = x.get("x")?;
     let a = x.as_array();
     let shape = a.shape().to_vec();
     let Some(&d) = shape.last() else {
@@ -50,7 +51,8 @@ fn apply_rows<'py>(
         return Ok(PyFloat::new(py, f(&data)).into_any());
     }
     let values: Vec<f64> = if d == 0 {
-        vec![f(&[]); data.len()]
+        // Rows of no coordinates: one value each.
+        vec![f(&[]); shape[..shape.len() - 1].iter().product()]
     } else {
         data.chunks(d).map(&f).collect()
     };
@@ -69,8 +71,8 @@ pub struct PyTestFunction {
 #[pymethods]
 impl PyTestFunction {
     #[new]
-    fn new(name: &str) -> PyResult<Self> {
-        let function = TestFunction::from_name(name).map_err(to_py_err)?;
+    fn new(name: super::Arg<String>) -> PyResult<Self> {
+        let function = TestFunction::from_name(&name.get("name")?).map_err(to_py_err)?;
         Ok(PyTestFunction { function })
     }
 
@@ -94,7 +96,7 @@ impl PyTestFunction {
     fn __call__<'py>(
         &self,
         py: Python<'py>,
-        x: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        x: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let f = self.function;
         apply_rows(py, x, None, move |r| f.eval(r))
@@ -138,7 +140,7 @@ impl PyObjective {
     fn __call__<'py>(
         &self,
         py: Python<'py>,
-        x: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        x: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let inner = self.inner.clone();
         apply_rows(py, x, Some(inner.dim()), move |r| inner.evaluate(r))
@@ -654,17 +656,19 @@ fn _minimize_runs<'py>(
 
 /// λ(t) of QPSO/IQPSO for each t (eq 33 for "paper" and "continuous", linear for "linear").
 #[pyfunction]
-#[pyo3(signature = (t, n, w, a=super::Real::of(1.0), b=super::Real::of(0.5), kind="paper"),
+#[pyo3(signature = (t, n, w, a=super::Real::of(1.0), b=super::Real::of(0.5), kind=super::Arg::of("paper".to_string())),
     text_signature = "(t, n, w, a=1.0, b=0.5, kind='paper')")]
 fn _lambda_schedule<'py>(
     py: Python<'py>,
-    t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    t: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     n: super::Real,
     w: super::Real,
     a: super::Real,
     b: super::Real,
-    kind: &str,
+    kind: super::Arg<String>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let (t, kind) = (t.get("t")?, kind.get("kind")?);
+    let kind = kind.as_str();
     // A bool or None is not a number here (pyo3 would read True as 1.0).
     let (n, w, a, b) = (n.get("N")?, w.get("w")?, a.get("a")?, b.get("b")?);
     let schedule = Schedule::from_name(kind).map_err(|_| {
