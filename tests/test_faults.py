@@ -570,3 +570,38 @@ def test_bytes_paths_are_paths(tmp_path):
 def test_rows_of_no_coordinates_give_one_value_each():
     np.testing.assert_array_equal(fb.functions.sphere(np.zeros((3, 0))), np.zeros(3))
 
+
+# Non-finite results from accepted input: bounded or refused.
+
+def test_what_the_physics_carries_is_bounded():
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.base_twist(_R, _TH, [1e308] * 7)
+    assert info.value.loc == ("dtheta", 0)
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.kinematics(_R, [1e308] * 7)
+    assert info.value.loc == ("theta", 0)
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem("cartesian", target=([1e308] * 3, [1, 0, 0, 0]))
+    assert info.value.loc[:2] == ("target", "position")
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.kinematics(_R, _TH, base_pos=[1e300, 0, 0])
+    assert info.value.loc == ("base_pos",)
+    assert np.all(np.isfinite(fb.base_twist(_R, _TH, [1e6] * 7)))
+
+
+@pytest.mark.parametrize("fun, vectorized", [
+    (lambda x: True, False),
+    (lambda x: None, False),
+    (lambda x: np.bool_(True), False),
+    (lambda x: "1.0", False),
+    (lambda X: [None] * len(X), True),
+    (lambda X: [True] * len(X), True),
+])
+def test_an_objective_that_returns_no_number_is_refused(fun, vectorized):
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.minimize(fun, [(0, 1)] * 2, popsize=4, maxiter=2, vectorized=vectorized)
+    assert info.value.loc == ("fun",)
+    # Numbers of every kind are numbers.
+    assert fb.minimize(lambda x: np.float32(x[0]), [(0, 1)], popsize=4, maxiter=2).fun >= 0
+    assert fb.minimize(lambda X: np.arange(len(X)), [(0, 1)], popsize=4, maxiter=2, vectorized=True).fun == 0
+

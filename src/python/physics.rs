@@ -72,6 +72,8 @@ pub(crate) fn position_of(field: &str, p: &[f64]) -> PyResult<Vector3<f64>> {
     if p.len() != 3 || p.iter().any(|x| !x.is_finite()) {
         return Err(to_py_err(Error::invalid(field, "needs 3 finite values")));
     }
+    // As the robot's own lengths: the physics stays finite within them.
+    crate::robot::check_bounded(field, p, crate::robot::MAX_LENGTH, "m").map_err(to_py_err)?;
     Ok(Vector3::new(p[0], p[1], p[2]))
 }
 
@@ -86,7 +88,28 @@ fn base_frame(quat_in: Option<super::Vector>, pos: Option<super::Vector>) -> PyR
     Ok(f)
 }
 
+/// Joint angles (`theta…`, rad) or rates (`dtheta`, rad/s) given to the physics: one per
+/// joint, finite and within the ranges the physics stays finite in (as the robot's own).
 fn check_theta(robot: &Robot, name: &str, v: &[f64]) -> PyResult<()> {
+    let (max, unit) = if name.starts_with("dtheta") {
+        (crate::robot::MAX_RATE, "rad/s")
+    } else {
+        (crate::robot::MAX_ANGLE, "rad")
+    };
+    check_theta_count(robot, name, v)?;
+    if let Some(i) = v.iter().position(|x| x.abs() > max) {
+        return Err(to_py_err(Error::invalid(
+            format!("{name}[{i}]"),
+            format!(
+                "must be at most {max:e} {unit} in magnitude, got {:e}",
+                v[i]
+            ),
+        )));
+    }
+    Ok(())
+}
+
+fn check_theta_count(robot: &Robot, name: &str, v: &[f64]) -> PyResult<()> {
     if v.len() != robot.dof() {
         return Err(to_py_err(Error::invalid(
             name,

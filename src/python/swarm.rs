@@ -325,6 +325,18 @@ fn eval_python(
             Ok(r) => r,
             Err(e) => return interrupted(e),
         };
+        // Numbers only: numpy would read None as NaN and a bool as 0 or 1.
+        let r = py.import("numpy")?.getattr("asarray")?.call1((r,))?;
+        let kind: String = r.getattr("dtype")?.getattr("kind")?.extract()?;
+        if !matches!(kind.as_str(), "f" | "i" | "u") {
+            return Err(invalid(
+                "fun",
+                format!(
+                    "a vectorized objective must return an array of M numbers, got dtype {}",
+                    r.getattr("dtype")?.str()?
+                ),
+            ));
+        }
         let vals: PyArrayLikeDyn<'_, f64, AllowTypeChange> = r.extract().map_err(|_| {
             invalid(
                 "fun",
@@ -351,10 +363,39 @@ fn eval_python(
                 Ok(r) => r,
                 Err(e) => return interrupted(e),
             };
-            *o = r.extract::<f64>()?;
+            *o = objective_value(&r)?;
         }
     }
     Ok(Flow::Continue)
+}
+
+/// The number an objective returned: an int or a float (numpy's too), not a bool or None.
+fn objective_value(r: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let bad = || {
+        invalid(
+            "fun",
+            format!(
+                "the objective must return a number, got {}",
+                r.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ),
+        )
+    };
+    if r.is_instance_of::<pyo3::types::PyBool>() || r.is_instance_of::<numpy::PyArrayDescr>() {
+        return Err(bad());
+    }
+    if let Ok(kind) = r
+        .getattr("dtype")
+        .and_then(|d| d.getattr("kind"))
+        .and_then(|k| k.extract::<String>())
+    {
+        if !matches!(kind.as_str(), "f" | "i" | "u") {
+            return Err(bad());
+        }
+    }
+    r.extract::<f64>().map_err(|_| bad())
 }
 
 fn outcome_dict<'py>(py: Python<'py>, o: Outcome, method: &str) -> PyResult<Bound<'py, PyDict>> {

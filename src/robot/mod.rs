@@ -17,7 +17,10 @@ pub use chain::{to_general, ChainJoint, OriginRotation};
 pub use default::default_spec;
 use spec::mat3;
 pub(crate) use spec::{check_inertia, inertia_of};
-pub use spec::{schema_error, Base, Convention, Joint, Link, Placement, RobotSpec};
+pub use spec::{
+    check_bounded, schema_error, Base, Convention, Joint, Link, Placement, RobotSpec, MAX_ANGLE,
+    MAX_LENGTH, MAX_RATE,
+};
 
 /// A rigid transform with a rotation matrix: x ↦ r x + p.
 #[derive(Clone, Copy, Debug, PartialEq)]

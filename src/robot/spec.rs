@@ -205,6 +205,8 @@ pub const MAX_INERTIA: f64 = 1e18;
 pub const MIN_PRINCIPAL_MOMENT: f64 = 1e-15;
 pub const MAX_LENGTH: f64 = 1e6;
 pub const MAX_ANGLE: f64 = 1e6;
+/// Joint rates (rad/s) given to the momentum map at most.
+pub const MAX_RATE: f64 = 1e6;
 pub const MIN_LIMIT_RANGE: f64 = 1e-9;
 pub const MIN_RATE_LIMIT: f64 = 1e-9;
 
@@ -224,7 +226,7 @@ fn check_mass(field: &str, m: f64) -> Result<()> {
 }
 
 /// Finite values of at most `max` in magnitude (`what` names the unit).
-fn check_bounded(field: &str, values: &[f64], max: f64, what: &str) -> Result<()> {
+pub fn check_bounded(field: &str, values: &[f64], max: f64, what: &str) -> Result<()> {
     check_finite(field, values)?;
     if let Some(v) = values.iter().find(|v| v.abs() > max) {
         return Err(Error::invalid(
