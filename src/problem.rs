@@ -310,6 +310,15 @@ impl Problem {
         }
         // Validates θ0 and t_f (names the field on error).
         Trajectory::paper(&robot, &theta0, &vec![0.0; n], tf)?;
+        if kind != Kind::Cartesian && family != CartesianFamily::Joint {
+            return Err(Error::invalid(
+                "family",
+                format!(
+                    "only the cartesian problem has a choice of family; the {} problem's is fixed, leave it out",
+                    kind.name()
+                ),
+            ));
+        }
         let task = match kind {
             Kind::Paper => {
                 if k != 0 {

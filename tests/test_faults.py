@@ -605,3 +605,19 @@ def test_an_objective_that_returns_no_number_is_refused(fun, vectorized):
     assert fb.minimize(lambda x: np.float32(x[0]), [(0, 1)], popsize=4, maxiter=2).fun >= 0
     assert fb.minimize(lambda X: np.arange(len(X)), [(0, 1)], popsize=4, maxiter=2, vectorized=True).fun == 0
 
+
+def test_a_family_is_only_for_the_cartesian_problem():
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem("joint", family="paper")
+    assert info.value.loc == ("family",)
+    assert fb.PlanningProblem("cartesian", family="paper").family == "paper"
+
+
+def test_a_json_robot_file_may_start_with_a_byte_order_mark(tmp_path):
+    path = tmp_path / "r.json"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps(_R.to_dict()).encode())
+    assert fb.Robot.load(path) == _R
+    toml_path = tmp_path / "r.toml"
+    _R.save(toml_path)
+    toml_path.write_bytes(b"\xef\xbb\xbf" + toml_path.read_bytes())
+    assert fb.Robot.load(toml_path) == _R

@@ -16,11 +16,11 @@ mod spec;
 pub use chain::{to_general, ChainJoint, OriginRotation};
 pub use default::default_spec;
 use spec::mat3;
-pub(crate) use spec::{check_inertia, inertia_of};
 pub use spec::{
     check_bounded, schema_error, Base, Convention, Joint, Link, Placement, RobotSpec, MAX_ANGLE,
     MAX_LENGTH, MAX_RATE,
 };
+pub(crate) use spec::{check_inertia, inertia_of};
 
 /// A rigid transform with a rotation matrix: x ↦ r x + p.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -202,15 +202,19 @@ impl Robot {
             .collect()
     }
 
-    /// Parses and validates a JSON description; errors name the field.
+    /// Parses and validates a JSON description; errors name the field. A leading UTF-8 byte
+    /// order mark is skipped (as Python's json with utf-8-sig).
     pub fn from_json(text: &str) -> Result<Robot> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let de = &mut serde_json::Deserializer::from_str(text);
         let spec: RobotSpec = serde_path_to_error::deserialize(de).map_err(schema_error)?;
         Robot::new(spec)
     }
 
-    /// Parses and validates a TOML description; errors name the field.
+    /// Parses and validates a TOML description; errors name the field. A leading UTF-8 byte
+    /// order mark is skipped.
     pub fn from_toml(text: &str) -> Result<Robot> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let de = toml::Deserializer::parse(text)
             .map_err(|e| Error::invalid("robot", e.to_string().trim().to_string()))?;
         let spec: RobotSpec = serde_path_to_error::deserialize(de).map_err(schema_error)?;
