@@ -656,7 +656,7 @@ def plan(
             message=f"multi-start local solve, {len(local)} starts",
         )
         res["swarm_fun"] = float(res.fun)
-        return _result(prob, method, res, local, record_steps, recorded, least, relaxed)
+        return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
 
     bar = None
     hook = callback
@@ -704,10 +704,15 @@ def plan(
             res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
                               f"points, the straight path and {max(draws - 1, 0)} uniform draws")
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
-    # The search is done: a Ctrl-C while its result is recorded must not lose it. It ends the
-    # run as one in the search does (reason "interrupted"), with the complete plan.
+    return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
+
+
+def _recorded(prob: PlanningProblem, method: str, res: OptimizeResult, *args: Any) -> PlanResult:
+    """``_result`` once the search is done: a Ctrl-C while the result is recorded must not
+    lose it. It ends the run as one in the search does (reason "interrupted"), with the
+    complete plan."""
     with output.interrupts_held() as held:
-        out = _result(prob, method, res, local, record_steps, recorded, least, relaxed)
+        out = _result(prob, method, res, *args)
     if held and out.result.reason != "interrupted":
         out.result["reason"] = "interrupted"
         out.result["message"] = f"{out.result.message}; Ctrl-C after the search (the plan is complete)"
