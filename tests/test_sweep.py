@@ -220,3 +220,63 @@ def test_the_example_sweep_file_loads():
     spec = sweep.load(EXAMPLES / "sweeps" / "joint.toml")
     assert len(spec.items) == 30 and list(spec.axes) == ["scenario.tf", "optimizer.seed"]
     assert spec.base["scenario"]["problem"] == "joint"
+
+
+# Hostile sweep files: bounded sizes, mixed kinds, bad worker counts, failed items.
+
+@pytest.mark.parametrize("axes, field", [
+    ('"optimizer.seed" = "1..1000000000"\n', 'axes."optimizer.seed"'),
+    ('"optimizer.seed" = "1..1000"\n"optimizer.popsize" = "2..1000"\n', "axes"),
+    ('targets = {sample = 1000000000}\n', 'axes."targets".sample'),
+])
+def test_sweep_sizes_are_bounded_before_the_items_are_made(tmp_path, capsys, axes, field):
+    path = write_sweep(tmp_path, axes)
+    with pytest.raises(sweep.SweepError) as info:
+        sweep.load(path)
+    assert info.value.field.startswith(field) and str(sweep.MAX_ITEMS) in info.value.msg
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1
+
+
+def test_an_axis_of_mixed_kinds_is_refused_before_any_item(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"scenario.tf" = ["ten", 10.0]\n')
+    with pytest.raises(sweep.SweepError) as info:
+        sweep.load(path)
+    assert info.value.loc == ("axes", "scenario", "tf", 0) or 'axes."scenario.tf"[0]' in str(info.value)
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    assert not (tmp_path / "out").exists()
+    # An axis the base config does not set: its values are of one kind among themselves.
+    path = write_sweep(tmp_path, '"optimizer.options.w" = [0.5, "x"]\n')
+    with pytest.raises(sweep.SweepError, match=r"\[1\]"):
+        sweep.load(path)
+
+
+def test_a_table_of_mixed_values_is_written_as_text(tmp_path):
+    pytest.importorskip("pyarrow")
+    rows = [{"a": 1.0, "b": "x", "error": None}, {"a": "ten", "b": None, "error": "ConfigError: …"},
+            {"a": True, "b": "y", "error": None}]
+    files = sweep.write_table(None, rows, tmp_path)
+    back = sweep.read_table(files[-1])
+    assert [r["a"] for r in back] == ["1.0", "ten", "True"] and [r["b"] for r in back] == ["x", None, "y"]
+
+
+def test_bad_worker_counts_are_one_line_errors_before_dask_starts(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"optimizer.seed" = [1]\n')
+    for bad in (-1, True, 10**6):
+        with pytest.raises(fb.FbswarmError) as info:
+            fb.sweep(path, workers=bad, out=tmp_path / "out", progress=False)
+        assert info.value.loc == ("workers",)
+    assert cli.main(["sweep", str(path), "--workers", "-1", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "workers" in err and err.count("\n") == 1
+
+
+def test_a_sweep_with_failed_items_exits_4_and_counts_them(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"scenario.tf" = [10.0, -1.0]\n')
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--quiet"]) == 4
+    captured = capsys.readouterr()
+    assert "1 failed" in captured.out and "1 of 2 items failed" in captured.err
+    # All done and none failed: 0.
+    path = write_sweep(tmp_path, '"scenario.tf" = [10.0]\n')
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "ok"), "--quiet"]) == 0

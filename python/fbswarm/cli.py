@@ -3,7 +3,9 @@
 User errors print one line and exit with code 2; ``--debug`` shows the traceback instead.
 ``run`` exits with code 3 when no feasible plan was found (the plan is still saved, marked
 infeasible, with the duration its path needs). ``validate`` (and ``run --validate``) exits with
-code 1 when fbswarm's rollout and the MuJoCo replay disagree.
+code 1 when fbswarm's rollout and the MuJoCo replay disagree. ``sweep`` exits with code 4 when
+some items failed (the table is written; their rows hold the error). Ctrl-C: code 130, with
+what was done saved. A closed stdout (``run | head``): code 141.
 """
 
 from __future__ import annotations
@@ -136,6 +138,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(f"{len(res.table)} items: {res.ran} run now, {res.skipped} done before; "
           f"{res.feasible} feasible, {res.failed} failed")
     print("wrote " + ", ".join(str(p) for p in res.files))
+    if res.failed:
+        print(f"{res.failed} of {len(res.table)} items failed: their rows hold the error", file=sys.stderr)
+        return 4
     return 0
 
 
@@ -291,7 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="plan every item of a sweep file (a base config and axes), locally or on a Dask cluster",
         description="Plan each item of SWEEP.toml as an independent task, write OUT/items/<key>.json "
                     "per item (a rerun skips the items done), OUT/sweep.csv (and sweep.parquet with "
-                    "pyarrow) and summary PNGs. Ctrl-C keeps what is done (exit code 130).",
+                    "pyarrow) and summary PNGs. Ctrl-C keeps what is done (exit code 130). Exit code 4: "
+                    "some items failed (their rows hold the error).",
     )
     swp.add_argument("sweep", help="sweep file (.toml)")
     swp.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")

@@ -23,6 +23,7 @@ import csv
 import hashlib
 import io
 import json
+import math
 import os
 import re
 import signal
@@ -40,6 +41,10 @@ from fbswarm.output import atomic_write
 
 #: The name of the sampled-target axis.
 TARGETS = "targets"
+#: Items of a sweep at most (each is a plan of seconds): checked before any is made.
+MAX_ITEMS = 100_000
+#: Local worker processes at most.
+MAX_WORKERS = 1024
 _KEYS = {"base", "mode", "out", "axes"}
 _RANGE = re.compile(r"^\s*(-?\d+)\s*\.\.\s*(-?\d+)\s*$")
 
@@ -156,10 +161,56 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
                         + ", ".join(f"{n}: {k}" for n, k in lengths.items()))
         rows: Iterable[tuple[Any, ...]] = zip(*axes.values())
     else:
+        count = math.prod(len(v) for v in axes.values())
+        if count > MAX_ITEMS:
+            raise _fail(source, "axes", f"the product of the axes has {count} items; a sweep has at most "
+                        f"{MAX_ITEMS} (" + " x ".join(str(len(v)) for v in axes.values()) + ")")
         rows = product(*axes.values())
+    _check_values(source, base_dict, axes)
     base_digest = _digest(base_dict)
     items = [_item(dict(zip(axes, row)), base_digest) for row in rows]
     return Sweep(base=base_dict, axes=axes, mode=mode, out=out, items=items, source=source)
+
+
+def _check_values(source: str, base: dict[str, Any], axes: dict[str, list[Any]]) -> None:
+    """The kind of each value of each axis (number, bool, string, list, table), before any
+    item runs: all of one kind, and of the kind the base config has at that path. So a value
+    of another kind (``"ten"`` for ``scenario.tf``) is an error of the sweep file, located at
+    the axis and the value's index, not a run of every item and a table that cannot be
+    typed. A value of the right kind that the schema refuses (``scenario.tf = -1.0``) is an
+    item that fails: a row with an error."""
+    for name, values in axes.items():
+        if name == TARGETS:
+            continue
+        node: Any = base
+        for part in name.split("."):
+            if isinstance(node, dict):
+                node = node.get(part)
+            elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+                node = node[int(part)]
+            else:
+                node = None
+        want = None if node is None else _kind(node)
+        for i, value in enumerate(values):
+            kind = _kind(value)
+            if want is None:
+                want = kind
+            elif kind != want:
+                where = "the base config's value" if node is not None else f"the axis's first value"
+                raise _fail(source, f'axes."{name}"[{i}]', f"expected a {_KIND_NAMES.get(want, want)} "
+                            f"(as {where}), got {value!r}")
+
+
+def _kind(v: Any) -> str:
+    """The kind of a config value: a number (int or float), a bool, or its type's name."""
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, (int, float)):
+        return "number"
+    return type(v).__name__
+
+
+_KIND_NAMES = {"str": "string", "dict": "table", "bool": "bool (true or false)"}
 
 
 def _flatten(raw: dict[str, Any], prefix: str = "") -> Iterable[tuple[str, Any]]:
@@ -203,6 +254,9 @@ def _values(source: str, where: str, value: Any) -> list[Any]:
         lo, hi = int(m.group(1)), int(m.group(2))
         if hi < lo:
             raise _fail(source, where, f"empty range {value!r}")
+        if hi - lo + 1 > MAX_ITEMS:
+            raise _fail(source, where, f"the range {value!r} has {hi - lo + 1} values; a sweep has at most "
+                        f"{MAX_ITEMS} items")
         return list(range(lo, hi + 1))
     if not isinstance(value, list) or not value:
         raise _fail(source, where, f'expected a non-empty list or an integer range "a..b", got {value!r}')
@@ -219,6 +273,8 @@ def _sample_targets(source: str, where: str, spec: Any, base: dict[str, Any]) ->
     n, seed = spec["sample"], spec.get("seed", 0)
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise _fail(source, f"{where}.sample", f"expected a positive integer, got {n!r}")
+    if n > MAX_ITEMS:
+        raise _fail(source, f"{where}.sample", f"a sweep has at most {MAX_ITEMS} items, got {n}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _fail(source, f"{where}.seed", f"expected an integer >= 0, got {seed!r}")
     if spec.get("around", "workspace") != "workspace":
@@ -336,6 +392,9 @@ def sweep(
     sw = _as_sweep(spec)
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise FbswarmError("batch", f"must be a positive integer, got {batch!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 0 <= workers <= MAX_WORKERS):
+        raise FbswarmError("workers", f"must be an integer from 0 (run here) to {MAX_WORKERS}, got {workers!r}")
     folder = Path(out if out is not None else sw.out)
     (folder / "items").mkdir(parents=True, exist_ok=True)
     todo = [it for it in sw.items if not (folder / "items" / f"{it.key}.json").exists()]
@@ -494,12 +553,21 @@ def write_table(sw: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Pat
         import pyarrow.parquet as pq
     except ImportError:
         return files
-    table = pa.Table.from_pylist([{c: r.get(c) for c in cols} for r in rows])
+    table = pa.Table.from_pylist(_typed_columns(rows, cols))
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
     files.append(folder / "sweep.parquet")
     atomic_write(files[1], sink.getvalue().to_pybytes())
     return files
+
+
+def _typed_columns(rows: list[dict[str, Any]], cols: list[str]) -> list[dict[str, Any]]:
+    """The rows for a typed table: a column whose values are of more than one kind (numbers,
+    bools, strings; None is a missing value) holds their text instead, so that one odd value
+    (an item's error, an axis of mixed values) never fails the table."""
+    mixed = {c for c in cols if len({_kind(r[c]) for r in rows if r.get(c) is not None}) > 1}
+    return [{c: (str(r[c]) if c in mixed and r.get(c) is not None else r.get(c)) for c in cols}
+            for r in rows]
 
 
 def read_table(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
