@@ -160,3 +160,56 @@ def test_rotation_angles_for_the_plots_hold_small_angles():
     half = np.radians([0.0, 1e-9, 1e-3, 40.0]) / 2
     quats = np.column_stack([np.cos(half), np.sin(half), np.zeros(4), np.zeros(4)])
     np.testing.assert_allclose(rotation_angle_deg(quats), [0.0, 1e-9, 1e-3, 40.0], rtol=1e-9, atol=0)
+
+
+# Hostile sizes and damaged folders: one line, exit code 2, before any frame is drawn.
+
+def test_frame_counts_are_bounded_before_drawing():
+    from fbswarm.animate import MAX_FRAMES
+
+    with pytest.raises(fb.FbswarmError) as info:
+        frame_count(1e7)
+    assert info.value.loc == ("fps",) and str(MAX_FRAMES) in info.value.msg
+    with pytest.raises(fb.FbswarmError) as info:
+        frame_count(20, 1e9)
+    assert info.value.loc == ("duration",)
+    assert frame_count(20, MAX_FRAMES / 20) == MAX_FRAMES
+
+
+def _copy_run(run_dir, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(run_dir, out)
+    return out
+
+
+def _damage_csv(folder, change):
+    path = folder / "trajectory.csv"
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    change(header, rows)
+    path.write_text("\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage, words", [
+    (lambda f: (f / "result.json").write_text("[]"), "JSON object"),
+    (lambda f: (f / "result.json").write_text('{"config": 5}'), "config"),
+    (lambda f: _damage_csv(f, lambda h, rows: rows.reverse()), "not increasing"),
+    (lambda f: _damage_csv(f, lambda h, rows: rows[3].__setitem__(h.index("base_x"), "1e308")), "base_x"),
+    (lambda f: _damage_csv(f, lambda h, rows: [r.pop() for r in rows]), "header"),
+])
+def test_animate_and_validate_refuse_a_damaged_folder_in_one_line(run_dir, tmp_path, capsys, damage, words):
+    from fbswarm import results
+
+    folder = _copy_run(run_dir, tmp_path)
+    damage(folder)
+    with pytest.raises(fb.FbswarmError, match=words):
+        results.read(folder)
+    for command in ("animate", "validate"):
+        assert cli.main([command, str(folder), *(["--out", str(tmp_path / "a.gif")] if command == "animate" else [])]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and err.count("\n") == 1 and words in err, (command, err)
+    assert not (tmp_path / "a.gif").exists()

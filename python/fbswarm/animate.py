@@ -9,7 +9,6 @@ with a moving cursor. With ``straight`` the straight path is drawn beside the pl
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from dataclasses import dataclass
@@ -24,13 +23,15 @@ import numpy as np  # noqa: E402
 from matplotlib import animation  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from fbswarm import _core  # noqa: E402
+from fbswarm import _core, results  # noqa: E402
 from fbswarm.errors import FbswarmError  # noqa: E402
 from fbswarm.output import current_umask  # noqa: E402
 from fbswarm.plotting import rotation_angle_deg  # noqa: E402
 
 #: Length (s) of an animation when no duration is given.
 DURATION = 4.0
+#: Frames of an animation at most (8 minutes at 20 fps), checked before any is drawn.
+MAX_FRAMES = 10_000
 #: Side (m) of the base box when the base inertia does not give one.
 BASE_SIDE = 1.5
 
@@ -117,54 +118,36 @@ def _boxes(m: Motion) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 
 def load_dir(out_dir: str | os.PathLike[str], label: str = "plan") -> tuple[Motion, dict[str, Any]]:
-    """The motion saved in a result folder (result.json + trajectory.csv) and its summary."""
-    out = Path(out_dir)
-    if not out.is_dir():
-        raise FbswarmError((), file=str(out), msg="no such folder")
-    traj, res = out / "trajectory.csv", out / "result.json"
-    for f in (traj, res):
-        if not f.is_file():
-            raise FbswarmError((), file=str(f), msg="missing (not a folder written by run?)")
-    summary = json.loads(res.read_text())
-    header = traj.read_text().split("\n", 1)[0].strip().split(",")
-    try:
-        data = np.loadtxt(traj, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as exc:
-        raise FbswarmError((), file=str(traj), msg=f"unreadable ({exc})") from None
-    col = {name: i for i, name in enumerate(header)}
-
-    def cols(*names: str) -> np.ndarray:
-        missing = [n for n in names if n not in col]
-        if missing:
-            raise FbswarmError((), file=str(traj), msg=f"no column {missing[0]}")
-        return data[:, [col[n] for n in names]]
-
-    n = sum(1 for name in header if name.startswith("theta") and name[5:].isdigit())
-    if n == 0 or len(data) < 2:
-        raise FbswarmError((), file=str(traj), msg="needs joint columns and at least 2 rows")
-    robot, target = _robot_and_target(summary, res)
-    if robot.n != n:
-        raise FbswarmError((), file=str(traj), msg=f"{n} joints, but the robot in {res} has {robot.n}")
-    motion = Motion(label, robot, cols("t")[:, 0], cols(*[f"theta{i + 1}" for i in range(n)]),
-                    cols("base_qw", "base_qx", "base_qy", "base_qz"),
-                    cols("base_x", "base_y", "base_z"), cols("ee_x", "ee_y", "ee_z"), target)
-    return motion, summary
+    """The motion saved in a result folder (result.json + trajectory.csv, read and checked by
+    ``fbswarm.results.read``) and its summary."""
+    saved = results.read(out_dir)
+    robot, target = _robot_and_target(saved)
+    if robot.n != saved.n:
+        raise FbswarmError((), file=str(saved.trajectory_file),
+                           msg=f"{saved.n} joints, but the robot in {saved.result_file} has {robot.n}")
+    motion = Motion(label, robot, saved.t, saved.joints("theta"),
+                    saved.cols("base_qw", "base_qx", "base_qy", "base_qz"),
+                    saved.cols("base_x", "base_y", "base_z"), saved.cols("ee_x", "ee_y", "ee_z"), target)
+    return motion, saved.summary
 
 
-def _robot_and_target(summary: dict[str, Any], res: Path) -> tuple[_core.Robot, np.ndarray | None]:
-    cfg = summary.get("config")
-    if cfg is not None:
-        from fbswarm.planning import PlanningProblem
-
-        try:
-            prob = PlanningProblem.from_config(cfg)
-        except ValueError as exc:
-            raise FbswarmError((), file=str(res), msg=f"its config does not rebuild the problem ({exc})") from None
+def _robot_and_target(saved: results.SavedPlan) -> tuple[_core.Robot, np.ndarray | None]:
+    prob = saved.problem()
+    if prob is not None:
         target = prob.target
         return prob.robot, None if target is None else np.asarray(target[0])
-    robot = _core.Robot.from_dict(summary["robot"]) if summary.get("robot") else _core.Robot.default()
-    target = summary.get("target")
-    return robot, None if not target else np.asarray(target["position"], dtype=float)
+    robot = saved.robot()
+    target = saved.summary.get("target")
+    if not target:
+        return robot, None
+    try:
+        position = np.asarray(target["position"], dtype=float).reshape(3)
+    except (KeyError, TypeError, ValueError):
+        raise FbswarmError(("target", "position"), "expected 3 numbers", file=str(saved.result_file)) from None
+    if not np.all(np.abs(position) <= results.MAX_VALUE):
+        raise FbswarmError(("target", "position"), f"must be finite and within {results.MAX_VALUE:g} m",
+                           file=str(saved.result_file))
+    return robot, position
 
 
 def _motion(plan_or_dir: Any, label: str = "plan") -> tuple[Motion, Any]:
@@ -213,11 +196,16 @@ def straight_motion(plan_or_dir: Any, steps: int = 200) -> Motion:
 def _check(fps: Any, duration: Any) -> tuple[float, float]:
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
         raise FbswarmError("fps", f"must be a positive number, got {fps!r}")
+    given = duration
     if duration is None:
         duration = DURATION
     if (isinstance(duration, bool) or not isinstance(duration, (int, float))
             or not np.isfinite(duration) or duration <= 0):
         raise FbswarmError("duration", f"must be a positive number of seconds, got {duration!r}")
+    frames = float(fps) * float(duration)
+    if frames > MAX_FRAMES:
+        raise FbswarmError("fps" if given is None else "duration",
+                           f"{fps:g} fps for {duration:g} s gives {frames:.3g} frames; at most {MAX_FRAMES}")
     return float(fps), float(duration)
 
 

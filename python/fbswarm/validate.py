@@ -36,16 +36,14 @@ MuJoCo is an optional dependency: ``pip install "fbswarm[verify]"``.
 
 from __future__ import annotations
 
-import json
 import os
-import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from fbswarm import _core
+from fbswarm import _core, results
 from fbswarm.errors import FbswarmError
 
 #: Default tolerance (rad) of the attitude differences; positions get TOL × the robot's length
@@ -438,62 +436,18 @@ def _from_plan(plan: Any) -> _Record:
 
 
 def _from_dir(folder: Path) -> _Record:
-    if not folder.is_dir():
-        raise FbswarmError((), "no such folder", file=str(folder))
-    res, csv = folder / "result.json", folder / "trajectory.csv"
-    for f in (res, csv):
-        if not f.is_file():
-            raise FbswarmError((), "missing (not a folder written by run?)", file=str(f))
-    try:
-        summary = json.loads(res.read_text())
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise FbswarmError((), f"not valid JSON ({exc})", file=str(res)) from None
-    if not isinstance(summary, dict):
-        raise FbswarmError((), "expected a JSON object", file=str(res))
-    try:
-        header = csv.read_text().split("\n", 1)[0].strip().split(",")
-        with warnings.catch_warnings():  # an empty file: the error below says so
-            warnings.simplefilter("ignore", UserWarning)
-            data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise FbswarmError((), f"unreadable ({exc})", file=str(csv)) from None
-    col = {name: i for i, name in enumerate(header)}
-    n = sum(1 for name in header if name.startswith("theta") and name[5:].isdigit())
-
-    def cols(*names: str) -> np.ndarray:
-        missing = [c for c in names if c not in col]
-        if missing:
-            raise FbswarmError((), f"no column {missing[0]}", file=str(csv))
-        return data[:, [col[c] for c in names]]
-
-    if n == 0 or len(data) < 2 or data.shape[1] != len(header):
-        raise FbswarmError((), "needs a header, joint columns and at least 2 rows", file=str(csv))
-    if not np.all(np.isfinite(data)):
-        raise FbswarmError((), "holds NaN or infinite values", file=str(csv))
-    t = cols("t")[:, 0]
-    if not np.all(np.diff(t) > 0):
-        raise FbswarmError((), "the times are not increasing", file=str(csv))
-    joints = [f"{i + 1}" for i in range(n)]
-    theta = cols(*[f"theta{j}" for j in joints])
-    dtheta = cols(*[f"dtheta{j}" for j in joints])
-    ddtheta = cols(*[f"ddtheta{j}" for j in joints])
-
-    cfg = summary.get("config")
+    saved = results.read(folder)  # checked: files, JSON object, finite increasing table
+    res, csv, n = saved.result_file, saved.trajectory_file, saved.n
+    t, theta = saved.t, saved.joints("theta")
+    dtheta, ddtheta = saved.joints("dtheta"), saved.joints("ddtheta")
+    prob = saved.problem()
+    robot = saved.robot(prob)
     traj = None
-    try:
-        if cfg is not None:
-            from fbswarm.planning import PlanningProblem
-
-            prob = PlanningProblem.from_config(cfg)
-            robot = prob.robot
-            if "x" in summary:
-                traj = prob.trajectory(np.asarray(summary["x"], dtype=float))
-        elif summary.get("robot"):
-            robot = _core.Robot.from_dict(summary["robot"])
-        else:
-            robot = _core.Robot.default()
-    except (ValueError, TypeError) as exc:
-        raise FbswarmError((), f"does not rebuild the robot and plan ({exc})", file=str(res)) from None
+    if prob is not None and "x" in saved.summary:
+        try:
+            traj = prob.trajectory(np.asarray(saved.summary["x"], dtype=float))
+        except (ValueError, TypeError) as exc:
+            raise FbswarmError((), f"does not rebuild the robot and plan ({exc})", file=str(res)) from None
     if robot.n != n:
         raise FbswarmError((), f"{n} joints, but the robot in {res} has {robot.n}", file=str(csv))
     if traj is not None:
@@ -502,9 +456,9 @@ def _from_dir(folder: Path) -> _Record:
         joint = hermite_joint(t, theta, dtheta, ddtheta)
         source = "quintic Hermite interpolation of trajectory.csv"
     return _Record(source=str(folder), folder=folder, robot=robot, joint=joint, joint_source=source,
-                   t=t, theta=theta, base_quat=cols("base_qw", "base_qx", "base_qy", "base_qz"),
-                   base_pos=cols("base_x", "base_y", "base_z"), ee_pos=cols("ee_x", "ee_y", "ee_z"),
-                   ee_quat=cols("ee_qw", "ee_qx", "ee_qy", "ee_qz"))
+                   t=t, theta=theta, base_quat=saved.cols("base_qw", "base_qx", "base_qy", "base_qz"),
+                   base_pos=saved.cols("base_x", "base_y", "base_z"), ee_pos=saved.cols("ee_x", "ee_y", "ee_z"),
+                   ee_quat=saved.cols("ee_qw", "ee_qx", "ee_qy", "ee_qz"))
 
 
 def length_scale(robot: _core.Robot) -> float:
