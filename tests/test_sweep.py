@@ -280,3 +280,16 @@ def test_a_sweep_with_failed_items_exits_4_and_counts_them(tmp_path, capsys):
     # All done and none failed: 0.
     path = write_sweep(tmp_path, '"scenario.tf" = [10.0]\n')
     assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "ok"), "--quiet"]) == 0
+
+
+def test_a_value_given_twice_on_an_axis_is_refused(tmp_path):
+    with pytest.raises(sweep.SweepError, match=r"given twice") as info:
+        sweep.load(write_sweep(tmp_path, '"scenario.tf" = [10.0, 12.0, 10.0]\n'))
+    assert '"scenario.tf"[2]' in str(info.value) or info.value.loc[-1] == 2
+
+
+def test_a_seed_beyond_int64_does_not_fail_the_table(tmp_path):
+    pytest.importorskip("pyarrow")
+    rows = [{"optimizer.seed": 2**64 - 1, "key": "a"}, {"optimizer.seed": 1, "key": "b"}]
+    files = sweep.write_table(None, rows, tmp_path)
+    assert [r["optimizer.seed"] for r in sweep.read_table(files[-1])] == [str(2**64 - 1), "1"]

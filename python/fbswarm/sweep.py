@@ -260,6 +260,15 @@ def _values(source: str, where: str, value: Any) -> list[Any]:
         return list(range(lo, hi + 1))
     if not isinstance(value, list) or not value:
         raise _fail(source, where, f'expected a non-empty list or an integer range "a..b", got {value!r}')
+    if len(value) > MAX_ITEMS:
+        raise _fail(source, where, f"{len(value)} values; a sweep has at most {MAX_ITEMS} items")
+    seen: dict[str, int] = {}
+    for i, v in enumerate(value):
+        # A value twice would be one item twice (one key): planned and counted once or twice.
+        canon = json.dumps(v, sort_keys=True)
+        if canon in seen:
+            raise _fail(source, f"{where}[{i}]", f"{v!r} is given twice (also at [{seen[canon]}])")
+        seen[canon] = i
     return list(value)
 
 
@@ -553,7 +562,7 @@ def write_table(sw: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Pat
         import pyarrow.parquet as pq
     except ImportError:
         return files
-    table = pa.Table.from_pylist(_typed_columns(rows, cols))
+    table = _typed_columns(rows, cols)
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
     files.append(folder / "sweep.parquet")
@@ -561,13 +570,25 @@ def write_table(sw: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Pat
     return files
 
 
-def _typed_columns(rows: list[dict[str, Any]], cols: list[str]) -> list[dict[str, Any]]:
-    """The rows for a typed table: a column whose values are of more than one kind (numbers,
-    bools, strings; None is a missing value) holds their text instead, so that one odd value
-    (an item's error, an axis of mixed values) never fails the table."""
-    mixed = {c for c in cols if len({_kind(r[c]) for r in rows if r.get(c) is not None}) > 1}
-    return [{c: (str(r[c]) if c in mixed and r.get(c) is not None else r.get(c)) for c in cols}
-            for r in rows]
+def _typed_columns(rows: list[dict[str, Any]], cols: list[str]) -> Any:
+    """The rows as a typed pyarrow table, column by column: a column whose values are of more
+    than one kind (numbers, bools, strings; None is a missing value), or that arrow cannot
+    type (an integer beyond int64, a seed of 2**64), holds their text instead, so that one odd
+    value (an item's error, an axis of mixed values) never fails the table."""
+    import pyarrow as pa
+
+    arrays = {}
+    for c in cols:
+        values = [r.get(c) for r in rows]
+        text = [None if v is None else str(v) for v in values]
+        if len({_kind(v) for v in values if v is not None}) > 1:
+            arrays[c] = pa.array(text, type=pa.string())
+            continue
+        try:
+            arrays[c] = pa.array(values)
+        except (pa.ArrowException, OverflowError, TypeError, ValueError):
+            arrays[c] = pa.array(text, type=pa.string())
+    return pa.table(arrays) if arrays else pa.table({})
 
 
 def read_table(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
