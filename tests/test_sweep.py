@@ -282,6 +282,62 @@ def test_a_sweep_with_failed_items_exits_4_and_counts_them(tmp_path, capsys):
     assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "ok"), "--quiet"]) == 0
 
 
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_item(tmp_path):
+    """kill -9 of a worker process while it plans: Dask runs its task again elsewhere (the
+    nanny starts a new worker), and the table equals a clean run's."""
+    pytest.importorskip("distributed")
+    import signal
+    import threading
+    import time
+
+    from distributed import Client
+
+    base = fast_base(tmp_path)
+    base.write_text(base.read_text().replace("popsize = 6\nmaxiter = 3", "popsize = 30\nmaxiter = 150"))
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "base.toml"\n[axes]\n"optimizer.seed" = "1..6"\n')
+    spec = sweep.load(path)
+    clean = fb.sweep(spec, workers=0, out=tmp_path / "clean", progress=False, plots=False)
+    cluster = sweep.local_cluster(2)
+    client = Client(cluster)
+    outcome = {}
+
+    def run():
+        try:
+            outcome["res"] = fb.sweep(spec, client, out=tmp_path / "out", progress=False, plots=False)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            outcome["exc"] = exc
+
+    thread = threading.Thread(target=run)
+    killed = None
+    try:
+        thread.start()
+        deadline = time.monotonic() + 300
+        while killed is None and thread.is_alive():
+            assert time.monotonic() < deadline, "no task was ever processing"
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            if busy:
+                pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed = pid
+            else:
+                time.sleep(0.01)
+        thread.join(timeout=600)
+        assert not thread.is_alive(), "the sweep did not finish"
+    finally:
+        client.close()
+        cluster.close()
+        thread.join(timeout=60)
+    assert killed is not None, "the sweep ended before a worker could be killed"
+    assert "exc" not in outcome, outcome.get("exc")
+    res = outcome["res"]
+    keys = [r["key"] for r in res.table]
+    assert len(keys) == len(set(keys)) == 6
+    assert sorted(p.name for p in (tmp_path / "out" / "items").iterdir()) == sorted(f"{k}.json" for k in keys)
+    assert comparable(res.table) == comparable(clean.table)
+
+
 def test_a_value_given_twice_on_an_axis_is_refused(tmp_path):
     with pytest.raises(sweep.SweepError, match=r"given twice") as info:
         sweep.load(write_sweep(tmp_path, '"scenario.tf" = [10.0, 12.0, 10.0]\n'))
