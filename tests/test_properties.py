@@ -370,3 +370,171 @@ def test_mutated_urdf_files_give_a_robot_or_a_located_error(edits, tmp_path_fact
         event("result")
         assert fb.Robot.from_dict(r.to_dict()) == r
         assert np.all(np.isfinite(fb.kinematics(r, np.zeros(r.n)).ee_pos))
+
+
+# URDF files generated whole: random trees of links and joints, elements nested to random
+# depths, attributes damaged. A robot or a located error, never a crash.
+
+_JOINT_TYPES = ["fixed", "revolute", "continuous", "prismatic", "floating", "bogus"]
+_INERTIAL = ('<inertial><origin xyz="0 0 0.1"/><mass value="{m}"/>'
+             '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>')
+
+
+@st.composite
+def urdf_texts(draw):
+    n = draw(st.integers(1, 12))
+    parents = [draw(st.integers(0, i)) for i in range(n)]  # link i + 1 hangs from link parents[i]
+    damage = st.sampled_from(["1", "0.5", "-1", "0", "nan", "inf", "1e308", "x", ""])
+    links = []
+    for k in range(n + 1):
+        body = "" if draw(st.booleans()) and k else _INERTIAL.format(m=draw(damage), i=draw(damage))
+        depth = draw(st.sampled_from([0, 0, 1, 5, 99, 100, 101, 300]))
+        body += "<x>" * depth + "</x>" * depth
+        links.append(f'<link name="l{k}">{body}</link>')
+    joints = []
+    for i, p in enumerate(parents):
+        kind = draw(st.sampled_from(_JOINT_TYPES))
+        child = i + 1 if draw(st.integers(0, 20)) else draw(st.integers(0, n))  # sometimes a cycle
+        joints.append(f'<joint name="j{i}" type="{kind}"><parent link="l{p}"/><child link="l{child}"/>'
+                      f'<origin xyz="0 0 {draw(damage)}"/><axis xyz="{draw(st.sampled_from(["0 0 1", "1 0 0", "0 0 0", "x"]))}"/>'
+                      f'<limit lower="-{draw(damage)}" upper="{draw(damage)}" velocity="1" effort="1"/></joint>')
+    text = '<robot name="gen">' + "".join(links) + "".join(joints) + "</robot>"
+    if draw(st.integers(0, 9)) == 0:
+        cut = draw(st.integers(0, len(text)))
+        text = text[:cut]  # a truncated file
+    return text
+
+
+@SETTINGS
+@given(text=urdf_texts(), tip=st.one_of(st.none(), st.integers(0, 12)))
+def test_generated_urdf_trees_give_a_robot_or_a_located_error(text, tip, tmp_path_factory):
+    path = tmp_path_factory.mktemp("urdf") / "gen.urdf"
+    path.write_text(text)
+    try:
+        r = fb.Robot.from_urdf(path, tip_link=None if tip is None else f"l{tip}",
+                               base={"mass": 100.0, "inertia": np.eye(3) * 10.0},
+                               limits=None)
+    except fb.FbswarmError as e:
+        located(e)
+    else:
+        event("result")
+        assert fb.Robot.from_dict(r.to_dict()) == r
+        assert np.all(np.isfinite(fb.kinematics(r, np.zeros(r.n)).ee_pos))
+
+
+# Sweep files: random axes and values. A sweep of at most MAX_ITEMS items or a located error.
+
+_AXIS_NAMES = ["scenario.tf", "optimizer.seed", "optimizer.popsize", "scenario.weights.velocity",
+               "optimizer.options.w", "robot.base.mass", "scenario.nope", "optimizer", "targets",
+               "scenario.thetaf"]
+_axis_values = st.one_of(
+    st.lists(st.one_of(wild_numbers, st.text(max_size=3), st.none(), st.lists(wild_floats, max_size=7)),
+             min_size=0, max_size=4),
+    st.builds(lambda a, b: f"{a}..{b}", st.integers(-5, 10**6), st.integers(-5, 10**10)),
+    st.fixed_dictionaries({"sample": st.one_of(st.integers(-1, 3), st.just(10**9))}),
+    junk,
+)
+
+
+@SETTINGS
+@given(axes=st.dictionaries(st.sampled_from(_AXIS_NAMES), _axis_values, max_size=3),
+       mode=st.sampled_from(["product", "zip", "other"]))
+def test_generated_sweep_files_give_a_sweep_or_a_located_error(axes, mode, tmp_path_factory):
+    sweep = __import__("importlib").import_module("fbswarm.sweep")
+    folder = tmp_path_factory.mktemp("sweep")
+    (folder / "base.toml").write_text('[scenario]\nproblem = "joint"\ntf = 10.0\n[optimizer]\npopsize = 4\n'
+                                      'maxiter = 1\nseed = 1\n')
+    data = {"base": "base.toml", "mode": mode, "axes": axes}
+    try:
+        sw = sweep.from_dict(data, source="gen.toml", base_dir=folder)
+    except fb.FbswarmError as e:
+        located(e)
+        assert "\n" not in str(e)
+    else:
+        event("sweep")
+        assert 1 <= len(sw.items) <= sweep.MAX_ITEMS
+        assert len({it.key for it in sw.items}) == len(sw.items)
+        kinds = {name: {sweep._kind(v) for v in values} for name, values in sw.axes.items() if name != "targets"}
+        assert all(len(k) == 1 for k in kinds.values()), kinds
+
+
+@SETTINGS
+@given(rows=st.lists(st.dictionaries(st.sampled_from(["a", "b", "error"]),
+                                     st.one_of(wild_numbers, st.text(max_size=3), st.none()),
+                                     min_size=1, max_size=3),
+                     min_size=1, max_size=5))
+def test_any_rows_give_a_table(rows, tmp_path_factory):
+    pytest.importorskip("pyarrow")
+    sweep = __import__("importlib").import_module("fbswarm.sweep")
+    folder = tmp_path_factory.mktemp("table")
+    files = sweep.write_table(None, rows, folder)
+    assert len(sweep.read_table(files[-1])) == len(rows)
+
+
+# Result folders: a saved plan with random damage. A plan read or a one-line error naming the file.
+
+@pytest.fixture(scope="module")
+def saved_plan(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("saved") / "run"
+    fb.plan(popsize=4, maxiter=1, refine=False, seed=2).save(folder, plots=False)
+    return folder
+
+
+_cells = st.sampled_from(["", "x", "nan", "inf", "-inf", "1e308", "-1e7", "0", "1,2", "\"", "1e-320"])
+_json_values = st.one_of(st.none(), st.booleans(), st.integers(), st.text(max_size=4),
+                         st.lists(st.integers(), max_size=2), st.dictionaries(st.text(max_size=2), st.integers(), max_size=2))
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(csv_edits=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 10**3), _cells), max_size=3),
+       json_edits=st.lists(st.tuples(st.sampled_from(["config", "robot", "target", "x", "message", "final_theta",
+                                                      "fitness", None]), _json_values), max_size=2),
+       reorder=st.sampled_from([None, "reverse", "swap", "drop_last_col", "truncate", "empty", "drop_row"]))
+def test_damaged_result_folders_are_read_or_refused_in_one_line(saved_plan, csv_edits, json_edits, reorder,
+                                                                 tmp_path_factory):
+    import json
+    import shutil
+
+    from fbswarm import animate, results
+
+    folder = tmp_path_factory.mktemp("damaged") / "run"
+    shutil.copytree(saved_plan, folder)
+    csv_path, res_path = folder / "trajectory.csv", folder / "result.json"
+    lines = csv_path.read_text().splitlines()
+    rows = [line.split(",") for line in lines]
+    for r, c, cell in csv_edits:
+        row = rows[1 + r % (len(rows) - 1)]
+        row[c % len(row)] = cell
+    if reorder == "reverse":
+        rows[1:] = rows[:0:-1]
+    elif reorder == "swap":
+        rows[1], rows[2] = rows[2], rows[1]
+    elif reorder == "drop_last_col":
+        rows = [r[:-1] for r in rows]
+    elif reorder == "drop_row":
+        del rows[len(rows) // 2]
+    text = "\n".join(",".join(r) for r in rows) + "\n"
+    if reorder == "truncate":
+        text = text[: len(text) // 3]
+    elif reorder == "empty":
+        text = ""
+    csv_path.write_text(text)
+    summary = json.loads(res_path.read_text())
+    for key, value in json_edits:
+        if key is None:
+            summary = value  # not an object at all
+            break
+        summary[key] = value
+    res_path.write_text(json.dumps(summary))
+    for read in (results.read, animate.load_dir):
+        try:
+            out = read(folder)
+        except fb.FbswarmError as e:
+            assert e.file and "\n" not in str(e), repr(e)
+            event(f"refused: {e.msg[:20]}")
+        else:
+            event("read")
+            saved = out if isinstance(out, results.SavedPlan) else None
+            if saved is not None:
+                assert np.all(np.isfinite(saved.data)) and np.all(np.diff(saved.t) > 0)
