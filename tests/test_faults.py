@@ -305,18 +305,28 @@ def test_bools_are_not_numbers_anywhere_at_the_seam():
 def test_ctrl_c_while_the_cli_starts_exits_130_without_a_traceback(tmp_path):
     cfg = tmp_path / "slow.toml"
     cfg.write_text("[optimizer]\nmaxiter = 1000000\n")
-    for delay in (0.02, 0.06, 0.1, 0.15, 0.25):
+    # From Python's start-up through the imports to the search, on an idle or a loaded machine.
+    for delay in (0.02, 0.06, 0.1, 0.15, 0.25, 0.4, 0.7, 1.0):
         proc = subprocess.Popen([sys.executable, "-m", "fbswarm", "run", str(cfg), "--quiet", "--out",
                                  str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(delay)
-        proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=60)
-        if "Traceback" in stderr:
-            # Python's own start-up (site), before any of fbswarm runs, is out of reach.
+        try:
+            time.sleep(delay)
+            proc.send_signal(signal.SIGINT)
+            # Exiting takes a save of the best plan at most (seconds, on a loaded machine); a
+            # run that went on (the signal lost) fails here, and is killed below.
+            _, stderr = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate()
+        if "Traceback" in stderr or "Fatal Python error" in stderr:
+            # Python's own start-up (site and its .pth files), before any of fbswarm runs, is
+            # out of reach.
             assert "fbswarm/" not in stderr, (delay, stderr)
             continue
         # -SIGINT: before Python set up its handler (the default action, no output)
         assert proc.returncode in (130, -signal.SIGINT), (delay, proc.returncode, stderr)
+        assert len(stderr.splitlines()) <= 1, (delay, stderr)
 
 
 def test_local_starts_are_bounded_before_allocating():
@@ -366,3 +376,248 @@ def test_integer_arguments_of_the_local_solver_are_named_when_bad():
     with pytest.raises(fb.FbswarmError) as info:
         prob.core.distinct_starts(np.zeros((2, prob.dim)), [1.0, 2.0], 2**70)
     assert info.value.loc == ("count",)
+
+
+# The save: the plan first, durable on its own, then the plots.
+
+def _tiny_plan():
+    return fb.plan(popsize=4, maxiter=1, refine=False)
+
+
+def _interrupt_self(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # the handler runs at the next bytecode, inside this call's caller
+    raise AssertionError("Ctrl-C did not arrive")
+
+
+def test_ctrl_c_during_the_plots_keeps_the_plan_and_names_the_missing_plots(tmp_path, monkeypatch):
+    from fbswarm import output, plotting
+
+    res = _tiny_plan()
+    out = tmp_path / "o"
+    monkeypatch.setattr(plotting, "plan_figures", _interrupt_self)
+    with pytest.raises(output.SaveInterrupted) as info:
+        res.save(out)
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]
+    assert json.loads((out / "result.json").read_text())["fitness"] == pytest.approx(res.result.fun)
+    assert info.value.missing == res.plot_names() and "joints.png" in str(info.value)
+
+
+def test_ctrl_c_while_the_plan_is_written_comes_after_it_is_in_place(tmp_path, monkeypatch):
+    from fbswarm import output, plotting
+
+    res = _tiny_plan()
+    out = tmp_path / "o"
+    res.save(out)  # a previous plan with its plots
+    real = output.atomic_write
+
+    def write_then_interrupt(path, data, durable=False):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        return real(path, data, durable)
+
+    monkeypatch.setattr(output, "atomic_write", write_then_interrupt)
+    drawn = []
+    monkeypatch.setattr(plotting, "plan_figures", lambda *a: drawn.append(1))
+    with pytest.raises(output.SaveInterrupted) as info:
+        res.save(out)
+    # The new plan is in place; the previous plan's plots went with the previous plan.
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]
+    assert info.value.missing == res.plot_names() and not drawn
+
+
+@pytest.mark.parametrize("signals", [1, 2])
+def test_ctrl_c_during_the_cli_save_exits_130_with_the_plan_saved(tmp_path, signals):
+    out = tmp_path / "o"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[optimizer]\npopsize = 6\nmaxiter = 3\n')
+    proc = subprocess.Popen([sys.executable, "-m", "fbswarm", "run", str(cfg), "--quiet", "--no-refine",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not list(out.glob(".staging-*")) and proc.poll() is None:
+            assert time.monotonic() < deadline, "no save began"
+            time.sleep(0.005)
+        for _ in range(signals):
+            proc.send_signal(signal.SIGINT)
+            time.sleep(0.05)
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    assert "Traceback" not in stderr, stderr
+    if proc.returncode == 0:  # the save was over before the signal came: nothing to test
+        pytest.skip("the run ended before Ctrl-C")
+    assert proc.returncode == 130, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names[:2] == ["base_attitude.png", "base_position.png"] or names == ["result.json", "trajectory.csv"]
+    json.loads((out / "result.json").read_text())
+
+
+def test_a_folder_named_like_an_output_fails_before_the_search(tmp_path):
+    out = tmp_path / "q"
+    (out / "result.json").mkdir(parents=True)
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text("[optimizer]\nmaxiter = 1000000\n")
+    proc = run_cli("run", cfg, "--out", out, "--quiet", timeout=300)
+    _one_line_error(proc)
+    assert "result.json" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+
+
+def test_the_move_of_an_output_set_is_all_or_nothing(tmp_path, monkeypatch):
+    from fbswarm import output
+
+    res = _tiny_plan()
+    out = tmp_path / "o"
+    res.save(out, plots=False)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    other = fb.plan(popsize=4, maxiter=1, refine=False, seed=7)
+    real = os.replace
+    calls = []
+
+    def fail_second_placement(src, dst):
+        if ".staging-" in str(src):
+            calls.append(dst)
+            if len(calls) == 2:
+                raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", fail_second_placement)
+    with pytest.raises(OSError):
+        other.save(out, plots=False)
+    monkeypatch.undo()
+    assert len(calls) == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # A folder that appears under an output's name after the check: nothing is moved.
+    (out / "trajectory.csv").unlink()
+    (out / "trajectory.csv").mkdir()
+    with pytest.raises(fb.FbswarmError, match="trajectory.csv"):
+        other.save(out, plots=False)
+    assert (out / "result.json").read_bytes() == before["result.json"]
+
+
+def test_a_closed_pipe_is_exit_141_without_a_message(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[optimizer]\npopsize = 4\nmaxiter = 1\n')
+    out = tmp_path / "o"
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the first line (``run | head -1`` at its worst)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg), "--out", str(out), "--quiet",
+                               "--no-refine"], stdout=w, stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(w)
+    assert proc.returncode == 141, proc.stderr
+    assert proc.stderr == "", proc.stderr
+    assert (out / "result.json").exists() and (out / "joints.png").exists()
+
+
+# One exception type: every bad argument is an FbswarmError located at its name.
+
+_R = fb.Robot.default()
+_TH = [0, 0.5, 0, 1.0, 0, 0.5, 0]
+
+
+@pytest.mark.parametrize("make, loc", [
+    (lambda: fb.JointTrajectory(_R, "abc", _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, ["a"] * 7, _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, _TH, _TH, coeffs="x"), ("coeffs",)),
+    (lambda: fb.JointTrajectory(_R, _TH, _TH, coeffs=[[1, 2], [1]]), ("coeffs",)),
+    (lambda: fb.JointTrajectory(_R, np.zeros((7, 1)), _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, None, _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(_R, [True] * 7, _TH), ("theta0",)),
+    (lambda: fb.JointTrajectory(None, _TH, _TH), ("robot",)),
+    (lambda: fb.JointTrajectory(_R.to_dict(), _TH, _TH), ("robot",)),
+    (lambda: fb.PaperTrajectory(_R, _TH, None, 10.0), ("beta",)),
+    (lambda: fb.JointTrajectory(_R, _TH, _TH).evaluate("x"), ("t",)),
+    (lambda: fb.functions.sphere("x"), ("x",)),
+    (lambda: fb.plan(options="x", popsize=4, maxiter=1), ("options",)),
+    (lambda: fb.plan(problem=5, popsize=4, maxiter=1), ("config",)),
+    (lambda: fb.rollout(None, fb.JointTrajectory(_R, _TH, _TH)), ("robot",)),
+    (lambda: fb.rollout(_R, None), ("traj",)),
+    (lambda: fb.rollout(_R, fb.JointTrajectory(_R, _TH, _TH), method=None), ("method",)),
+    (lambda: fb.kinematics(_R, _TH, base_quat="x"), ("base_quat",)),
+    (lambda: fb.kinematics(_R, None), ("theta",)),
+    (lambda: fb.base_twist(_R, _TH, None), ("dtheta",)),
+    (lambda: fb.generalized_jacobian(5, _TH), ("robot",)),
+    (lambda: fb.PlanningProblem("joint", weights={1: 2}), ("weights",)),
+    (lambda: fb.Robot.from_urdf("tests/data/panda.urdf", base_link=5), ("base_link",)),
+    (lambda: fb.Robot.load(5), ("path",)),
+    (lambda: fb.PlanningProblem("joint").core("x"), ("x",)),
+    (lambda: fb.PlanningProblem("joint").core.refine("x"), ("starts",)),
+    (lambda: fb.PlanningProblem("joint").core.multistart_starts(2, "x"), ("seed",)),
+    (lambda: fb.PlanningProblem("joint").core.with_objective(5), ("objective",)),
+    (lambda: fb.lambda_schedule(1.0, 10, 0.5, kind=5), ("kind",)),
+])
+def test_a_bad_argument_is_an_fbswarm_error_at_its_name(make, loc):
+    with pytest.raises(fb.FbswarmError) as info:
+        make()
+    assert info.value.loc[:len(loc)] == loc, info.value
+    assert "\n" not in str(info.value) and "ShapeError" not in str(info.value)
+    # A TypeError too, for code that caught pyo3's.
+    assert isinstance(info.value, TypeError) and isinstance(info.value, ValueError)
+
+
+def test_bytes_paths_are_paths(tmp_path):
+    path = os.fsencode(tmp_path / "r.json")
+    _R.save(path)
+    assert fb.Robot.load(path) == _R
+
+
+def test_rows_of_no_coordinates_give_one_value_each():
+    np.testing.assert_array_equal(fb.functions.sphere(np.zeros((3, 0))), np.zeros(3))
+
+
+# Non-finite results from accepted input: bounded or refused.
+
+def test_what_the_physics_carries_is_bounded():
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.base_twist(_R, _TH, [1e308] * 7)
+    assert info.value.loc == ("dtheta", 0)
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.kinematics(_R, [1e308] * 7)
+    assert info.value.loc == ("theta", 0)
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem("cartesian", target=([1e308] * 3, [1, 0, 0, 0]))
+    assert info.value.loc[:2] == ("target", "position")
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.kinematics(_R, _TH, base_pos=[1e300, 0, 0])
+    assert info.value.loc == ("base_pos",)
+    assert np.all(np.isfinite(fb.base_twist(_R, _TH, [1e6] * 7)))
+
+
+@pytest.mark.parametrize("fun, vectorized", [
+    (lambda x: True, False),
+    (lambda x: None, False),
+    (lambda x: np.bool_(True), False),
+    (lambda x: "1.0", False),
+    (lambda X: [None] * len(X), True),
+    (lambda X: [True] * len(X), True),
+])
+def test_an_objective_that_returns_no_number_is_refused(fun, vectorized):
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.minimize(fun, [(0, 1)] * 2, popsize=4, maxiter=2, vectorized=vectorized)
+    assert info.value.loc == ("fun",)
+    # Numbers of every kind are numbers.
+    assert fb.minimize(lambda x: np.float32(x[0]), [(0, 1)], popsize=4, maxiter=2).fun >= 0
+    assert fb.minimize(lambda X: np.arange(len(X)), [(0, 1)], popsize=4, maxiter=2, vectorized=True).fun == 0
+
+
+def test_a_family_is_only_for_the_cartesian_problem():
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem("joint", family="paper")
+    assert info.value.loc == ("family",)
+    assert fb.PlanningProblem("cartesian", family="paper").family == "paper"
+
+
+def test_a_json_robot_file_may_start_with_a_byte_order_mark(tmp_path):
+    path = tmp_path / "r.json"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps(_R.to_dict()).encode())
+    assert fb.Robot.load(path) == _R
+    toml_path = tmp_path / "r.toml"
+    _R.save(toml_path)
+    toml_path.write_bytes(b"\xef\xbb\xbf" + toml_path.read_bytes())
+    assert fb.Robot.load(toml_path) == _R

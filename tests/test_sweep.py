@@ -220,3 +220,132 @@ def test_the_example_sweep_file_loads():
     spec = sweep.load(EXAMPLES / "sweeps" / "joint.toml")
     assert len(spec.items) == 30 and list(spec.axes) == ["scenario.tf", "optimizer.seed"]
     assert spec.base["scenario"]["problem"] == "joint"
+
+
+# Hostile sweep files: bounded sizes, mixed kinds, bad worker counts, failed items.
+
+@pytest.mark.parametrize("axes, field", [
+    ('"optimizer.seed" = "1..1000000000"\n', 'axes."optimizer.seed"'),
+    ('"optimizer.seed" = "1..1000"\n"optimizer.popsize" = "2..1000"\n', "axes"),
+    ('targets = {sample = 1000000000}\n', 'axes."targets".sample'),
+])
+def test_sweep_sizes_are_bounded_before_the_items_are_made(tmp_path, capsys, axes, field):
+    path = write_sweep(tmp_path, axes)
+    with pytest.raises(sweep.SweepError) as info:
+        sweep.load(path)
+    assert info.value.field.startswith(field) and str(sweep.MAX_ITEMS) in info.value.msg
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1
+
+
+def test_an_axis_of_mixed_kinds_is_refused_before_any_item(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"scenario.tf" = ["ten", 10.0]\n')
+    with pytest.raises(sweep.SweepError) as info:
+        sweep.load(path)
+    assert info.value.loc == ("axes", "scenario", "tf", 0) or 'axes."scenario.tf"[0]' in str(info.value)
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out")]) == 2
+    assert not (tmp_path / "out").exists()
+    # An axis the base config does not set: its values are of one kind among themselves.
+    path = write_sweep(tmp_path, '"optimizer.options.w" = [0.5, "x"]\n')
+    with pytest.raises(sweep.SweepError, match=r"\[1\]"):
+        sweep.load(path)
+
+
+def test_a_table_of_mixed_values_is_written_as_text(tmp_path):
+    pytest.importorskip("pyarrow")
+    rows = [{"a": 1.0, "b": "x", "error": None}, {"a": "ten", "b": None, "error": "ConfigError: …"},
+            {"a": True, "b": "y", "error": None}]
+    files = sweep.write_table(None, rows, tmp_path)
+    back = sweep.read_table(files[-1])
+    assert [r["a"] for r in back] == ["1.0", "ten", "True"] and [r["b"] for r in back] == ["x", None, "y"]
+
+
+def test_bad_worker_counts_are_one_line_errors_before_dask_starts(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"optimizer.seed" = [1]\n')
+    for bad in (-1, True, 10**6):
+        with pytest.raises(fb.FbswarmError) as info:
+            fb.sweep(path, workers=bad, out=tmp_path / "out", progress=False)
+        assert info.value.loc == ("workers",)
+    assert cli.main(["sweep", str(path), "--workers", "-1", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "workers" in err and err.count("\n") == 1
+
+
+def test_a_sweep_with_failed_items_exits_4_and_counts_them(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"scenario.tf" = [10.0, -1.0]\n')
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "out"), "--quiet"]) == 4
+    captured = capsys.readouterr()
+    assert "1 failed" in captured.out and "1 of 2 items failed" in captured.err
+    # All done and none failed: 0.
+    path = write_sweep(tmp_path, '"scenario.tf" = [10.0]\n')
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(tmp_path / "ok"), "--quiet"]) == 0
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_item(tmp_path):
+    """kill -9 of a worker process while it plans: Dask runs its task again elsewhere (the
+    nanny starts a new worker), and the table equals a clean run's."""
+    pytest.importorskip("distributed")
+    import signal
+    import threading
+    import time
+
+    from distributed import Client
+
+    base = fast_base(tmp_path)
+    base.write_text(base.read_text().replace("popsize = 6\nmaxiter = 3", "popsize = 30\nmaxiter = 150"))
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "base.toml"\n[axes]\n"optimizer.seed" = "1..6"\n')
+    spec = sweep.load(path)
+    clean = fb.sweep(spec, workers=0, out=tmp_path / "clean", progress=False, plots=False)
+    cluster = sweep.local_cluster(2)
+    client = Client(cluster)
+    outcome = {}
+
+    def run():
+        try:
+            outcome["res"] = fb.sweep(spec, client, out=tmp_path / "out", progress=False, plots=False)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            outcome["exc"] = exc
+
+    thread = threading.Thread(target=run)
+    killed = None
+    try:
+        thread.start()
+        deadline = time.monotonic() + 300
+        while killed is None and thread.is_alive():
+            assert time.monotonic() < deadline, "no task was ever processing"
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            if busy:
+                pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed = pid
+            else:
+                time.sleep(0.01)
+        thread.join(timeout=600)
+        assert not thread.is_alive(), "the sweep did not finish"
+    finally:
+        client.close()
+        cluster.close()
+        thread.join(timeout=60)
+    assert killed is not None, "the sweep ended before a worker could be killed"
+    assert "exc" not in outcome, outcome.get("exc")
+    res = outcome["res"]
+    keys = [r["key"] for r in res.table]
+    assert len(keys) == len(set(keys)) == 6
+    assert sorted(p.name for p in (tmp_path / "out" / "items").iterdir()) == sorted(f"{k}.json" for k in keys)
+    assert comparable(res.table) == comparable(clean.table)
+
+
+def test_a_value_given_twice_on_an_axis_is_refused(tmp_path):
+    with pytest.raises(sweep.SweepError, match=r"given twice") as info:
+        sweep.load(write_sweep(tmp_path, '"scenario.tf" = [10.0, 12.0, 10.0]\n'))
+    assert '"scenario.tf"[2]' in str(info.value) or info.value.loc[-1] == 2
+
+
+def test_a_seed_beyond_int64_does_not_fail_the_table(tmp_path):
+    pytest.importorskip("pyarrow")
+    rows = [{"optimizer.seed": 2**64 - 1, "key": "a"}, {"optimizer.seed": 1, "key": "b"}]
+    files = sweep.write_table(None, rows, tmp_path)
+    assert [r["optimizer.seed"] for r in sweep.read_table(files[-1])] == [str(2**64 - 1), "1"]

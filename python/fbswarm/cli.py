@@ -3,7 +3,9 @@
 User errors print one line and exit with code 2; ``--debug`` shows the traceback instead.
 ``run`` exits with code 3 when no feasible plan was found (the plan is still saved, marked
 infeasible, with the duration its path needs). ``validate`` (and ``run --validate``) exits with
-code 1 when fbswarm's rollout and the MuJoCo replay disagree.
+code 1 when fbswarm's rollout and the MuJoCo replay disagree. ``sweep`` exits with code 4 when
+some items failed (the table is written; their rows hold the error). Ctrl-C: code 130, with
+what was done saved. A closed stdout (``run | head``): code 141.
 """
 
 from __future__ import annotations
@@ -43,11 +45,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.validate:
         _mujoco_or_exit()
     cfg = config.load(args.config) if args.config else config.default()
-    # The output place is checked before the search, and the plan saved before anything is
-    # printed: a bad --out or a closed pipe never costs a finished plan.
-    out = prepare_folder(args.out or cfg.out_dir)
+    # The output place, with every name to be written there, is checked before the search, and
+    # the plan saved before anything is printed: a bad --out or a closed pipe never costs a
+    # finished plan.
+    names = [*planning.PLAN_FILES, *(planning.PLOT_FILES if cfg.plots else ()),
+             *(["plan.gif"] if args.animate else []), *(["validate.json"] if args.validate else [])]
+    out = prepare_folder(args.out or cfg.out_dir, names)
     res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
                         refine=False if args.no_refine else None)
+    # A Ctrl-C during the save raises output.SaveInterrupted once the plan is in place (main
+    # prints it: which PNGs are missing), exit code 130.
     res.save(out, plots=cfg.plots)
     interrupted = res.result.reason == "interrupted"
     print(res.text())
@@ -131,6 +138,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(f"{len(res.table)} items: {res.ran} run now, {res.skipped} done before; "
           f"{res.feasible} feasible, {res.failed} failed")
     print("wrote " + ", ".join(str(p) for p in res.files))
+    if res.failed:
+        print(f"{res.failed} of {len(res.table)} items failed: their rows hold the error", file=sys.stderr)
+        return 4
     return 0
 
 
@@ -286,7 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="plan every item of a sweep file (a base config and axes), locally or on a Dask cluster",
         description="Plan each item of SWEEP.toml as an independent task, write OUT/items/<key>.json "
                     "per item (a rerun skips the items done), OUT/sweep.csv (and sweep.parquet with "
-                    "pyarrow) and summary PNGs. Ctrl-C keeps what is done (exit code 130).",
+                    "pyarrow) and summary PNGs. Ctrl-C keeps what is done (exit code 130). Exit code 4: "
+                    "some items failed (their rows hold the error).",
     )
     swp.add_argument("sweep", help="sweep file (.toml)")
     swp.add_argument("--scheduler", help="address of a running Dask scheduler (default: a local cluster)")
@@ -299,24 +310,57 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt_once(signum: int, frame: object) -> None:
+    """Ctrl-C in the command line: a KeyboardInterrupt the first time, which ends the command
+    (saving what it has); later ones are ignored, so that the ending is not cut short."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     import signal
 
     import fbswarm
+    from fbswarm.output import SaveInterrupted
 
+    # As the process's command line (fbswarm's start-up handler is in place): Ctrl-C from here
+    # on is ``_interrupt_once``, and once interrupted the process ends ignoring further ones
+    # (Python's finalisation would set the default action back, which kills with no word).
+    # Called from Python: the caller's handler is left alone.
+    as_command = signal.getsignal(signal.SIGINT) is getattr(fbswarm, "_interrupted_while_starting", None)
     try:
-        if signal.getsignal(signal.SIGINT) is getattr(fbswarm, "_interrupted_while_starting", None):
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-        parser = build_parser()
-        args = parser.parse_args(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        if as_command:
+            signal.signal(signal.SIGINT, _interrupt_once)
+        code = _main(argv)
+    except KeyboardInterrupt as exc:
+        if as_command:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print(str(exc) if isinstance(exc, SaveInterrupted) else "interrupted", file=sys.stderr)
         return 130
+    if code == 130 and as_command:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the flush at exit
+        return code
+    except BrokenPipeError:
+        # The reader of stdout went away (``run | head``); what was to be saved is saved.
+        # (Before OSError, of which it is one.) Python's flush of stdout at exit would fail
+        # again: stdout goes to /dev/null from here.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except (UserError, ValueError, OSError, OverflowError, RecursionError) as exc:
         # OverflowError: an integer argument too large for the core; RecursionError: an
         # input nested too deeply to read.
@@ -325,11 +369,3 @@ def main(argv: list[str] | None = None) -> int:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"error: {text}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # The reader of stdout went away (``run | head``); what was to be saved is saved.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141

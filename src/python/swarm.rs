@@ -28,10 +28,11 @@ use crate::swarm::{
 /// of shape (…).
 fn apply_rows<'py>(
     py: Python<'py>,
-    x: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    x: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     dim: Option<usize>,
     f: impl Fn(&[f64]) -> f64,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let x = x.get("x")?;
     let a = x.as_array();
     let shape = a.shape().to_vec();
     let Some(&d) = shape.last() else {
@@ -50,7 +51,8 @@ fn apply_rows<'py>(
         return Ok(PyFloat::new(py, f(&data)).into_any());
     }
     let values: Vec<f64> = if d == 0 {
-        vec![f(&[]); data.len()]
+        // Rows of no coordinates: one value each.
+        vec![f(&[]); shape[..shape.len() - 1].iter().product()]
     } else {
         data.chunks(d).map(&f).collect()
     };
@@ -69,8 +71,8 @@ pub struct PyTestFunction {
 #[pymethods]
 impl PyTestFunction {
     #[new]
-    fn new(name: &str) -> PyResult<Self> {
-        let function = TestFunction::from_name(name).map_err(to_py_err)?;
+    fn new(name: super::Arg<String>) -> PyResult<Self> {
+        let function = TestFunction::from_name(&name.get("name")?).map_err(to_py_err)?;
         Ok(PyTestFunction { function })
     }
 
@@ -94,7 +96,7 @@ impl PyTestFunction {
     fn __call__<'py>(
         &self,
         py: Python<'py>,
-        x: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        x: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let f = self.function;
         apply_rows(py, x, None, move |r| f.eval(r))
@@ -138,7 +140,7 @@ impl PyObjective {
     fn __call__<'py>(
         &self,
         py: Python<'py>,
-        x: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        x: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let inner = self.inner.clone();
         apply_rows(py, x, Some(inner.dim()), move |r| inner.evaluate(r))
@@ -323,6 +325,18 @@ fn eval_python(
             Ok(r) => r,
             Err(e) => return interrupted(e),
         };
+        // Numbers only: numpy would read None as NaN and a bool as 0 or 1.
+        let r = py.import("numpy")?.getattr("asarray")?.call1((r,))?;
+        let kind: String = r.getattr("dtype")?.getattr("kind")?.extract()?;
+        if !matches!(kind.as_str(), "f" | "i" | "u") {
+            return Err(invalid(
+                "fun",
+                format!(
+                    "a vectorized objective must return an array of M numbers, got dtype {}",
+                    r.getattr("dtype")?.str()?
+                ),
+            ));
+        }
         let vals: PyArrayLikeDyn<'_, f64, AllowTypeChange> = r.extract().map_err(|_| {
             invalid(
                 "fun",
@@ -349,10 +363,39 @@ fn eval_python(
                 Ok(r) => r,
                 Err(e) => return interrupted(e),
             };
-            *o = r.extract::<f64>()?;
+            *o = objective_value(&r)?;
         }
     }
     Ok(Flow::Continue)
+}
+
+/// The number an objective returned: an int or a float (numpy's too), not a bool or None.
+fn objective_value(r: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let bad = || {
+        invalid(
+            "fun",
+            format!(
+                "the objective must return a number, got {}",
+                r.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
+            ),
+        )
+    };
+    if r.is_instance_of::<pyo3::types::PyBool>() || r.is_instance_of::<numpy::PyArrayDescr>() {
+        return Err(bad());
+    }
+    if let Ok(kind) = r
+        .getattr("dtype")
+        .and_then(|d| d.getattr("kind"))
+        .and_then(|k| k.extract::<String>())
+    {
+        if !matches!(kind.as_str(), "f" | "i" | "u") {
+            return Err(bad());
+        }
+    }
+    r.extract::<f64>().map_err(|_| bad())
 }
 
 fn outcome_dict<'py>(py: Python<'py>, o: Outcome, method: &str) -> PyResult<Bound<'py, PyDict>> {
@@ -654,17 +697,19 @@ fn _minimize_runs<'py>(
 
 /// λ(t) of QPSO/IQPSO for each t (eq 33 for "paper" and "continuous", linear for "linear").
 #[pyfunction]
-#[pyo3(signature = (t, n, w, a=super::Real::of(1.0), b=super::Real::of(0.5), kind="paper"),
+#[pyo3(signature = (t, n, w, a=super::Real::of(1.0), b=super::Real::of(0.5), kind=super::Arg::of("paper".to_string())),
     text_signature = "(t, n, w, a=1.0, b=0.5, kind='paper')")]
 fn _lambda_schedule<'py>(
     py: Python<'py>,
-    t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    t: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     n: super::Real,
     w: super::Real,
     a: super::Real,
     b: super::Real,
-    kind: &str,
+    kind: super::Arg<String>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let (t, kind) = (t.get("t")?, kind.get("kind")?);
+    let kind = kind.as_str();
     // A bool or None is not a number here (pyo3 would read True as 1.0).
     let (n, w, a, b) = (n.get("N")?, w.get("w")?, a.get("a")?, b.get("b")?);
     let schedule = Schedule::from_name(kind).map_err(|_| {
