@@ -12,6 +12,7 @@ pub mod functions;
 pub mod kinematics;
 pub mod local;
 pub mod momentum;
+pub mod motion;
 pub mod nlp;
 pub mod problem;
 pub mod quat;

@@ -14,9 +14,9 @@ use crate::disturbance::PathMeasures;
 use crate::error::{Error, Result};
 use crate::kinematics::{com_offset, Kinematics};
 use crate::momentum::{base_velocity, BaseTwist};
+use crate::motion::Motion;
 use crate::quat;
 use crate::robot::{Frame, Robot};
-use crate::trajectory::Trajectory;
 
 /// Steps of the default integrator: the smallest count that keeps the final base attitude of
 /// the default scenarios within 1e-10 rad of a converged reference (see the README).
@@ -125,7 +125,7 @@ impl Scratch {
 
     /// The base twist (base frame) at time t; times must come in increasing order.
     #[inline]
-    fn twist(&mut self, robot: &Robot, traj: &Trajectory, t: f64) -> BaseTwist {
+    fn twist<M: Motion + ?Sized>(&mut self, robot: &Robot, traj: &M, t: f64) -> BaseTwist {
         traj.evaluate(t, &mut self.q, &mut self.dq, &mut self.ddq);
         if self.track {
             for i in 0..self.q.len() {
@@ -204,13 +204,15 @@ fn magnus6_increment(h: f64, w: &[Vector3<f64>; 3]) -> Quaternion<f64> {
     quat::exp_pure(&-magnus6_exponent(h, w, None))
 }
 
-/// Integrates along `traj` with `steps` equal steps and returns the final base state. With
+/// Integrates along `traj` with `steps` steps (equal ones for a uniform trajectory; see
+/// [`Motion::step`]; `steps` is rounded up by [`Motion::steps`]) and returns the final base
+/// state. With
 /// `path`, calls `observe(i, t, Q, r0)` at every grid point i = 0..=steps; without, only at
 /// the first and the last. With `peaks`, tracks the rate peaks (else the summary's peaks are
 /// zero). The base starts at rest at the identity attitude with its CoM at the origin.
-pub fn integrate(
+pub fn integrate<M: Motion + ?Sized>(
     robot: &Robot,
-    traj: &Trajectory,
+    traj: &M,
     steps: usize,
     method: Integrator,
     path: bool,
@@ -226,30 +228,31 @@ pub fn integrate(
             format!("has {} joints, the robot {}", traj.dof(), robot.dof()),
         ));
     }
+    let steps = traj.steps(steps);
+    let tf = traj.duration();
     let mut s = Scratch::new(robot.dof(), peaks);
-    let h = traj.tf / steps as f64;
     let mut qb = Quaternion::identity();
     let mut pos = Vector3::zeros();
     let mut measures = PathMeasures::default();
     match method {
         Integrator::Magnus6 => {
             // The system CoM stays where it starts: r_G = r0(0) + R(Q0) r_g(θ0) = r_g(θ0).
-            let r_g = com_offset(robot, &traj.theta0);
+            let r_g = com_offset(robot, traj.start());
             let closed_form = |s: &mut Scratch, t: f64, qb: &Quaternion<f64>| {
                 traj.evaluate(t, &mut s.q, &mut s.dq, &mut s.ddq);
                 r_g - quat::rotation(qb) * com_offset(robot, &s.q)
             };
             observe(0, 0.0, &qb, &pos);
             for i in 0..steps {
-                let t = i as f64 * h;
+                let (t, h) = traj.step(i, steps);
                 let w = GAUSS3.map(|c| s.twist(robot, traj, t + c * h).w);
                 qb *= magnus6_increment(h, &w);
                 measures.add(i + 1, steps, &qb);
-                let tn = (i + 1) as f64 * h;
                 if i + 1 == steps {
-                    pos = closed_form(&mut s, traj.tf, &qb);
-                    observe(steps, traj.tf, &qb, &pos);
+                    pos = closed_form(&mut s, tf, &qb);
+                    observe(steps, tf, &qb, &pos);
                 } else if path {
+                    let tn = traj.step(i + 1, steps).0;
                     let p = closed_form(&mut s, tn, &qb);
                     observe(i + 1, tn, &qb, &p);
                 }
@@ -267,7 +270,7 @@ pub fn integrate(
             observe(0, 0.0, &qb, &pos);
             let mut tw0 = s.twist(robot, traj, 0.0);
             for i in 0..steps {
-                let t = i as f64 * h;
+                let (t, h) = traj.step(i, steps);
                 let tw_mid = s.twist(robot, traj, t + 0.5 * h);
                 let tw1 = s.twist(robot, traj, t + h);
                 let (k1q, k1p) = deriv(&qb, &tw0);
@@ -279,7 +282,8 @@ pub fn integrate(
                 tw0 = tw1;
                 measures.add(i + 1, steps, &qb);
                 if path || i + 1 == steps {
-                    observe(i + 1, t + h, &qb, &pos);
+                    let tn = if i + 1 == steps { tf } else { t + h };
+                    observe(i + 1, tn, &qb, &pos);
                 }
             }
         }
@@ -293,9 +297,9 @@ pub fn integrate(
 }
 
 /// The final base state and peak rates only: what an optimizer's fitness needs.
-pub fn summary(
+pub fn summary<M: Motion + ?Sized>(
     robot: &Robot,
-    traj: &Trajectory,
+    traj: &M,
     steps: usize,
     method: Integrator,
 ) -> Result<Summary> {
@@ -303,9 +307,9 @@ pub fn summary(
 }
 
 /// The final base state only.
-pub fn final_state(
+pub fn final_state<M: Motion + ?Sized>(
     robot: &Robot,
-    traj: &Trajectory,
+    traj: &M,
     steps: usize,
     method: Integrator,
 ) -> Result<FinalState> {
@@ -315,14 +319,14 @@ pub fn final_state(
 /// An estimate of the final base attitude error (rad) of the `steps`-step rollout whose final
 /// attitude is `quat`: the angle to the 2·steps rollout's, times 2^p/(2^p − 1) for a method of
 /// order p (6 for Magnus, 4 for RK4), the Richardson estimate of the coarse run's error.
-pub fn attitude_error_estimate(
+pub fn attitude_error_estimate<M: Motion + ?Sized>(
     robot: &Robot,
-    traj: &Trajectory,
+    traj: &M,
     steps: usize,
     method: Integrator,
     quat: &Quaternion<f64>,
 ) -> Result<f64> {
-    let fine = final_state(robot, traj, 2 * steps, method)?;
+    let fine = final_state(robot, traj, 2 * traj.steps(steps), method)?;
     let order = match method {
         Integrator::Magnus6 => 6,
         Integrator::Rk4 => 4,
@@ -333,15 +337,15 @@ pub fn attitude_error_estimate(
 
 /// The step count from `steps` up, doubling, at which the estimated final attitude error is
 /// within `tol` (rad), and that estimate; at most `max_steps`.
-pub fn steps_for(
+pub fn steps_for<M: Motion + ?Sized>(
     robot: &Robot,
-    traj: &Trajectory,
+    traj: &M,
     steps: usize,
     method: Integrator,
     tol: f64,
     max_steps: usize,
 ) -> Result<(usize, f64)> {
-    let mut n = steps.max(1);
+    let mut n = traj.steps(steps.max(1));
     loop {
         let q = final_state(robot, traj, n, method)?.quat;
         let err = attitude_error_estimate(robot, traj, n, method, &q)?;
@@ -383,13 +387,14 @@ impl Record {
 pub const MAX_RECORD_VALUES: usize = 50_000_000;
 
 /// Integrates and records every grid point.
-pub fn record(
+pub fn record<M: Motion + ?Sized>(
     robot: &Robot,
-    traj: &Trajectory,
+    traj: &M,
     steps: usize,
     method: Integrator,
 ) -> Result<Record> {
     let n = robot.dof();
+    let steps = traj.steps(steps);
     let rows = steps.saturating_add(1);
     let values = rows.saturating_mul(3 * n + 22);
     if values > MAX_RECORD_VALUES {

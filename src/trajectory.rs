@@ -283,8 +283,41 @@ impl Trajectory {
     pub fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
         let inside = (0.0..=self.tf).contains(&t);
         let tau = (t / self.tf).clamp(0.0, 1.0);
+        self.jet(tau, 1.0 / self.tf, inside, q, dq, ddq);
+    }
+
+    /// The geometric path θ(τ), τ ∈ [0, 1], with its τ-derivatives θ'(τ) and θ''(τ): the same
+    /// curve whatever the duration (θ̇ = θ'/t_f, θ̈ = θ''/t_f² for the uniform time law,
+    /// θ̇ = θ' ṡ, θ̈ = θ'' ṡ² + θ' s̈ for any other, [`crate::retime`]). τ is clamped to [0, 1].
+    #[inline]
+    pub fn path_point(&self, tau: f64, q: &mut [f64], d1: &mut [f64], d2: &mut [f64]) {
+        self.jet(tau.clamp(0.0, 1.0), 1.0, true, q, d1, d2);
+    }
+
+    /// θ′(τ), θ″(τ) and θ‴(τ) of the path (τ-derivatives, τ clamped to [0, 1]): what the
+    /// retiming's check of the limits between grid points interpolates with.
+    pub fn path_derivatives(&self, tau: f64, d1: &mut [f64], d2: &mut [f64], d3: &mut [f64]) {
+        let tau = tau.clamp(0.0, 1.0);
+        for i in 0..self.dof() {
+            let p = self.point(i, tau);
+            d1[i] = p.d[0];
+            d2[i] = p.d[1];
+            d3[i] = p.d[2];
+        }
+    }
+
+    /// θ at τ and its first two derivatives in τ times `inv` and `inv²` (zero unless `inside`).
+    #[inline(always)]
+    fn jet(
+        &self,
+        tau: f64,
+        inv: f64,
+        inside: bool,
+        q: &mut [f64],
+        dq: &mut [f64],
+        ddq: &mut [f64],
+    ) {
         let [s, ds, dds, ..] = blend(tau);
-        let inv = 1.0 / self.tf;
         let mut b = [(0.0, 0.0, 0.0); 8];
         let (coeffs, k) = (&self.coeffs[..], self.k);
         let mut heap = Vec::new();
