@@ -16,6 +16,7 @@ pub mod motion;
 pub mod nlp;
 pub mod problem;
 pub mod quat;
+pub mod retime;
 pub mod robot;
 pub mod rollout;
 pub mod sensitivity;
