@@ -15,6 +15,7 @@ use crate::error::{Error, Key, Loc};
 
 mod physics;
 mod planning;
+mod retime;
 mod swarm;
 
 /// `fbswarm.errors.FbswarmError`, the one exception of bad input (a `ValueError`).
@@ -307,6 +308,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FbswarmError", fbswarm_error(m.py())?)?;
     physics::register(m)?;
     planning::register(m)?;
+    retime::register(m)?;
     swarm::register(m)?;
     Ok(())
 }

@@ -13,6 +13,7 @@ use super::to_py_err;
 use crate::error::Error;
 use crate::kinematics::Kinematics;
 use crate::momentum;
+use crate::motion::Motion;
 use crate::problem::MAX_STEPS;
 use crate::quat;
 use crate::robot::{Frame, Robot, RobotSpec};
@@ -467,6 +468,66 @@ fn coeff_matrix(
     }
 }
 
+/// θ, θ̇, θ̈ of any motion at the times ``t`` (a number or a 1-D array), as ``evaluate``.
+pub(crate) fn evaluate_motion<'py, M: Motion + ?Sized>(
+    py: Python<'py>,
+    motion: &M,
+    t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let scalar = match t.ndim() {
+        0 => true,
+        1 => false,
+        d => {
+            return Err(super::invalid(
+                "t",
+                format!("expected a number or a 1-D array of times, got {d} dimensions"),
+            ))
+        }
+    };
+    let n = motion.dof();
+    if t.len().saturating_mul(n) > MAX_EVALUATE_VALUES {
+        return Err(super::invalid(
+            "t",
+            format!(
+                "{} times of {n} joints give more than {MAX_EVALUATE_VALUES} values per array",
+                t.len()
+            ),
+        ));
+    }
+    let ts: Vec<f64> = t.as_array().iter().copied().collect();
+    if let Some(i) = ts.iter().position(|x| !x.is_finite()) {
+        let loc = if scalar {
+            "t".to_string()
+        } else {
+            format!("t[{i}]")
+        };
+        return Err(to_py_err(Error::invalid(loc, "must be finite")));
+    }
+    let (q, dq, ddq) = super::detached(py, || {
+        let mut out = (
+            vec![0.0; ts.len() * n],
+            vec![0.0; ts.len() * n],
+            vec![0.0; ts.len() * n],
+        );
+        for (i, &ti) in ts.iter().enumerate() {
+            let r = i * n..(i + 1) * n;
+            motion.evaluate(
+                ti,
+                &mut out.0[r.clone()],
+                &mut out.1[r.clone()],
+                &mut out.2[r],
+            );
+        }
+        out
+    })?;
+    if scalar {
+        let one = |v: Vec<f64>| v.into_pyarray(py).into_any();
+        return Ok((one(q), one(dq), one(ddq)));
+    }
+    let two = |v: Vec<f64>| array2(py, v, n).map(|a| a.into_any());
+    Ok((two(q)?, two(dq)?, two(ddq)?))
+}
+
 /// A joint trajectory of one of the sine-polynomial families.
 #[pyclass(frozen, subclass, name = "Trajectory", module = "fbswarm._core")]
 pub struct PyTrajectory {
@@ -484,58 +545,7 @@ impl PyTrajectory {
         py: Python<'py>,
         t: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let scalar = match t.ndim() {
-            0 => true,
-            1 => false,
-            d => {
-                return Err(super::invalid(
-                    "t",
-                    format!("expected a number or a 1-D array of times, got {d} dimensions"),
-                ))
-            }
-        };
-        let n = self.traj.dof();
-        if t.len().saturating_mul(n) > MAX_EVALUATE_VALUES {
-            return Err(super::invalid(
-                "t",
-                format!(
-                    "{} times of {n} joints give more than {MAX_EVALUATE_VALUES} values per array",
-                    t.len()
-                ),
-            ));
-        }
-        let ts: Vec<f64> = t.as_array().iter().copied().collect();
-        if let Some(i) = ts.iter().position(|x| !x.is_finite()) {
-            let loc = if scalar {
-                "t".to_string()
-            } else {
-                format!("t[{i}]")
-            };
-            return Err(to_py_err(Error::invalid(loc, "must be finite")));
-        }
-        let (q, dq, ddq) = super::detached(py, || {
-            let mut out = (
-                vec![0.0; ts.len() * n],
-                vec![0.0; ts.len() * n],
-                vec![0.0; ts.len() * n],
-            );
-            for (i, &ti) in ts.iter().enumerate() {
-                let r = i * n..(i + 1) * n;
-                self.traj.evaluate(
-                    ti,
-                    &mut out.0[r.clone()],
-                    &mut out.1[r.clone()],
-                    &mut out.2[r],
-                );
-            }
-            out
-        })?;
-        if scalar {
-            let one = |v: Vec<f64>| v.into_pyarray(py).into_any();
-            return Ok((one(q), one(dq), one(ddq)));
-        }
-        let two = |v: Vec<f64>| array2(py, v, n).map(|a| a.into_any());
-        Ok((two(q)?, two(dq)?, two(ddq)?))
+        evaluate_motion(py, &self.traj, t)
     }
 
     #[getter]
@@ -835,7 +845,9 @@ const TOL_DOUBLINGS_MAX: usize = 64;
 /// The final attitude accuracy (rad) a rollout without a step count is refined to.
 const DEFAULT_TOLERANCE: f64 = 1e-10;
 
-/// Integrates the base attitude (eq 12) and position (eq 13) along ``traj``. With ``tol``
+/// Integrates the base attitude (eq 12) and position (eq 13) along ``traj`` (a ``Trajectory``
+/// or a ``RetimedTrajectory``, whose steps are rounded up to a whole number per grid
+/// interval). With ``tol``
 /// (rad), the steps double from ``steps`` (default 32; at most six doublings) until the
 /// estimated error of the final base attitude is within it; without ``steps``, ``tol``
 /// defaults to 1e-10 rad; with ``steps`` alone, exactly that many. ``method`` is
@@ -845,11 +857,27 @@ const DEFAULT_TOLERANCE: f64 = 1e-10;
 fn rollout(
     py: Python<'_>,
     robot: &PyRobot,
-    traj: &PyTrajectory,
+    traj: &Bound<'_, PyAny>,
     steps: Option<&Bound<'_, PyAny>>,
     method: &str,
     tol: Option<super::Real>,
 ) -> PyResult<PyRollout> {
+    // One rollout for every time law: the uniform one of a Trajectory or a retimed one.
+    let uniform = traj.cast::<PyTrajectory>().ok();
+    let retimed = traj.cast::<super::retime::PyRetimedTrajectory>().ok();
+    let (traj_robot, motion): (&Arc<Robot>, &dyn Motion) = match (&uniform, &retimed) {
+        (Some(u), _) => (&u.get().robot, &u.get().traj),
+        (_, Some(r)) => (&r.get().robot, &r.get().retimed),
+        _ => {
+            return Err(super::invalid(
+                "traj",
+                format!(
+                    "expected a Trajectory or a RetimedTrajectory, got {}",
+                    traj.get_type().name()?
+                ),
+            ))
+        }
+    };
     let tol = tol.map(|t| t.get("tol")).transpose()?;
     // Without steps, the default count refined to the default tolerance.
     let tol = tol.or(steps.is_none().then_some(DEFAULT_TOLERANCE));
@@ -857,8 +885,16 @@ fn rollout(
         None => DEFAULT_STEPS,
         Some(s) => super::usize_arg("steps", s, 1, MAX_STEPS)?,
     };
+    // A retimed motion takes a whole number of steps per grid interval.
+    let steps = motion.steps(steps);
+    if steps > MAX_STEPS {
+        return Err(super::invalid(
+            "steps",
+            format!("the motion needs {steps} steps, more than {MAX_STEPS}"),
+        ));
+    }
     let m = Integrator::parse(method).map_err(to_py_err)?;
-    if robot.inner.spec() != traj.robot.spec() {
+    if robot.inner.spec() != traj_robot.spec() {
         return Err(to_py_err(Error::invalid(
             "traj",
             "was built for another robot",
@@ -877,7 +913,7 @@ fn rollout(
             // From the given (or default) steps up, doubling, to the tolerance.
             Some(t) => core_rollout::steps_for(
                 &robot.inner,
-                &traj.traj,
+                motion,
                 steps,
                 m,
                 t,
@@ -885,11 +921,11 @@ fn rollout(
             )?,
             None => (steps, f64::NAN),
         };
-        let rec = core_rollout::record(&robot.inner, &traj.traj, steps, m)?;
+        let rec = core_rollout::record(&robot.inner, motion, steps, m)?;
         let estimate = if estimate.is_nan() {
             core_rollout::attitude_error_estimate(
                 &robot.inner,
-                &traj.traj,
+                motion,
                 steps,
                 m,
                 &rec.final_state.quat,
