@@ -11,7 +11,7 @@ A config has four tables, all optional::
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
     [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
                             #   options = {...}
-    [output]                # dir, plots
+    [output]                # dir, plots, fastest (also save the retimed, fastest motion)
 
 Every error is a :class:`ConfigError`, an ``FbswarmError`` whose ``loc`` locates the field
 and ``file`` names the file: ``plan.toml: scenario.theta0[2]: ...``.
@@ -61,7 +61,7 @@ _SCHEMA = {
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
                   "options"},
-    "output": {"dir", "plots"},
+    "output": {"dir", "plots", "fastest"},
 }
 
 
@@ -99,6 +99,7 @@ class Config:
     options: dict[str, Any] = field(default_factory=dict)
     out_dir: str = "out/run"
     plots: bool = True
+    fastest: bool = False  # also retime the plan (``run --fastest``)
     source: str = ""  # the file the config came from, for messages
 
 
@@ -185,6 +186,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
         cfg.out_dir = out["dir"]
     if "plots" in out:
         cfg.plots = out["plots"]
+    if "fastest" in out:
+        cfg.fastest = out["fastest"]
     return cfg
 
 
@@ -243,7 +246,8 @@ def to_dict(cfg: Config) -> dict[str, Any]:
     if cfg.options:
         optimizer["options"] = dict(cfg.options)
     out: dict[str, Any] = {"scenario": scenario, "optimizer": optimizer,
-                           "output": {"dir": cfg.out_dir, "plots": cfg.plots}}
+                           "output": {"dir": cfg.out_dir, "plots": cfg.plots,
+                                      **({"fastest": True} if cfg.fastest else {})}}
     if cfg.robot is not None:
         out["robot"] = copy.deepcopy(cfg.robot)
     return out
