@@ -160,3 +160,14 @@ def test_rotation_angles_for_the_plots_hold_small_angles():
     half = np.radians([0.0, 1e-9, 1e-3, 40.0]) / 2
     quats = np.column_stack([np.cos(half), np.sin(half), np.zeros(4), np.zeros(4)])
     np.testing.assert_allclose(rotation_angle_deg(quats), [0.0, 1e-9, 1e-3, 40.0], rtol=1e-9, atol=0)
+
+
+@pytest.mark.slow
+def test_run_fastest_animates_the_retimed_motion(tmp_path, small_config):
+    cfg, out = small_config(tmp_path, problem="joint", tf=30.0)
+    assert cli.main(["run", str(cfg), "--quiet", "--fastest", "--animate"]) in (0, 3)
+    assert (out / "plan.gif").exists() and (out / "plan_fastest.gif").exists()
+    path = tmp_path / "again.gif"
+    assert cli.main(["animate", str(out), "--fastest", "--out", str(path), "--fps", "5",
+                     "--duration", "1"]) == 0
+    assert Image.open(path).n_frames == 5

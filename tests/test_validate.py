@@ -223,3 +223,16 @@ def test_without_mujoco_the_error_says_how_to_install(monkeypatch, tmp_path, cap
     assert "fbswarm[verify]" in err and err.count("\n") == 1
     assert cli.main(["run", "--validate", "--quiet"]) == 2  # before planning
     assert "fbswarm[verify]" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_retimed_plan_and_mujoco_agree(mj, tmp_path, small_config, capsys):
+    # run --fastest --validate checks both motions; validate DIR --fastest rebuilds the retimed
+    # trajectory from result.json and replays it again.
+    cfg, out = small_config(tmp_path, problem="joint", tf=30.0)
+    assert cli.main(["run", str(cfg), "--quiet", "--fastest", "--validate"]) in (0, 3)
+    rep = json.loads((out / "validate_fastest.json").read_text())
+    assert rep["passed"], rep["failures"]
+    assert rep["tf"] < 30.0 and "retimed" in rep["joint_source"]
+    assert cli.main(["validate", str(out), "--fastest"]) == 0
+    assert "the retimed trajectory rebuilt from result.json" in capsys.readouterr().out

@@ -35,6 +35,7 @@ from fbswarm._core import (  # noqa: E402
     JointTrajectory,
     Kinematics,
     PaperTrajectory,
+    RetimedTrajectory,
     Robot,
     Rollout,
     __version__,
@@ -45,7 +46,7 @@ from fbswarm._core import (  # noqa: E402
 )
 from fbswarm import functions  # noqa: E402
 from fbswarm.optimize import OptimizeResult, lambda_schedule, minimize, minimize_runs  # noqa: E402
-from fbswarm.planning import PlanningProblem, PlanResult, plan  # noqa: E402
+from fbswarm.planning import PlanningProblem, PlanResult, RetimedPlan, plan, retime  # noqa: E402
 from fbswarm.front import FrontResult, front  # noqa: E402
 from fbswarm.sweep import sweep  # noqa: E402
 from fbswarm.validate import Validation, validate  # noqa: E402
@@ -59,6 +60,8 @@ __all__ = [
     "PaperTrajectory",
     "PlanResult",
     "PlanningProblem",
+    "RetimedPlan",
+    "RetimedTrajectory",
     "Robot",
     "Rollout",
     "Validation",
@@ -72,6 +75,7 @@ __all__ = [
     "minimize",
     "minimize_runs",
     "plan",
+    "retime",
     "rollout",
     "sweep",
     "validate",

@@ -116,12 +116,16 @@ def _boxes(m: Motion) -> np.ndarray:
 # Reading a plan
 # ------------------------------------------------------------------------------------------
 
-def load_dir(out_dir: str | os.PathLike[str], label: str = "plan") -> tuple[Motion, dict[str, Any]]:
-    """The motion saved in a result folder (result.json + trajectory.csv) and its summary."""
+def load_dir(out_dir: str | os.PathLike[str], label: str = "plan",
+             fastest: bool = False) -> tuple[Motion, dict[str, Any]]:
+    """The motion saved in a result folder (result.json + trajectory.csv, or with ``fastest``
+    the retimed motion of trajectory_fastest.csv) and its summary."""
+    from fbswarm.planning import FASTEST_CSV
+
     out = Path(out_dir)
     if not out.is_dir():
         raise FbswarmError((), file=str(out), msg="no such folder")
-    traj, res = out / "trajectory.csv", out / "result.json"
+    traj, res = out / (FASTEST_CSV if fastest else "trajectory.csv"), out / "result.json"
     for f in (traj, res):
         if not f.is_file():
             raise FbswarmError((), file=str(f), msg="missing (not a folder written by run?)")
@@ -167,19 +171,20 @@ def _robot_and_target(summary: dict[str, Any], res: Path) -> tuple[_core.Robot, 
     return robot, None if not target else np.asarray(target["position"], dtype=float)
 
 
-def _motion(plan_or_dir: Any, label: str = "plan") -> tuple[Motion, Any]:
-    """The motion of a PlanResult or a result folder, and the plan (or its summary)."""
-    from fbswarm.planning import PlanResult
+def _motion(plan_or_dir: Any, label: str = "plan", fastest: bool = False) -> tuple[Motion, Any]:
+    """The motion of a PlanResult (or a RetimedPlan) or a result folder, and the plan (or its
+    summary)."""
+    from fbswarm.planning import PlanResult, RetimedPlan
 
-    if isinstance(plan_or_dir, PlanResult):
+    if isinstance(plan_or_dir, (PlanResult, RetimedPlan)):
         target = plan_or_dir.problem.target
         return Motion.from_rollout(label, plan_or_dir.problem.robot, plan_or_dir.rollout,
                                    None if target is None else np.asarray(target[0])), plan_or_dir
     if isinstance(plan_or_dir, Motion):
         return plan_or_dir, None
     if isinstance(plan_or_dir, (str, os.PathLike)):
-        return load_dir(plan_or_dir, label)
-    raise FbswarmError("plan_or_dir", f"expected a PlanResult or a result folder, got "
+        return load_dir(plan_or_dir, label, fastest=fastest)
+    raise FbswarmError("plan_or_dir", f"expected a PlanResult, a RetimedPlan or a result folder, got "
                      f"{type(plan_or_dir).__name__}")
 
 
@@ -343,10 +348,11 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
 
 
 def animate(plan_or_dir: Any, path: str | os.PathLike[str] | None = None, fps: float = 20,
-            duration: float | None = None, straight: Any = None) -> Path:
-    """Writes an animation of a plan (a ``PlanResult`` or a folder written by ``run``) in the
-    inertial frame and returns its path: a GIF, or an MP4 when ``path`` ends with ``.mp4`` and
-    ffmpeg is available (``pip install "fbswarm[video]"``).
+            duration: float | None = None, straight: Any = None, *, fastest: bool = False) -> Path:
+    """Writes an animation of a plan (a ``PlanResult``, a ``RetimedPlan`` or a folder written
+    by ``run``; with ``fastest`` the folder's retimed motion, by default as plan_fastest.gif)
+    in the inertial frame and returns its path: a GIF, or an MP4 when ``path`` ends with
+    ``.mp4`` and ffmpeg is available (``pip install "fbswarm[video]"``).
 
     ``path`` defaults to ``plan.gif`` in the plan's folder (``plan.gif`` here for a
     ``PlanResult``). ``fps`` frames per second over ``duration`` seconds (default about 4 s):
@@ -357,8 +363,8 @@ def animate(plan_or_dir: Any, path: str | os.PathLike[str] | None = None, fps: f
     _check(fps, duration)
     if path is None:
         folder = Path(plan_or_dir) if isinstance(plan_or_dir, (str, os.PathLike)) else Path(".")
-        path = folder / "plan.gif"
-    motion, plan = _motion(plan_or_dir)
+        path = folder / ("plan_fastest.gif" if fastest else "plan.gif")
+    motion, plan = _motion(plan_or_dir, fastest=fastest)
     motions = [motion]
     if straight is True:
         motions.insert(0, straight_motion(plan_or_dir))

@@ -48,10 +48,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = prepare_folder(args.out or cfg.out_dir)
     res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
                         refine=False if args.no_refine else None)
-    res.save(out, plots=cfg.plots)
     interrupted = res.result.reason == "interrupted"
+    # The same path under its minimum-time law, saved beside the plan.
+    fast = res.retimed() if (args.fastest or cfg.fastest) and not interrupted else None
+    res.save(out, plots=cfg.plots, fastest=fast)
     print(res.text())
-    print(f"wrote {out}/result.json, trajectory.csv" + (" and PNGs" if cfg.plots else ""))
+    if fast is not None:
+        print(fast.text())
+    print(f"wrote {out}/result.json, trajectory.csv" + (f", {planning.FASTEST_CSV}" if fast else "")
+          + (" and PNGs" if cfg.plots else ""))
     if interrupted:
         print(f"interrupted: the best plan found so far is saved in {out}", file=sys.stderr)
         return 130
@@ -59,13 +64,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from fbswarm.animate import animate
 
         print(f"wrote {animate(res, Path(out) / 'plan.gif')}")
+        if fast is not None:
+            print(f"wrote {animate(fast, Path(out) / 'plan_fastest.gif')}")
     if args.validate:
         from fbswarm.validate import validate
 
-        check = validate(res, save=out)
-        print(check.table())
-        print(f"wrote {out}/validate.json")
-        if not check.passed():
+        checks = [(validate(res, save=out), "validate.json")]
+        if fast is not None:
+            checks.append((validate(fast, save=out), "validate_fastest.json"))
+        for check, name in checks:
+            print(check.table())
+            print(f"wrote {out}/{name}")
+        if not all(check.passed() for check, _ in checks):
             return 1
     if not res.feasible:
         print(f"no feasible plan: the best path needs t_f >= {res.tf_min:.4g} s "
@@ -80,8 +90,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     folder = Path(args.out_dir)
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder")
-    path = Path(args.out) if args.out else folder / "plan.gif"
-    print(f"wrote {animate(folder, path, fps=args.fps, duration=args.duration, straight=args.straight or None)}")
+    path = Path(args.out) if args.out else folder / ("plan_fastest.gif" if args.fastest else "plan.gif")
+    print(f"wrote {animate(folder, path, fps=args.fps, duration=args.duration, straight=args.straight or None, fastest=args.fastest)}")
     return 0
 
 
@@ -92,9 +102,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder")
     _mujoco_or_exit()
-    check = validate(folder, tol=args.tol)
+    check = validate(folder, tol=args.tol, fastest=args.fastest)
     print(check.table())
-    print(f"wrote {folder / 'validate.json'}")
+    print(f"wrote {folder / ('validate_fastest.json' if args.fastest else 'validate.json')}")
     return 0 if check.passed() else 1
 
 
@@ -145,12 +155,14 @@ def _cmd_front(args: argparse.Namespace) -> int:
                             "(--workers 0 plans the points here, one after another)") from None
     res = front(args.config, tf=args.tf, points=args.points, objective=args.objective,
                 workers=args.workers, scheduler=args.scheduler, out=args.out, progress=not args.quiet)
-    print(f"{'t_f (s)':>8} {'feasible':>8} {'case':>8} {'peak (deg)':>11} {'final (deg)':>11} {'t_f,min (s)':>11}")
+    print(f"{'t_f (s)':>8} {'feasible':>8} {'case':>8} {'peak (deg)':>11} {'final (deg)':>11} {'t_f,min (s)':>11} "
+          f"{'retimed (s)':>11}")
     for r in res.rows:
         fmt = (lambda v, f: "-" if v is None else format(v, f))
         print(f"{r['tf_s']:8.4g} {'yes' if r['feasible'] else 'NO':>8} {r['objective_case'] or '-':>8} "
               f"{fmt(r['peak_rotation_deg'], '11.4g')} "
-              f"{fmt(r['final_rotation_deg'], '11.3g')} {fmt(r['tf_min_s'], '11.4g')}")
+              f"{fmt(r['final_rotation_deg'], '11.3g')} {fmt(r['tf_min_s'], '11.4g')} "
+              f"{fmt(r['retimed_duration_s'], '11.4g')}")
     print("wrote " + ", ".join(str(p) for p in res.files))
     return 0
 
@@ -202,6 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--validate", action="store_true",
                      help="also replay the plan in MuJoCo and compare (exit code 1 if they disagree; "
                           "needs fbswarm[verify])")
+    run.add_argument("--fastest", action="store_true",
+                     help="also retime the plan's path to its minimum-time law within the rate limits "
+                          "(the same base motion, faster) and write OUT/trajectory_fastest.csv")
     run.set_defaults(func=_cmd_run)
 
     val = sub.add_parser(
@@ -216,6 +231,9 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("out_dir", metavar="OUT_DIR", help="a folder written by run (result.json, trajectory.csv)")
     val.add_argument("--tol", type=_positive, default=1e-8,
                      help="tolerance, rad (positions: times the robot's reach, m); default 1e-8")
+    val.add_argument("--fastest", action="store_true",
+                     help="check the retimed motion (trajectory_fastest.csv of run --fastest); "
+                          "writes validate_fastest.json")
     val.set_defaults(func=_cmd_validate)
 
     ani = sub.add_parser(
@@ -230,6 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
     ani.add_argument("--duration", type=float, help="length in seconds (default 4)")
     ani.add_argument("--straight", action="store_true",
                      help="draw the straight path of the plan's problem beside the plan")
+    ani.add_argument("--fastest", action="store_true",
+                     help="draw the retimed motion (trajectory_fastest.csv of run --fastest; default "
+                          "OUT_DIR/plan_fastest.gif)")
     ani.set_defaults(func=_cmd_animate)
 
     cmp = sub.add_parser(

@@ -407,10 +407,31 @@ class PlanResult:
             "final_base_quat": self.rollout.base_quat[-1].tolist(),
             "final_base_pos": self.rollout.base_pos[-1].tolist(),
             "tf": self.problem.tf,
+            "retimed_duration_s": self.retimed_duration,
             "steps": self.problem.steps,
             "config": None if self.config is None else _config.to_dict(self.config),
             **self._problem_record(),
         }
+
+    @property
+    def retimed_duration(self) -> float | None:
+        """The duration (s) of the plan's path under its minimum-time law (``retime``), or
+        None when the robot has a joint without a finite rate limit."""
+        if "_retimed_duration" not in self.__dict__:
+            try:
+                value: float | None = float(_core.retime(self.trajectory).duration)
+            except FbswarmError:
+                value = None
+            self.__dict__["_retimed_duration"] = value
+        return self.__dict__["_retimed_duration"]
+
+    def retimed(self, grid: int | None = None) -> RetimedPlan:
+        """The plan's path under its minimum-time law within the robot's rate limits, with its
+        recorded rollout (refined to the same accuracy as the plan's): the same base motion in
+        a shorter time. ``grid``: points of the time law (default ``_core.RETIME_GRID``)."""
+        traj = _core.retime(self.trajectory, grid=grid)
+        roll = _core.rollout(self.problem.robot, traj, steps=RECORD_STEPS, tol=RECORD_TOL)
+        return RetimedPlan(plan=self, trajectory=traj, rollout=roll)
 
     def _problem_record(self) -> dict[str, Any]:
         """Without a config, what a reader of result.json needs to redraw the plan: the robot
@@ -501,22 +522,85 @@ class PlanResult:
                          f"t_f = {self.tf_min:.4g} s on.")
         return lines
 
-    def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
-        """Writes result.json, trajectory.csv and (with ``plots``) PNGs into ``out_dir``.
+    def save(self, out_dir: str | os.PathLike[str], plots: bool = True,
+             fastest: RetimedPlan | None = None) -> Path:
+        """Writes result.json, trajectory.csv and (with ``plots``) PNGs into ``out_dir``; with
+        ``fastest`` (``self.retimed()``) also its motion as trajectory_fastest.csv, and its
+        summary under ``"fastest"`` in result.json.
 
         The set is written into a staging folder and moved into place together
         (``fbswarm.output.output_set``): an interrupted save leaves the previous set, and two
         saves into one folder do not mix their files.
         """
         out = Path(out_dir)
+        summary = self.summary()
+        if fastest is not None:
+            summary["fastest"] = fastest.summary()
         with output.output_set(out) as stage:
-            output.write_json(stage / "result.json", self.summary())
+            output.write_json(stage / "result.json", summary)
             atomic_write(stage / "trajectory.csv", trajectory_csv(self.rollout))
+            if fastest is not None:
+                atomic_write(stage / FASTEST_CSV, trajectory_csv(fastest.rollout))
             if plots:
                 from fbswarm import plotting
 
                 plotting.plan_figures(self, stage)
         return out
+
+
+#: The file of the retimed motion in a result folder.
+FASTEST_CSV = "trajectory_fastest.csv"
+
+
+@dataclass
+class RetimedPlan:
+    """A plan's path under its minimum-time law (``PlanResult.retimed``): the retimed
+    trajectory and its recorded rollout. ``problem`` is the plan's."""
+
+    plan: PlanResult
+    trajectory: _core.RetimedTrajectory
+    rollout: _core.Rollout
+
+    @property
+    def problem(self) -> PlanningProblem:
+        return self.plan.problem
+
+    @property
+    def duration(self) -> float:
+        return float(self.trajectory.duration)
+
+    def summary(self) -> dict[str, Any]:
+        """The ``"fastest"`` fields of result.json: both durations, the check of the limits,
+        the rate peaks and the base rotation of the retimed rollout."""
+        tr, roll = self.trajectory, self.rollout
+        return {
+            "duration_s": self.duration,
+            "tf_s": self.plan.problem.tf,
+            "tf_min_s": float(tr.tf_min),
+            "grid": len(tr.grid),
+            "max_excess": float(tr.max_excess),
+            "repairs": int(tr.repairs),
+            "stretch": float(tr.stretch),
+            "peak_velocity": np.asarray(tr.peak_velocity).tolist(),
+            "peak_acceleration": np.asarray(tr.peak_acceleration).tolist(),
+            "base_final_rotation_rad": float(roll.attitude_change),
+            "base_peak_rotation_rad": float(roll.peak_rotation),
+            "base_peak_time_s": float(roll.peak_time),
+            "recorded_steps": len(roll.t) - 1,
+            "recorded_error_estimate_rad": float(roll.error_estimate),
+            "file": FASTEST_CSV,
+        }
+
+    def text(self) -> str:
+        """Two lines for the summary printed by ``run --fastest``."""
+        tf, tmin = self.plan.problem.tf, float(self.trajectory.tf_min)
+        return "\n".join([
+            f"  fastest (retimed)      {self.duration:.4g} s against t_f = {tf:g} s and the uniform "
+            f"t_f,min = {tmin:.4g} s ({100 * (1 - self.duration / tmin):.1f}% shorter)",
+            f"                         same path: base final {np.degrees(self.rollout.attitude_change):.3g} deg, "
+            f"peak {np.degrees(self.rollout.peak_rotation):.4g} deg; largest rate excess "
+            f"{self.trajectory.max_excess:.1e}",
+        ])
 
 
 #: The feasibility tolerances per violation kind (rates relative; m; rad).
@@ -753,6 +837,19 @@ def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list
                       least_violation=least, attitude_error_estimate=float(estimate),
                       objective_case=case, relaxed_final_rotation=relaxed,
                       straight=straight_baseline(prob, steps, tol))
+
+
+def retime(plan: PlanResult | _core.Trajectory, *, grid: int | None = None) -> _core.RetimedTrajectory:
+    """The minimum-time law of a plan's path (a ``PlanResult`` or a ``Trajectory``) within its
+    robot's joint velocity and acceleration limits: TOPP-RA's reachability analysis on
+    ``grid`` points of the path parameter (default ``_core.RETIME_GRID``), with the limits
+    kept between grid points (``RetimedTrajectory.max_excess`` reports the check). The base
+    moves exactly as under the plan's uniform timing, in a shorter time."""
+    if isinstance(plan, PlanResult):
+        plan = plan.trajectory
+    if not isinstance(plan, _core.Trajectory):
+        raise FbswarmError("plan", f"expected a PlanResult or a Trajectory, got {type(plan).__name__}")
+    return _core.retime(plan, grid=grid)
 
 
 def straight_baseline(prob: PlanningProblem, steps: int, tol: float | None) -> dict[str, float]:

@@ -431,16 +431,21 @@ class _Record:
 def _from_plan(plan: Any) -> _Record:
     roll = plan.rollout
     return _Record(source="plan", folder=None, robot=plan.problem.robot,
-                   joint=_trajectory_joint(plan.trajectory), joint_source="the plan's trajectory",
+                   joint=_trajectory_joint(plan.trajectory),
+                   joint_source=("the plan's retimed trajectory"
+                                 if isinstance(plan.trajectory, _core.RetimedTrajectory)
+                                 else "the plan's trajectory"),
                    t=np.asarray(roll.t), theta=np.asarray(roll.theta),
                    base_quat=np.asarray(roll.base_quat), base_pos=np.asarray(roll.base_pos),
                    ee_pos=np.asarray(roll.ee_pos), ee_quat=np.asarray(roll.ee_quat))
 
 
-def _from_dir(folder: Path) -> _Record:
+def _from_dir(folder: Path, fastest: bool = False) -> _Record:
+    from fbswarm.planning import FASTEST_CSV
+
     if not folder.is_dir():
         raise FbswarmError((), "no such folder", file=str(folder))
-    res, csv = folder / "result.json", folder / "trajectory.csv"
+    res, csv = folder / "result.json", folder / (FASTEST_CSV if fastest else "trajectory.csv")
     for f in (res, csv):
         if not f.is_file():
             raise FbswarmError((), "missing (not a folder written by run?)", file=str(f))
@@ -488,6 +493,9 @@ def _from_dir(folder: Path) -> _Record:
             robot = prob.robot
             if "x" in summary:
                 traj = prob.trajectory(np.asarray(summary["x"], dtype=float))
+                if fastest:
+                    grid = (summary.get("fastest") or {}).get("grid")
+                    traj = _core.retime(traj, grid=grid)
         elif summary.get("robot"):
             robot = _core.Robot.from_dict(summary["robot"])
         else:
@@ -497,7 +505,9 @@ def _from_dir(folder: Path) -> _Record:
     if robot.n != n:
         raise FbswarmError((), f"{n} joints, but the robot in {res} has {robot.n}", file=str(csv))
     if traj is not None:
-        joint, source = _trajectory_joint(traj), "the trajectory rebuilt from result.json"
+        joint = _trajectory_joint(traj)
+        source = ("the retimed trajectory rebuilt from result.json" if fastest
+                  else "the trajectory rebuilt from result.json")
     else:
         joint = hermite_joint(t, theta, dtheta, ddtheta)
         source = "quintic Hermite interpolation of trajectory.csv"
@@ -618,41 +628,44 @@ class Validation:
             lines.append("PASSED: fbswarm's rollout and MuJoCo agree")
         return "\n".join(lines)
 
-    def save(self, out_dir: str | os.PathLike[str]) -> Path:
-        """Writes validate.json into ``out_dir`` (through a temporary file)."""
+    def save(self, out_dir: str | os.PathLike[str], name: str = "validate.json") -> Path:
+        """Writes validate.json (or ``name``) into ``out_dir`` (through a temporary file)."""
         from fbswarm.output import write_json
 
-        path = Path(out_dir) / "validate.json"
+        path = Path(out_dir) / name
         write_json(path, self.to_dict())
         return path
 
 
 def validate(plan_or_dir: Any, tol: float = TOL, replay_tol: float = REPLAY_TOL,
-             save: bool | str | os.PathLike[str] | None = None) -> Validation:
-    """Replays a plan (a ``PlanResult`` or a folder written by ``run``: result.json,
-    trajectory.csv and the robot recorded in result.json) in MuJoCo and returns the
-    differences from fbswarm's recorded rollout (see the module docstring for the model, the
-    replay scheme and its error estimate).
+             save: bool | str | os.PathLike[str] | None = None, *, fastest: bool = False) -> Validation:
+    """Replays a plan (a ``PlanResult``, a retimed one from ``PlanResult.retimed()``, or a
+    folder written by ``run``: result.json, trajectory.csv and the robot recorded in
+    result.json) in MuJoCo and returns the differences from fbswarm's recorded rollout (see
+    the module docstring for the model, the replay scheme and its error estimate). With
+    ``fastest``, a folder's retimed motion (trajectory_fastest.csv, written by
+    ``run --fastest``) is checked, and the result saved as validate_fastest.json.
 
     ``tol`` (rad) is the tolerance of ``Validation.passed()`` (positions: ``tol`` times the
     robot's reach); ``replay_tol`` the target of the replay's own attitude error. ``save``:
     the folder validate.json is written to; by default (None or True) the folder checked, and
     nothing for a ``PlanResult``; False writes nothing. Needs ``pip install "fbswarm[verify]"``.
     """
-    from fbswarm.planning import PlanResult
+    from fbswarm.planning import PlanResult, RetimedPlan
 
     for name, value in (("tol", tol), ("replay_tol", replay_tol)):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 \
                 or not np.isfinite(value):
             raise FbswarmError((name,), f"must be a positive number, got {value!r}")
     mj = _mujoco()
-    if isinstance(plan_or_dir, PlanResult):
+    if isinstance(plan_or_dir, (PlanResult, RetimedPlan)):
         rec = _from_plan(plan_or_dir)
+        fastest = isinstance(plan_or_dir, RetimedPlan)
     elif isinstance(plan_or_dir, (str, os.PathLike)):
-        rec = _from_dir(Path(plan_or_dir))
+        rec = _from_dir(Path(plan_or_dir), fastest=fastest)
     else:
-        raise FbswarmError(("plan_or_dir",), f"expected a PlanResult or a result folder, got "
-                           f"{type(plan_or_dir).__name__}")
+        raise FbswarmError(("plan_or_dir",), f"expected a PlanResult, a RetimedPlan or a result "
+                           f"folder, got {type(plan_or_dir).__name__}")
     rep = replay(rec.robot, rec.joint, rec.t, rec.base_pos[0], rec.base_quat[0], replay_tol=replay_tol)
     att = _angles(rec.base_quat, rep.base_quat)
     pos = np.linalg.norm(rec.base_pos - rep.base_pos, axis=1)
@@ -678,5 +691,5 @@ def validate(plan_or_dir: Any, tol: float = TOL, replay_tol: float = REPLAY_TOL,
     if target is not None:
         if rec.folder is None:
             result.source = f"the plan saved in {target}"
-        result.save(target)
+        result.save(target, "validate_fastest.json" if fastest else "validate.json")
     return result
