@@ -25,6 +25,10 @@ def test_each_point_of_the_front_is_the_plan_at_its_duration(tmp_path):
     rec = json.loads((tmp_path / "items" / f"{res.rows[1]['key']}.json").read_text())
     assert np.array_equal(np.array(rec["x"]), direct.x)
     assert res.rows[1]["peak_rotation_deg"] == np.degrees(direct.peak_rotation)
+    # Each point's path retimed to its minimum time: never longer than its uniform t_f,min.
+    assert res.rows[1]["retimed_duration_s"] == direct.retimed_duration
+    assert all(0 < r["retimed_duration_s"] <= r["tf_min_s"] * (1 + 1e-9) for r in res.rows)
+    assert "retimed_duration_s" in text[0].split(",")
 
 
 @pytest.mark.parametrize("kwargs, loc", [

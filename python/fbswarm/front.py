@@ -3,9 +3,10 @@
 Each point is the scenario at one t_f, planned by ``planning.plan`` exactly as
 ``python -m fbswarm run`` plans it (the points are the items of a ``sweep`` over
 ``scenario.tf``, so they run here or on Dask and a rerun resumes). The front is the table
-t_f, feasible, peak and final base rotation, t_f,min of each point's path, and one plot of
-the peak and final rotation against t_f with the infeasible durations marked: the curve a
-mission engineer reads to choose a duration.
+t_f, feasible, peak and final base rotation, t_f,min of each point's path and the duration of
+that path under its minimum-time law (``retime``: the same base motion, as fast as the limits
+allow), and one plot of the peak and final rotation against t_f with the infeasible durations
+marked: the curve a mission engineer reads to choose a duration.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from fbswarm.errors import FbswarmError
 
 #: Columns of front.csv.
 COLUMNS = ("tf_s", "feasible", "objective_case", "peak_rotation_deg", "peak_time_s",
-           "final_rotation_deg", "tf_min_s", "elapsed_s", "error")
+           "final_rotation_deg", "tf_min_s", "retimed_duration_s", "elapsed_s", "error")
 
 
 @dataclass
@@ -109,6 +110,7 @@ def _row(rec: dict[str, Any]) -> dict[str, Any]:
             "objective_case": rec.get("objective_case"),
             "peak_rotation_deg": num("base_peak_rotation_rad", deg), "peak_time_s": num("base_peak_time_s"),
             "final_rotation_deg": num("base_final_rotation_rad", deg), "tf_min_s": num("tf_min_s"),
+            "retimed_duration_s": num("retimed_duration_s"),
             "elapsed_s": num("elapsed_s"), "error": rec["error"], "key": rec["key"]}
 
 

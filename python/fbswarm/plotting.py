@@ -195,7 +195,8 @@ def sweep_figures(rows: list[dict[str, Any]], axes: list[str], out: Path) -> lis
 def front_figure(rows: list[dict[str, Any]], path: Path, title: str = "") -> Path:
     """The disturbance–duration front: peak and final base rotation against t_f (log scale),
     feasible points filled, infeasible ones as crosses; below, the duration each point's
-    path needs (t_f,min) against the line t_f,min = t_f."""
+    path needs (t_f,min) and its duration retimed to the minimum time, against the line
+    t_f,min = t_f."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True,
                                    gridspec_kw={"height_ratios": [2, 1]})
     tf = np.array([r["tf_s"] for r in rows], dtype=float)
@@ -213,10 +214,14 @@ def front_figure(rows: list[dict[str, Any]], path: Path, title: str = "") -> Pat
     ax1.legend(fontsize=8, loc="best")
     ax1.set_title(f"disturbance–duration front{': ' + title if title else ''}", fontsize=10)
     tmin = np.array([np.nan if r["tf_min_s"] is None else r["tf_min_s"] for r in rows], dtype=float)
-    ax2.plot(tf, tmin, "o-", color="C2", label="t_f,min of the path (s)")
+    ax2.plot(tf, tmin, "o-", color="C2", label="t_f,min of the path, uniform timing (s)")
+    fast = np.array([np.nan if r.get("retimed_duration_s") is None else r["retimed_duration_s"]
+                     for r in rows], dtype=float)
+    if np.isfinite(fast).any():
+        ax2.plot(tf, fast, "s-", color="C4", label="the path retimed to its minimum time (s)")
     ax2.plot(tf, tf, ":", color="k", lw=0.8, label="t_f,min = t_f")
     ax2.set_xlabel("duration t_f (s)")
-    ax2.set_ylabel("t_f,min (s)")
+    ax2.set_ylabel("shortest duration (s)")
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8, loc="best")
     return save_png(fig, path)
