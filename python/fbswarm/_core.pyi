@@ -24,7 +24,10 @@ __all__ = [
     "PaperTrajectory",
     "Problem",
     "RATE_TOLERANCE",
+    "RETIME_CHECK_PARTS",
+    "RETIME_GRID",
     "ROTATION_TOLERANCE",
+    "RetimedTrajectory",
     "Robot",
     "Rollout",
     "TestFunction",
@@ -37,6 +40,7 @@ __all__ = [
     "base_twist",
     "generalized_jacobian",
     "kinematics",
+    "retime",
     "rollout",
 ]
 
