@@ -213,3 +213,14 @@ def test_animate_and_validate_refuse_a_damaged_folder_in_one_line(run_dir, tmp_p
         err = capsys.readouterr().err
         assert err.startswith("error: ") and err.count("\n") == 1 and words in err, (command, err)
     assert not (tmp_path / "a.gif").exists()
+
+
+@pytest.mark.slow
+def test_run_fastest_animates_the_retimed_motion(tmp_path, small_config):
+    cfg, out = small_config(tmp_path, problem="joint", tf=30.0)
+    assert cli.main(["run", str(cfg), "--quiet", "--fastest", "--animate"]) in (0, 3)
+    assert (out / "plan.gif").exists() and (out / "plan_fastest.gif").exists()
+    path = tmp_path / "again.gif"
+    assert cli.main(["animate", str(out), "--fastest", "--out", str(path), "--fps", "5",
+                     "--duration", "1"]) == 0
+    assert Image.open(path).n_frames == 5

@@ -26,7 +26,10 @@ __all__ = [
     "PaperTrajectory",
     "Problem",
     "RATE_TOLERANCE",
+    "RETIME_CHECK_PARTS",
+    "RETIME_GRID",
     "ROTATION_TOLERANCE",
+    "RetimedTrajectory",
     "Robot",
     "Rollout",
     "TestFunction",
@@ -40,6 +43,7 @@ __all__ = [
     "base_twist",
     "generalized_jacobian",
     "kinematics",
+    "retime",
     "rollout",
 ]
 
@@ -188,11 +192,63 @@ class Rollout:
     @property
     def position_change(self) -> float: ...
 
+@final
+class RetimedTrajectory:
+    def evaluate(self, t: ArrayLike) -> tuple[_Array, _Array, _Array]: ...
+    def peak_rates(self, samples: int | None = None) -> tuple[_Array, _Array]: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def tf(self) -> float: ...
+    @property
+    def tf_min(self) -> float: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def robot(self) -> Robot: ...
+    @property
+    def path(self) -> Trajectory: ...
+    @property
+    def theta0(self) -> _Array: ...
+    @property
+    def thetaf(self) -> _Array: ...
+    @property
+    def grid(self) -> _Array: ...
+    @property
+    def times(self) -> _Array: ...
+    @property
+    def sdot(self) -> _Array: ...
+    @property
+    def max_velocity(self) -> _Array: ...
+    @property
+    def max_acceleration(self) -> _Array: ...
+    @property
+    def peak_velocity(self) -> _Array: ...
+    @property
+    def peak_acceleration(self) -> _Array: ...
+    @property
+    def max_excess(self) -> float: ...
+    @property
+    def max_ratio(self) -> float: ...
+    @property
+    def repairs(self) -> int: ...
+    @property
+    def stretch(self) -> float: ...
+    @property
+    def check_samples(self) -> int: ...
+
+def retime(traj: Trajectory, grid: int | None = None) -> RetimedTrajectory: ...
 def rollout(
-    robot: Robot, traj: Trajectory, steps: int | None = None, method: str = "magnus6", tol: float | None = None
+    robot: Robot,
+    traj: Trajectory | RetimedTrajectory,
+    steps: int | None = None,
+    method: str = "magnus6",
+    tol: float | None = None,
 ) -> Rollout: ...
 
 RATE_TOLERANCE: float
+RETIME_GRID: int
+RETIME_CHECK_PARTS: int
 ROTATION_TOLERANCE: float
 DEFAULT_SHAPE_TERMS: int
 PATH_SHAPE_TERMS: int

@@ -419,12 +419,33 @@ class PlanResult:
             "final_base_quat": self.rollout.base_quat[-1].tolist(),
             "final_base_pos": self.rollout.base_pos[-1].tolist(),
             "tf": self.problem.tf,
+            "retimed_duration_s": self.retimed_duration,
             "steps": self.problem.steps,
             "config": None if self.config is None else _config.to_dict(self.config),
             "target_reach": (None if self.problem.reach is None else
                              {"position_m": self.problem.reach[0], "attitude_rad": self.problem.reach[1]}),
             **self._problem_record(),
         }
+
+    @property
+    def retimed_duration(self) -> float | None:
+        """The duration (s) of the plan's path under its minimum-time law (``retime``), or
+        None when the robot has a joint without a finite rate limit."""
+        if "_retimed_duration" not in self.__dict__:
+            try:
+                value: float | None = float(_core.retime(self.trajectory).duration)
+            except FbswarmError:
+                value = None
+            self.__dict__["_retimed_duration"] = value
+        return self.__dict__["_retimed_duration"]
+
+    def retimed(self, grid: int | None = None) -> RetimedPlan:
+        """The plan's path under its minimum-time law within the robot's rate limits, with its
+        recorded rollout (refined to the same accuracy as the plan's): the same base motion in
+        a shorter time. ``grid``: points of the time law (default ``_core.RETIME_GRID``)."""
+        traj = _core.retime(self.trajectory, grid=grid)
+        roll = _core.rollout(self.problem.robot, traj, steps=RECORD_STEPS, tol=RECORD_TOL)
+        return RetimedPlan(plan=self, trajectory=traj, rollout=roll)
 
     def _problem_record(self) -> dict[str, Any]:
         """Without a config, what a reader of result.json needs to redraw the plan: the robot
@@ -523,8 +544,11 @@ class PlanResult:
         """The PNGs ``save`` writes for this plan."""
         return [n for n in PLOT_FILES if n != "convergence.png" or "best" in self.result.history]
 
-    def save(self, out_dir: str | os.PathLike[str], plots: bool = True) -> Path:
-        """Writes result.json and trajectory.csv, then (with ``plots``) the PNGs, into ``out_dir``.
+    def save(self, out_dir: str | os.PathLike[str], plots: bool = True,
+             fastest: RetimedPlan | None = None) -> Path:
+        """Writes result.json and trajectory.csv, then (with ``plots``) the PNGs, into ``out_dir``;
+        with ``fastest`` (``self.retimed()``) the plan also holds its motion as
+        trajectory_fastest.csv, and its summary under ``"fastest"`` in result.json.
 
         The plan comes first: its two files are written durably into a staging folder and
         moved into place together with Ctrl-C held back, replacing the previous plan and
@@ -536,13 +560,20 @@ class PlanResult:
         """
         out = Path(out_dir)
         names = self.plot_names() if plots else []
+        summary = self.summary()
+        if fastest is not None:
+            summary["fastest"] = fastest.summary()
+        files = PLAN_FILES + ((FASTEST_CSV,) if fastest is not None else ())
         with output.interrupts_held() as held:
-            with output.output_set(out, remove=PLOT_FILES) as stage:
-                output.write_json(stage / "result.json", self.summary(), durable=True)
+            # A previous plan's PNGs and retimed motion go with it.
+            with output.output_set(out, remove=PLOT_FILES + (() if fastest is not None else (FASTEST_CSV,))) as stage:
+                output.write_json(stage / "result.json", summary, durable=True)
                 atomic_write(stage / "trajectory.csv", trajectory_csv(self.rollout), durable=True)
+                if fastest is not None:
+                    atomic_write(stage / FASTEST_CSV, trajectory_csv(fastest.rollout), durable=True)
             plan_file = os.stat(out / "result.json")
         if held:
-            raise output.SaveInterrupted(out, PLAN_FILES, names)
+            raise output.SaveInterrupted(out, files, names)
         if not names:
             return out
         try:
@@ -551,13 +582,67 @@ class PlanResult:
 
                 plotting.plan_figures(self, stage)
         except KeyboardInterrupt:
-            raise output.SaveInterrupted(out, PLAN_FILES, [n for n in names if not (out / n).exists()]) from None
+            raise output.SaveInterrupted(out, files, [n for n in names if not (out / n).exists()]) from None
         return out
 
 
 #: The files of a saved plan, and its PNGs (convergence.png only after a swarm).
 PLAN_FILES = ("result.json", "trajectory.csv")
 PLOT_FILES = ("joints.png", "base_attitude.png", "base_position.png", "convergence.png")
+
+#: The file of the retimed motion in a result folder.
+FASTEST_CSV = "trajectory_fastest.csv"
+
+
+@dataclass
+class RetimedPlan:
+    """A plan's path under its minimum-time law (``PlanResult.retimed``): the retimed
+    trajectory and its recorded rollout. ``problem`` is the plan's."""
+
+    plan: PlanResult
+    trajectory: _core.RetimedTrajectory
+    rollout: _core.Rollout
+
+    @property
+    def problem(self) -> PlanningProblem:
+        return self.plan.problem
+
+    @property
+    def duration(self) -> float:
+        return float(self.trajectory.duration)
+
+    def summary(self) -> dict[str, Any]:
+        """The ``"fastest"`` fields of result.json: both durations, the check of the limits,
+        the rate peaks and the base rotation of the retimed rollout."""
+        tr, roll = self.trajectory, self.rollout
+        return {
+            "duration_s": self.duration,
+            "tf_s": self.plan.problem.tf,
+            "tf_min_s": float(tr.tf_min),
+            "grid": len(tr.grid),
+            "max_excess": float(tr.max_excess),
+            "repairs": int(tr.repairs),
+            "stretch": float(tr.stretch),
+            "peak_velocity": np.asarray(tr.peak_velocity).tolist(),
+            "peak_acceleration": np.asarray(tr.peak_acceleration).tolist(),
+            "base_final_rotation_rad": float(roll.attitude_change),
+            "base_peak_rotation_rad": float(roll.peak_rotation),
+            "base_peak_time_s": float(roll.peak_time),
+            "recorded_steps": len(roll.t) - 1,
+            "recorded_error_estimate_rad": float(roll.error_estimate),
+            "file": FASTEST_CSV,
+        }
+
+    def text(self) -> str:
+        """Two lines for the summary printed by ``run --fastest``."""
+        tf, tmin = self.plan.problem.tf, float(self.trajectory.tf_min)
+        return "\n".join([
+            f"  fastest (retimed)      {self.duration:.4g} s against t_f = {tf:g} s and the uniform "
+            f"t_f,min = {tmin:.4g} s ({100 * (1 - self.duration / tmin):.1f}% shorter)",
+            f"                         same path: base final {np.degrees(self.rollout.attitude_change):.3g} deg, "
+            f"peak {np.degrees(self.rollout.peak_rotation):.4g} deg; largest rate excess "
+            f"{self.trajectory.max_excess:.1e}",
+        ])
 
 
 #: The feasibility tolerances per violation kind (rates relative; m; rad).
@@ -811,6 +896,19 @@ def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list
                       least_violation=least, attitude_error_estimate=float(estimate),
                       objective_case=case, relaxed_final_rotation=relaxed,
                       straight=straight_baseline(prob, steps, tol))
+
+
+def retime(plan: PlanResult | _core.Trajectory, *, grid: int | None = None) -> _core.RetimedTrajectory:
+    """The minimum-time law of a plan's path (a ``PlanResult`` or a ``Trajectory``) within its
+    robot's joint velocity and acceleration limits: TOPP-RA's reachability analysis on
+    ``grid`` points of the path parameter (default ``_core.RETIME_GRID``), with the limits
+    kept between grid points (``RetimedTrajectory.max_excess`` reports the check). The base
+    moves exactly as under the plan's uniform timing, in a shorter time."""
+    if isinstance(plan, PlanResult):
+        plan = plan.trajectory
+    if not isinstance(plan, _core.Trajectory):
+        raise FbswarmError("plan", f"expected a PlanResult or a Trajectory, got {type(plan).__name__}")
+    return _core.retime(plan, grid=grid)
 
 
 def straight_baseline(prob: PlanningProblem, steps: int, tol: float | None) -> dict[str, float]:

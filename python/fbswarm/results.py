@@ -41,6 +41,8 @@ class SavedPlan:
     header: list[str]
     data: np.ndarray
     n: int
+    #: The table read: trajectory.csv, or the retimed motion's (``fbswarm.planning.FASTEST_CSV``).
+    trajectory_name: str = "trajectory.csv"
 
     @property
     def result_file(self) -> Path:
@@ -48,7 +50,7 @@ class SavedPlan:
 
     @property
     def trajectory_file(self) -> Path:
-        return self.folder / "trajectory.csv"
+        return self.folder / self.trajectory_name
 
     def cols(self, *names: str) -> np.ndarray:
         """The columns ``names`` of the table, (rows, len(names))."""
@@ -91,12 +93,14 @@ class SavedPlan:
         return _core.Robot.default()
 
 
-def read(folder: str | Path) -> SavedPlan:
-    """Reads and checks a result folder. Raises ``FbswarmError`` naming the file at fault."""
+def read(folder: str | Path, trajectory: str = "trajectory.csv") -> SavedPlan:
+    """Reads and checks a result folder: result.json and the table ``trajectory`` (the
+    uniform plan's trajectory.csv, or the retimed motion's). Raises ``FbswarmError`` naming
+    the file at fault."""
     folder = Path(folder)
     if not folder.is_dir():
         raise FbswarmError((), "no such folder", file=str(folder))
-    res, csv = folder / "result.json", folder / "trajectory.csv"
+    res, csv = folder / "result.json", folder / trajectory
     for f in (res, csv):
         if not f.is_file():
             raise FbswarmError((), "missing (not a folder written by run?)", file=str(f))
@@ -134,7 +138,7 @@ def read(folder: str | Path) -> SavedPlan:
         row, c = (int(v) for v in np.argwhere(big)[0])
         raise FbswarmError((), f"{header[c]} = {data[row, c]:g} at row {row + 1} is beyond "
                            f"{MAX_VALUE:g} in magnitude", file=str(csv))
-    plan = SavedPlan(folder=folder, summary=summary, header=header, data=data, n=n)
+    plan = SavedPlan(folder=folder, summary=summary, header=header, data=data, n=n, trajectory_name=trajectory)
     if not np.all(np.diff(plan.t) > 0):
         raise FbswarmError((), "the times are not increasing", file=str(csv))
     return plan
