@@ -294,9 +294,13 @@ fn max_bump_rate() -> f64 {
     192.0 * tau * tau * (1.0 - tau) * (1.0 - tau) * (1.0 - 2.0 * tau)
 }
 
-/// The local stage's box for the shape coefficients of a default search box is this many
-/// times the swarm's: the swarm's box is where good paths are dense, the local solver's
-/// constraints are the rate limits and the task (joint limits hold by construction).
+/// For the `final` objective, the local stage's box for the shape coefficients of a default
+/// search box is this many times the swarm's: the swarm's box is where good paths are dense,
+/// the local solver's constraints are the rate limits and the task (joint limits hold by
+/// construction). For the path objectives the local box gives every term the half-width of
+/// the first (b_1's), as the swarm's box did before it had per-term widths: measured on the
+/// default task, the path solves from the straight path end at a peak of 15.17° in it and at
+/// 18.47° in the wider box (on 8 other targets the two were about even; see the README).
 pub const LOCAL_BOX_SCALE: f64 = 4.0;
 
 impl Problem {
@@ -512,9 +516,19 @@ impl Problem {
                     Task::Joint { k, .. } | Task::Cartesian { k, .. } => n * k,
                     Task::Paper => 0,
                 };
+            let k = dim.saturating_sub(shaped) / n.max(1);
+            // Path objectives: every term's half-width from b_1, as a single box for all terms
+            // (see LOCAL_BOX_SCALE); `final`: the term's own, scaled.
+            let path = disturbance.objective != BaseObjective::Final;
             let widen = |v: &[f64], j: usize| {
                 if j < shaped {
                     v[j]
+                } else if path {
+                    let i = (j - shaped) / k.max(1);
+                    let [amplitude, rate] = extrema[0];
+                    let h = (2.0 * vmax[i] * tf / (alpha1[i] * rate))
+                        .min(std::f64::consts::FRAC_PI_2 / amplitude);
+                    v[j].signum() * h
                 } else {
                     v[j] * LOCAL_BOX_SCALE
                 }
