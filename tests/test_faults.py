@@ -95,17 +95,20 @@ def test_a_thread_count_the_machine_cannot_start_is_a_clear_error():
 
 
 def test_a_forked_child_plans_with_a_pool_of_its_own():
+    # A small joint problem: the swarm and the local stage both use the pool, in seconds even
+    # on a loaded machine.
     proc = run_python("""
         import os, fbswarm as fb
-        fb.plan(popsize=10, maxiter=3)
+        prob = fb.PlanningProblem("joint")
+        fb.plan(prob, popsize=10, maxiter=3, starts=4)
         pid = os.fork()
         if pid == 0:
-            fb.plan(popsize=10, maxiter=3)
+            fb.plan(prob, popsize=10, maxiter=3, starts=4)
             os._exit(7)
         print("child", os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
-        fb.plan(popsize=10, maxiter=3)
+        fb.plan(prob, popsize=10, maxiter=3, starts=4)
         print("parent ok")
-        """, timeout=60, limit=False)
+        """, timeout=120, limit=False)
     assert "child 7" in proc.stdout and "parent ok" in proc.stdout, proc.stdout + proc.stderr
 
 
