@@ -663,8 +663,9 @@ def trajectory_csv(roll: _core.Rollout) -> str:
 
 
 #: Starts of the local stage. Hybrid: up to half are distinct good swarm points, then the
-#: straight path, then uniform draws in the box from the seed; ``method="local"``: the straight path and uniform
-#: draws. Each start gets a short solve (SCOUT_ITER iterations); the FINALISTS best points
+#: straight path, the straight paths to up to 4 other final configurations of a cartesian
+#: target, then uniform draws in the box from the seed; ``method="local"``: the same without
+#: the swarm points. Each start gets a short solve (SCOUT_ITER iterations); the FINALISTS best points
 #: reached are then solved to convergence.
 STARTS = 16
 MAX_STARTS = 1000
@@ -697,7 +698,9 @@ def plan(
     IQPSO with w = 0.5, eq 35, unless ``options`` says otherwise) explores, then a constrained
     local solver (SQP with exact derivatives) refines, and the best feasible result is the
     plan. Each of the ``starts`` (default 16: up to half of them distinct good swarm points,
-    then the straight path, then uniform draws in the box from the seed) gets a short solve, and the 3 most
+    then the straight path, for a cartesian target the straight paths to up to 4 of its other
+    final configurations (``PlanningProblem.finals``), then uniform draws in the box from the
+    seed) gets a short solve, and the 3 most
     promising points reached are solved to the end. ``refine=False`` gives the pure swarm, the
     paper's method. ``method="local"`` is the same local stage without the swarm, from the
     straight path and uniform draws. When no plan is feasible, the plan is the path that does
