@@ -233,6 +233,9 @@ def test_the_retimed_plan_and_mujoco_agree(mj, tmp_path, small_config, capsys):
     assert cli.main(["run", str(cfg), "--quiet", "--fastest", "--validate"]) in (0, 3)
     rep = json.loads((out / "validate_fastest.json").read_text())
     assert rep["passed"], rep["failures"]
-    assert rep["tf"] < 30.0 and "retimed" in rep["joint_source"]
+    # The retimed motion is no longer than the shortest uniform timing of the same path (the
+    # small search's plan need not keep the limits at t_f = 30 s).
+    tf_min = json.loads((out / "result.json").read_text())["tf_min_s"]
+    assert rep["tf"] < tf_min and "retimed" in rep["joint_source"]
     assert cli.main(["validate", str(out), "--fastest"]) == 0
     assert "the retimed trajectory rebuilt from result.json" in capsys.readouterr().out
