@@ -524,11 +524,9 @@ impl Problem {
                 if j < shaped {
                     v[j]
                 } else if path {
-                    let i = (j - shaped) / k.max(1);
-                    let [amplitude, rate] = extrema[0];
-                    let h = (2.0 * vmax[i] * tf / (alpha1[i] * rate))
-                        .min(std::f64::consts::FRAC_PI_2 / amplitude);
-                    v[j].signum() * h
+                    // The half-width of this joint's first term.
+                    let first = (j - shaped) / k.max(1) * k;
+                    v[j].signum() * bump(first, k.max(1))
                 } else {
                     v[j] * LOCAL_BOX_SCALE
                 }
