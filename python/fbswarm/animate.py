@@ -3,8 +3,9 @@ Pillow, or an MP4 through ffmpeg.
 
 ``animate(plan_or_dir)`` draws the base as a box that turns and shifts with the recorded base
 attitude and position, the arm as a chain through its frame origins, the end-effector path so
-far, the target of a ``cartesian`` problem, and beside it the base rotation angle against time
-with a moving cursor. With ``straight`` the straight path is drawn beside the plan.
+far, the target of a ``cartesian`` problem, the base frame's axes at the base's pose, and
+beside it the base rotation angle against time with a moving cursor. With ``straight`` the
+straight path is drawn beside the plan.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib import animation  # noqa: E402
+from matplotlib.legend_handler import HandlerTuple  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from fbswarm import _core, results  # noqa: E402
@@ -244,86 +247,166 @@ def _limits(points: np.ndarray) -> tuple[np.ndarray, float]:
     return (lo + hi) / 2, max(float(np.max(hi - lo)) / 2 * 1.08, 0.5)
 
 
-def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
-           duration: float | None = None, title: str | None = None) -> Path:
-    """Writes an animation of one or more motions (one 3D panel each, side by side, with a
-    common camera) and their base rotation angle against time."""
-    path = Path(path)
+#: Resolution of the animation (dots per inch) and the font sizes (points) of its tick labels
+#: and its other text: 8 pt at 100 dpi is 11 px, readable in the GIF at its own size.
+DPI = 100
+TICK_PT = 8
+TEXT_PT = 8
+#: Colours of the base frame's x, y and z axes.
+TRIAD_COLORS = ("tab:red", "tab:green", "tab:blue")
+
+
+def triad(box: np.ndarray) -> float:
+    """The length (m) of the base frame's axes drawn on a base box of sides ``box``: they
+    reach out of the box, whose half side is below it."""
+    return 0.9 * float(np.max(box))
+
+
+@dataclass
+class Scene:
+    """An animation's figure before any frame is written: ``update(j)`` draws frame ``j`` of
+    ``times``. ``panels`` holds, per motion, its 3D axes and the artists that move."""
+
+    fig: Any
+    times: np.ndarray
+    panels: list[dict[str, Any]]
+    side: Any
+    cursor: Any
+    update: Any
+
+
+def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
+          title: str | None = None) -> Scene:
+    """The figure of an animation of one or more motions (one 3D panel each, side by side,
+    with a common camera) and their base rotation angle against time with a cursor: per
+    panel the base box, its frame's x, y, z axes (a triad at the base's pose), the arm, the
+    end-effector path so far (in the legend) and a ``cartesian`` target."""
     fps, duration = _check(fps, duration)
-    writer = _writer(path, fps)
-    if not path.parent.is_dir():
-        raise FbswarmError((), file=str(path), msg=f"the folder {path.parent} does not exist")
     nframes = frame_count(fps, duration)
     tf = max(float(m.t[-1]) for m in motions)
     times = np.linspace(0.0, tf, nframes)
     frames = [m.resample(np.clip(times, m.t[0], m.t[-1])) for m in motions]
     chains = [_chains(f) for f in frames]
     boxes = [_boxes(f) for f in frames]
+    lengths = [triad(base_box(m.robot)) for m in motions]
     # The path of the end effector as recorded (all rows), drawn up to the current time.
     every = [(m.t, m.ee_pos) for m in motions]
     pts = [c.reshape(-1, 3) for c in chains] + [b.reshape(-1, 3) for b in boxes]
+    pts += [f.base_pos + s * quat_matrix(q)[:, a] for f, s in zip(frames, lengths)
+            for q in f.base_quat[[0, -1]] for a in range(3)]
     pts += [m.ee_pos for m in motions] + [m.target[None, :] for m in motions if m.target is not None]
     centre, half = _limits(np.vstack(pts))
     angles = [rotation_angle_deg(m.base_quat) for m in motions]
 
     k = len(motions)
-    fig = plt.figure(figsize=(4.2 * k + 3.8, 4.4))
-    grid = fig.add_gridspec(1, k + 1, width_ratios=[1.0] * k + [0.85], wspace=0.45,
-                            left=0.02, right=0.97, bottom=0.13)
-    artists = []
+    fig = plt.figure(figsize=(4.4 * k + 3.6, 4.2))
+    grid = fig.add_gridspec(1, k + 1, width_ratios=[1.0] * k + [0.8], wspace=0.35,
+                            left=0.03, right=0.97, bottom=0.19, top=0.86)
+    panels = []
     for i, m in enumerate(motions):
         ax = fig.add_subplot(grid[0, i], projection="3d")
         for setlim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
             setlim(c - half, c + half)
         ax.set_box_aspect((1, 1, 1))
         ax.view_init(elev=22, azim=-55)
-        ax.set_xlabel("x (m)", fontsize=7)
-        ax.set_ylabel("y (m)", fontsize=7)
-        ax.set_zlabel("z (m)", fontsize=7)
-        ax.tick_params(labelsize=6)
-        ax.set_title(m.label, fontsize=9)
-        box = Poly3DCollection([], facecolor="tab:gray", edgecolor="k", alpha=0.35, linewidths=0.6)
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+            axis.set_major_locator(MaxNLocator(4))
+        ax.set_xlabel("x (m)", fontsize=TEXT_PT, labelpad=-2)
+        ax.set_ylabel("y (m)", fontsize=TEXT_PT, labelpad=-2)
+        ax.set_zlabel("z (m)", fontsize=TEXT_PT, labelpad=-2)
+        ax.tick_params(labelsize=TICK_PT, pad=0)
+        # Drawn in a fixed order (the box is translucent): the triad shows inside the box and
+        # over the arm's first segment.
+        ax.computed_zorder = False
+        box = Poly3DCollection([], facecolor="tab:gray", edgecolor="k", alpha=0.3, linewidths=0.6,
+                               zorder=1)
         ax.add_collection3d(box)
-        (arm,) = ax.plot([], [], [], "-o", color="tab:blue", lw=2.2, ms=3)
-        (trail,) = ax.plot([], [], [], "-", color="tab:orange", lw=1.2)
+        axes3 = [ax.plot([], [], [], "-", color=c, lw=2.4, zorder=6,
+                         label=f"base {a} axis" if a == "x" else None)[0]
+                 for c, a in zip(TRIAD_COLORS, "xyz")]
+        (arm,) = ax.plot([], [], [], "-o", color="0.15", lw=2.2, ms=3, label="arm", zorder=4)
+        (trail,) = ax.plot([], [], [], "-", color="tab:orange", lw=1.4, label="end-effector path",
+                           zorder=4)
         if m.target is not None:
-            ax.scatter(*m.target, marker="*", s=90, color="tab:red", label="target")
-            ax.legend(loc="upper right", fontsize=7)
-        text = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=7)
-        artists.append((box, arm, trail, text))
+            ax.scatter(*m.target, marker="*", s=90, color="tab:red", label="target", zorder=5)
+        handles, labels = ax.get_legend_handles_labels()
+        # One entry for the triad: its three colours in a row.
+        handles[labels.index("base x axis")] = tuple(
+            plt.Line2D([], [], color=c, lw=2.0) for c in TRIAD_COLORS)
+        labels[labels.index("base x axis")] = "base frame x, y, z"
+        ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=2,
+                  fontsize=TEXT_PT, frameon=False, handler_map={tuple: HandlerTuple(ndivide=None)})
+        # The panel's title: the motion's name, the time and the base's rotation so far.
+        text = ax.text2D(0.5, 1.02, "", transform=ax.transAxes, fontsize=TEXT_PT + 1, ha="center")
+        panels.append({"ax": ax, "box": box, "triad": axes3, "arm": arm, "trail": trail, "text": text,
+                       "length": lengths[i]})
     side = fig.add_subplot(grid[0, k])
     for j, (m, a) in enumerate(zip(motions, angles)):
-        line, = side.plot(m.t, a, label=m.label if k > 1 else None)
+        # Colours the 3D panels do not use (the triad's, the path's, the target's).
+        color = ("tab:purple", "tab:brown", "tab:olive", "tab:cyan")[(j + 1 - k) % 4]
+        side.plot(m.t, a, color=color, label=m.label if k > 1 else None)
         top = int(np.argmax(a))
-        side.plot([m.t[top]], [a[top]], "v", color=line.get_color(), ms=6)
+        side.plot([m.t[top]], [a[top]], "v", color=color, ms=6)
+        late = m.t[top] > 0.7 * tf  # the label goes left of a late peak, inside the axes
         side.annotate(f"peak {a[top]:.3g}°", (m.t[top], a[top]), textcoords="offset points",
-                      xytext=(4, 4 + 10 * j), fontsize=7, color=line.get_color())
-    cursor = side.axvline(0.0, color="k", lw=0.9)
-    side.set_xlabel("t (s)")
-    side.set_ylabel("base rotation (deg)")
+                      xytext=(-4 if late else 4, 4 + 10 * j), ha="right" if late else "left",
+                      fontsize=TEXT_PT, color=color)
+    # The cursor: a red line with a dot on each curve, drawn above the spines and inside
+    # the x limits, so that it shows at the last frame too (t = t_f).
+    cursor = side.axvline(0.0, color="tab:red", lw=1.6, zorder=5)
+    dots = [side.plot([], [], "o", color="tab:red", ms=5, zorder=6)[0] for _ in motions]
+    pad = 0.04 * tf
+    side.set_xlim(-pad, tf + pad)
+    highest = max(float(np.max(a)) for a in angles)
+    side.set_ylim(top=highest + 0.15 * max(highest, 1e-12))  # room for the peaks' labels
+    side.set_xlabel("time t (s)", fontsize=TEXT_PT + 1)
+    side.set_ylabel("base rotation from start (deg)", fontsize=TEXT_PT + 1)
+    side.tick_params(labelsize=TICK_PT)
     side.ticklabel_format(axis="y", useOffset=False)
     side.grid(alpha=0.3)
     if k > 1:
-        side.legend(fontsize=7)
+        side.legend(fontsize=TEXT_PT)
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=TEXT_PT + 2)
 
+    def update(j: int) -> None:
+        t = times[j]
+        for i, p in enumerate(panels):
+            p["box"].set_verts([boxes[i][j][face] for face in _FACES])
+            origin, rot = frames[i].base_pos[j], quat_matrix(frames[i].base_quat[j])
+            for a, line in enumerate(p["triad"]):
+                tip = origin + p["length"] * rot[:, a]
+                line.set_data_3d([origin[0], tip[0]], [origin[1], tip[1]], [origin[2], tip[2]])
+            c = chains[i][j]
+            p["arm"].set_data_3d(c[:, 0], c[:, 1], c[:, 2])
+            rec_t, rec_ee = every[i]
+            upto = rec_ee[rec_t <= t + 1e-12]
+            upto = np.vstack([upto, frames[i].ee_pos[j]])
+            p["trail"].set_data_3d(upto[:, 0], upto[:, 1], upto[:, 2])
+            turned = float(np.interp(t, motions[i].t, angles[i]))
+            p["text"].set_text(f"{motions[i].label}: t = {t:.2f} s, base turned {turned:.3g}°")
+            dots[i].set_data([min(t, motions[i].t[-1])], [turned])
+        cursor.set_xdata([t, t])
+
+    return Scene(fig=fig, times=times, panels=panels, side=side, cursor=cursor, update=update)
+
+
+def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
+           duration: float | None = None, title: str | None = None) -> Path:
+    """Writes an animation of one or more motions (``scene``): one 3D panel each, side by
+    side, with a common camera, and their base rotation angle against time."""
+    path = Path(path)
+    fps, duration = _check(fps, duration)
+    writer = _writer(path, fps)
+    if not path.parent.is_dir():
+        raise FbswarmError((), file=str(path), msg=f"the folder {path.parent} does not exist")
+    sc = scene(motions, fps, duration, title)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
     try:
-        with writer.saving(fig, tmp, dpi=80):
-            for j, t in enumerate(times):
-                for i, (box, arm, trail, text) in enumerate(artists):
-                    box.set_verts([boxes[i][j][face] for face in _FACES])
-                    c = chains[i][j]
-                    arm.set_data_3d(c[:, 0], c[:, 1], c[:, 2])
-                    rec_t, rec_ee = every[i]
-                    upto = rec_ee[rec_t <= t + 1e-12]
-                    upto = np.vstack([upto, frames[i].ee_pos[j]])
-                    trail.set_data_3d(upto[:, 0], upto[:, 1], upto[:, 2])
-                    turned = float(np.interp(t, motions[i].t, angles[i]))
-                    text.set_text(f"t = {t:.2f} s, base turned {turned:.3g}°")
-                cursor.set_xdata([t, t])
+        with writer.saving(sc.fig, tmp, dpi=DPI):
+            for j in range(len(sc.times)):
+                sc.update(j)
                 writer.grab_frame()
         os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp made it 0600
         os.replace(tmp, path)
@@ -331,7 +414,7 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
         Path(tmp).unlink(missing_ok=True)
         raise
     finally:
-        plt.close(fig)
+        plt.close(sc.fig)
     return path
 
 

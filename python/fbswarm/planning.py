@@ -808,12 +808,35 @@ def plan(
         else:
             res["x"], res["fun"] = x, float(prob(x))
             res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
-            res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
-                              f"points, the straight path, " + (f"{finals} other final configurations "
-                                                                 "of the target, " if finals else "")
-                              + f"{max(draws - 1 - finals, 0)} uniform draws")
+            res["starts"] = {"swarm": len(points) - draws, "straight": 1 if draws else 0,
+                             "finals": finals, "uniform": max(draws - 1 - finals, 0)}
+            res["message"] = f"{res.message}; refined by SQP from {starts_text(res['starts'])}"
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
     return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
+
+
+def _count(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
+def starts_text(starts: Mapping[str, int]) -> str:
+    """The starts of the local stage in words, as the run message and the convergence plot
+    give them: ``starts`` counts the swarm points, the straight path (0 or 1), the straight
+    paths to other final configurations of the target and the uniform draws
+    (``result["starts"]``)."""
+    parts = []
+    if starts.get("swarm"):
+        parts.append(_count(int(starts["swarm"]), "swarm point", "swarm points"))
+    if starts.get("straight"):
+        parts.append("the straight path")
+    if starts.get("finals"):
+        parts.append(_count(int(starts["finals"]), "other final configuration of the target",
+                            "other final configurations of the target"))
+    if starts.get("uniform"):
+        parts.append(_count(int(starts["uniform"]), "uniform draw", "uniform draws"))
+    if not parts:
+        return "no starts"
+    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def _recorded(prob: PlanningProblem, method: str, res: OptimizeResult, *args: Any) -> PlanResult:
