@@ -7,7 +7,7 @@ use fbswarm::rollout::{final_state, record, Integrator, DEFAULT_STEPS};
 use fbswarm::trajectory::Trajectory;
 use nalgebra::{Matrix3, Vector3};
 
-mod common;
+use crate::common;
 use common::{random_robot, to_arr};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;

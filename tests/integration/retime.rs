@@ -11,7 +11,7 @@ use nalgebra::Quaternion;
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-mod common;
+use crate::common;
 use common::random_robot;
 
 const THETA0: [f64; 7] = [0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0];

@@ -10,7 +10,7 @@ use nalgebra::Matrix3;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-mod common;
+use crate::common;
 use common::random_robot;
 
 const STEPS: usize = 24;

@@ -9,7 +9,7 @@ use fbswarm::robot::{Convention, Robot};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-mod common;
+use crate::common;
 use common::random_robot;
 
 #[allow(clippy::too_many_arguments)]

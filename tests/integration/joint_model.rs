@@ -5,7 +5,7 @@ use fbswarm::robot::{Convention, Frame, Robot};
 use fbswarm::rollout::{final_state, Integrator};
 use fbswarm::trajectory::Trajectory;
 
-mod common;
+use crate::common;
 use common::random_robot;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;

@@ -6,7 +6,7 @@ use fbswarm::robot::{Convention, Frame, Robot, RobotSpec};
 use fbswarm::urdf::{robot_from_urdf_str, UrdfOptions};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-mod common;
+use crate::common;
 use common::{random_robot, random_rotation};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;

@@ -1,0 +1,14 @@
+//! The Rust integration tests, one module per area, built as one test binary: one link of the
+//! release profile (thin LTO) instead of one per file. Run one area with
+//! `cargo test --release --test integration ik::`.
+
+mod common;
+
+mod derivatives;
+mod disturbance;
+mod ik;
+mod joint_model;
+mod physics;
+mod retime;
+mod swarm;
+mod urdf;
