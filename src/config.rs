@@ -416,7 +416,12 @@ impl PlanConfig {
             check(
                 !holds_final || m >= f,
                 &["scenario", "max_rotation"],
-                || format!("must be at least final_rotation ({f} degrees), got {m:?}"),
+                || {
+                    format!(
+                        "must be at least final_rotation ({} degrees), got {m:?}",
+                        crate::error::round_apart(f, &[m])
+                    )
+                },
             )?;
         }
         let op = &self.optimizer;

@@ -84,7 +84,7 @@ impl Disturbance {
     /// Checks the limits: finite, within [0, π], and max_rotation above final_rotation.
     pub fn validate(&self) -> Result<()> {
         let pi = std::f64::consts::PI;
-        let deg = |v: f64| v.to_degrees();
+        let deg = |v: f64| crate::error::round_apart(v.to_degrees(), &[0.0, 180.0]);
         let f = self.final_rotation;
         if !(f.is_finite() && (0.0..=pi).contains(&f)) {
             return Err(Error::invalid(
@@ -100,14 +100,15 @@ impl Disturbance {
                 ));
             }
             if self.objective != Objective::Final && m < f {
-                return Err(Error::invalid(
-                    "max_rotation",
+                return Err(Error::invalid("max_rotation", {
+                    let (fd, md) = (f.to_degrees(), m.to_degrees());
+                    let k = crate::error::digits_apart(md, &[fd]);
                     format!(
                         "must be at least final_rotation ({} degrees), got {}",
-                        deg(f),
-                        deg(m)
-                    ),
-                ));
+                        crate::error::round(fd, k),
+                        crate::error::round(md, k)
+                    )
+                }));
             }
         }
         Ok(())

@@ -171,6 +171,45 @@ impl Error {
 
 pub type Result<T> = std::result::Result<T, Error>;
 
+/// `v` rounded to `digits` significant digits, as short as it prints (`2.094`, `-120`,
+/// `1.5e-7`): numbers in messages, not `2.0943951023931953`.
+pub fn round(v: f64, digits: usize) -> String {
+    let r = rounded(v, digits);
+    if r == 0.0 || !r.is_finite() || (1e-4..1e7).contains(&r.abs()) {
+        format!("{r}")
+    } else {
+        format!("{r:e}")
+    }
+}
+
+fn rounded(v: f64, digits: usize) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    format!("{:.*e}", digits.clamp(1, 17) - 1, v)
+        .parse()
+        .unwrap_or(v)
+}
+
+/// `v` rounded to the digits that keep it on its side of each of `bounds` (4 at least).
+pub fn round_apart(v: f64, bounds: &[f64]) -> String {
+    round(v, digits_apart(v, bounds))
+}
+
+/// The significant digits (4 at least) at which `v` still prints on its own side of each of
+/// `bounds`: `2.0944 rad is outside [-2.094, 2.094]`, not `2.094 … [-2.094, 2.094]`.
+pub fn digits_apart(v: f64, bounds: &[f64]) -> usize {
+    (4..=17)
+        .find(|&d| {
+            let r = rounded(v, d);
+            bounds.iter().all(|&b| {
+                let rb = rounded(b, d);
+                (v < b) == (r < rb) && (v > b) == (r > rb)
+            })
+        })
+        .unwrap_or(17)
+}
+
 /// Writes `data` to `path` through a temporary file in the same folder, renamed into place;
 /// the temporary file is removed when writing or renaming fails.
 pub fn write_atomic(path: &std::path::Path, data: &[u8]) -> Result<()> {
@@ -211,6 +250,22 @@ mod tests {
                 Key::Field("link".into())
             ]
         );
+    }
+
+    #[test]
+    fn numbers_in_messages_are_rounded_but_keep_their_side_of_a_bound() {
+        assert_eq!(round(2.0943951023931953, 4), "2.094");
+        assert_eq!(round(-120.00000000000001, 4), "-120");
+        assert_eq!(round(1.5e-7, 4), "1.5e-7");
+        assert_eq!(round(0.0, 4), "0");
+        assert_eq!(round(f64::INFINITY, 4), "inf");
+        let hi = 2.0943951023931953;
+        assert_eq!(digits_apart(2.5, &[-hi, hi]), 4);
+        let d = digits_apart(2.0944, &[-hi, hi]);
+        assert_eq!(d, 7);
+        assert_eq!(round(2.0944, d), "2.0944");
+        assert_eq!(round(hi, d), "2.094395");
+        assert!(digits_apart(hi + 1e-15, &[-hi, hi]) >= 16);
     }
 
     #[test]

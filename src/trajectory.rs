@@ -186,13 +186,23 @@ fn sine_argument(robot: &Robot, field: &str, theta: &[f64]) -> Result<Vec<f64>> 
         .enumerate()
         .map(|(i, &th)| {
             if th < lo[i] || th > hi[i] {
+                // Rounded, with the digits it takes to show th on its side of the limit.
+                use crate::error::{digits_apart, round};
+                let (l, h) = (lo[i], hi[i]);
+                let k = digits_apart(th, &[l, h]);
+                let (dl, dh, dt) = (l.to_degrees(), h.to_degrees(), th.to_degrees());
+                let kd = digits_apart(dt, &[dl, dh]);
                 return Err(Error::invalid(
                     format!("{field}[{i}]"),
                     format!(
-                        "{th} rad is outside joint {}'s limits [{}, {}]",
+                        "{} rad ({}°) is outside joint {}'s limits [{}, {}] rad ([{}°, {}°])",
+                        round(th, k),
+                        round(dt, kd),
                         i + 1,
-                        lo[i],
-                        hi[i]
+                        round(l, k),
+                        round(h, k),
+                        round(dl, kd),
+                        round(dh, kd),
                     ),
                 ));
             }

@@ -11,7 +11,14 @@
 //! - The base frame of fbswarm has its origin at the base CoM, so the mount is the root link's
 //!   frame seen from there.
 //!
-//! URDF has no acceleration limits; they and any missing limits come from [`UrdfOptions`].
+//! Velocity limits come from `<limit velocity>`, acceleration limits from `<limit
+//! acceleration>` (URDF 1.2; older files have none); [`UrdfOptions`] gives any the file lacks
+//! or overrides them.
+//!
+//! What the file leaves to a default that changes the physics is reported, not hidden: a
+//! base body lighter than the arm (the root link taken for the whole satellite) and joints
+//! without a velocity or an acceleration limit are [`Warning`]s of the import (the robot is
+//! built); a moving joint without finite angle limits is an error that says how to give them.
 use std::collections::{BTreeMap, HashMap};
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -28,12 +35,47 @@ pub struct UrdfOptions {
     pub tip_link: Option<String>,
     /// Replaces the base body's mass and inertia (many arm URDFs have a light base link).
     pub base: Option<Base>,
-    /// Joint rate limits: one value for all joints or one per moving joint. Velocities
-    /// default to the file's `<limit velocity>`, accelerations to none.
+    /// Joint rate limits: one value for all joints or one per moving joint. They default to
+    /// the file's `<limit velocity>` and `<limit acceleration>` (URDF 1.2), else to none
+    /// (a [`Warning`]).
     pub max_velocity: Option<Vec<f64>>,
     pub max_acceleration: Option<Vec<f64>>,
-    /// Angle limits by joint name, required for `continuous` joints, optional for others.
+    /// Angle limits by joint name (rad), required for `continuous` joints and for joints
+    /// whose `<limit>` is missing or not finite, optional for others.
     pub limits: BTreeMap<String, [f64; 2]>,
+}
+
+/// A default of the import that changes the physics, which the user should know of: `loc`
+/// names the option that would state it (`base`, `max_velocity`, `max_acceleration`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Warning {
+    pub loc: Loc,
+    pub message: String,
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.loc, self.message)
+    }
+}
+
+/// An imported robot and the import's warnings.
+#[derive(Clone, Debug)]
+pub struct Imported {
+    pub robot: Robot,
+    pub warnings: Vec<Warning>,
+}
+
+/// A description with the import's warnings.
+#[derive(Clone, Debug)]
+pub struct ImportedSpec {
+    pub spec: RobotSpec,
+    pub warnings: Vec<Warning>,
+}
+
+/// A mass for messages: `5 kg`, `24.3 kg`.
+fn kg(m: f64) -> String {
+    format!("{} kg", crate::error::round(m, 3))
 }
 
 /// A problem with the file's content: located at `urdf`, the message naming the link or
@@ -276,8 +318,9 @@ fn rate_limits(name: &str, given: &Option<Vec<f64>>, n: usize) -> Result<Option<
     }
 }
 
-/// Converts a parsed URDF into a general-form description.
-pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<RobotSpec> {
+/// Converts a parsed URDF into a general-form description, with the import's warnings.
+pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<ImportedSpec> {
+    let mut warnings = Vec::new();
     let tree = Tree::new(urdf)?;
     let base_link: &str = match &options.base_link {
         Some(b) => tree
@@ -405,6 +448,29 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Ro
                     "the base has no mass in the file: give base = {mass, inertia}",
                 ));
             }
+            // The root link of an arm's URDF is usually its mounting flange, not a satellite:
+            // taken for the base, it makes the base turn far more than a spacecraft would.
+            let arm: f64 = moving.iter().map(|m| m.mass.m).sum();
+            if base_mass.m < arm {
+                let what = if options.base_link.is_some() {
+                    "base link"
+                } else {
+                    "root link"
+                };
+                warnings.push(Warning {
+                    loc: Loc::parse("base"),
+                    message: format!(
+                        "the {what} '{base_link}' becomes the satellite base: {} with any links \
+                         fixed to it, lighter than the arm's {}, so the plan turns this link as \
+                         if it were the whole spacecraft. State the satellite's mass and inertia \
+                         about its CoM: base = {{mass = ..., inertia = [[...], [...], [...]]}} \
+                         (kg, kg·m²) in [robot], or base={{\"mass\": ..., \"inertia\": ...}} \
+                         to Robot.from_urdf",
+                        kg(base_mass.m),
+                        kg(arm)
+                    ),
+                });
+            }
             Base {
                 mass: base_mass.m,
                 inertia: inertia_of(&base_mass.inertia),
@@ -449,7 +515,7 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Ro
                     "is continuous: give its angle limits (limits = {name = [min, max]}); the sine family needs finite ones",
                 ))
             }
-            None => [j.limit.lower, j.limit.upper],
+            None => file_limits(j)?,
         };
         let child = &j.child.link;
         if mv.mass.m <= 0.0 {
@@ -461,15 +527,16 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Ro
                 ),
             ));
         }
-        let file_velocity = if j.limit.velocity > 0.0 {
-            j.limit.velocity
-        } else {
-            f64::INFINITY
-        };
+        // A zero or missing `<limit velocity>` (URDF before 1.2 requires one) is no limit.
+        let from_file = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
         joints.push(Joint {
             name: j.name.clone(),
-            max_velocity: max_velocity.as_ref().map_or(file_velocity, |v| v[k]),
-            max_acceleration: max_acceleration.as_ref().map_or(f64::INFINITY, |v| v[k]),
+            max_velocity: max_velocity
+                .as_ref()
+                .map_or(from_file(j.limit.velocity), |v| v[k]),
+            max_acceleration: max_acceleration
+                .as_ref()
+                .map_or(from_file(j.limit.acceleration), |v| v[k]),
             ..Joint::general(
                 mv.origin.to_placement(),
                 j.axis.xyz.0,
@@ -482,14 +549,108 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Ro
             )
         });
     }
-    Ok(RobotSpec {
-        name: urdf.name.clone(),
-        convention: Convention::General,
-        base,
-        mount: mount.to_placement(),
-        joints,
-        tool: tool.to_placement(),
+    // Unlimited rates: the plan may move the arm at any speed (and retiming has no limit).
+    for (option, what, plural, unit, given, rate) in [
+        (
+            "max_velocity",
+            "velocity",
+            "velocities",
+            "rad/s",
+            max_velocity.is_some(),
+            joints.iter().map(|j| j.max_velocity).collect::<Vec<_>>(),
+        ),
+        (
+            "max_acceleration",
+            "acceleration",
+            "accelerations",
+            "rad/s²",
+            max_acceleration.is_some(),
+            joints.iter().map(|j| j.max_acceleration).collect(),
+        ),
+    ] {
+        let free: Vec<&str> = joints
+            .iter()
+            .zip(&rate)
+            .filter(|(_, r)| r.is_infinite())
+            .map(|(j, _)| j.name.as_str())
+            .collect();
+        if given || free.is_empty() {
+            continue;
+        }
+        let who = match free.as_slice() {
+            all if all.len() == n => format!(
+                "no joint has {} {what} limit",
+                if what == "velocity" { "a" } else { "an" }
+            ),
+            [one] => format!("joint '{one}' has no {what} limit"),
+            some => format!("joints {} have no {what} limit", quoted(some)),
+        };
+        let file = if what == "velocity" {
+            "the file has no <limit velocity>"
+        } else {
+            "the file has no <limit acceleration>, which URDF before 1.2 cannot state"
+        };
+        warnings.push(Warning {
+            loc: Loc::parse(option),
+            message: format!(
+                "{who} ({file}, and no {option} is given): the plan's joint {plural} are \
+                 unlimited. Give {option} = ... ({unit}, one value or one per joint) in \
+                 [robot], or {option}=... to Robot.from_urdf"
+            ),
+        });
+    }
+    Ok(ImportedSpec {
+        spec: RobotSpec {
+            name: urdf.name.clone(),
+            convention: Convention::General,
+            base,
+            mount: mount.to_placement(),
+            joints,
+            tool: tool.to_placement(),
+        },
+        warnings,
     })
+}
+
+/// A revolute joint's angle limits from its `<limit>`: finite and lower < upper, else an
+/// error that says what the file lacks and how to give them.
+fn file_limits(j: &urdf_rs::Joint) -> Result<[f64; 2]> {
+    let l = &j.limit;
+    let how = format!(
+        "give its angle limits (rad) with limits = {{\"{0}\" = [min, max]}} in the [robot] table, \
+         or limits={{\"{0}\": (min, max)}} in Robot.from_urdf",
+        j.name
+    );
+    let what = format!("joint '{}'", j.name);
+    // urdf_rs reads a missing element as lower = upper = 0 with no velocity or effort.
+    if *l == urdf_rs::JointLimit::default() {
+        return Err(in_file(
+            what,
+            format!("is revolute but has no <limit> element, so no angle limits: {how}"),
+        ));
+    }
+    if !(l.lower.is_finite() && l.upper.is_finite()) {
+        return Err(in_file(
+            what,
+            format!(
+                "has no finite angle limits in its <limit> (lower {}, upper {}): {how}",
+                crate::error::round(l.lower, 4),
+                crate::error::round(l.upper, 4)
+            ),
+        ));
+    }
+    if l.lower >= l.upper {
+        return Err(in_file(
+            what,
+            format!(
+                "has <limit lower=\"{}\" upper=\"{}\">, which leaves it no motion (lower must \
+                 be below upper): {how}",
+                crate::error::round(l.lower, 6),
+                crate::error::round(l.upper, 6)
+            ),
+        ));
+    }
+    Ok([l.lower, l.upper])
 }
 
 /// Bytes of a URDF file at most (a robot of thousands of links is a few MB).
@@ -561,8 +722,15 @@ fn element_depth(text: &str, limit: usize) -> usize {
     deepest
 }
 
-/// Parses URDF text and builds the robot; errors name the link, joint or option.
+/// Parses URDF text and builds the robot, without the import's warnings (see
+/// [`import_urdf_str`]); errors name the link, joint or option.
 pub fn robot_from_urdf_str(text: &str, options: &UrdfOptions) -> Result<Robot> {
+    import_urdf_str(text, options).map(|i| i.robot)
+}
+
+/// Parses URDF text and builds the robot, with the import's warnings; errors name the link,
+/// joint or option.
+pub fn import_urdf_str(text: &str, options: &UrdfOptions) -> Result<Imported> {
     if text.len() > MAX_URDF_BYTES {
         return Err(Error::invalid(
             "urdf",
@@ -581,9 +749,9 @@ pub fn robot_from_urdf_str(text: &str, options: &UrdfOptions) -> Result<Robot> {
     }
     let urdf = urdf_rs::read_from_string(text)
         .map_err(|e| Error::invalid("urdf", format!("not a valid URDF file: {e}")))?;
-    let spec = spec_from_urdf(&urdf, options)?;
+    let ImportedSpec { spec, warnings } = spec_from_urdf(&urdf, options)?;
     let names: Vec<String> = spec.joints.iter().map(|j| j.name.clone()).collect();
-    Robot::new(spec).map_err(|e| match e {
+    let robot = Robot::new(spec).map_err(|e| match e {
         Error::Invalid { loc, message, file } => {
             // Name the joint as the file does, beside the description's field.
             let name = match loc.keys() {
@@ -597,11 +765,17 @@ pub fn robot_from_urdf_str(text: &str, options: &UrdfOptions) -> Result<Robot> {
             Error::Invalid { loc, message, file }
         }
         other => other,
-    })
+    })?;
+    Ok(Imported { robot, warnings })
 }
 
-/// Reads a URDF file.
+/// Reads a URDF file, without the import's warnings (see [`import_urdf`]).
 pub fn robot_from_urdf(path: impl AsRef<std::path::Path>, options: &UrdfOptions) -> Result<Robot> {
+    import_urdf(path, options).map(|i| i.robot)
+}
+
+/// Reads a URDF file, with the import's warnings.
+pub fn import_urdf(path: impl AsRef<std::path::Path>, options: &UrdfOptions) -> Result<Imported> {
     let file = path.as_ref();
     let name = file.display().to_string();
     let size = std::fs::metadata(file)
@@ -617,5 +791,5 @@ pub fn robot_from_urdf(path: impl AsRef<std::path::Path>, options: &UrdfOptions)
         .in_file(&name));
     }
     let text = std::fs::read_to_string(file).map_err(|e| Error::io(&name, e))?;
-    robot_from_urdf_str(&text, options).map_err(|e| e.in_file(&name))
+    import_urdf_str(&text, options).map_err(|e| e.in_file(&name))
 }

@@ -47,9 +47,59 @@ def test_cli_user_errors_exit_2_with_one_line(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "scenario.theta0[1]" in lines[0] and "bad.toml" in lines[0], proc.stderr
+    # Rounded, with units (rad, and degrees beside): not [-2.0943951023931953, 2.0943951023931953].
+    assert lines[0].endswith("scenario.theta0[1]: 5 rad (286.5°) is outside joint 2's limits "
+                             "[-2.094, 2.094] rad ([-120°, 120°])"), lines[0]
     proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(tmp_path / "none.toml")],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    # --debug shows the traceback, before the command or after it (as people type it).
+    for argv in (["--debug", "run", str(bad)], ["run", str(bad), "--debug"], ["run", "--debug", str(bad)]):
+        proc = subprocess.run([sys.executable, "-m", "fbswarm", *argv, "--quiet"],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode != 0 and "Traceback" in proc.stderr, (argv, proc.stderr)
+        assert "outside joint 2's limits" in proc.stderr
+
+
+def test_debug_is_taken_after_every_command():
+    from fbswarm.cli import build_parser
+
+    parser = build_parser()
+    for argv in (["run"], ["compare"], ["reproduce"], ["functions"], ["validate", "d"], ["animate", "d"],
+                 ["sweep", "s.toml"], ["front"]):
+        assert parser.parse_args(argv).debug is False
+        assert parser.parse_args(["--debug", *argv]).debug is True
+        assert parser.parse_args([*argv, "--debug"]).debug is True, argv
+        assert "--debug" in parser._subparsers._group_actions[0].choices[argv[0]].format_help()
+
+
+@pytest.mark.slow
+def test_run_prints_the_urdf_imports_warnings_and_saves_them(tmp_path):
+    (tmp_path / "arm.urdf").write_text(
+        '<robot name="two">'
+        + "".join(f'<link name="{n}"><inertial><mass value="{m}"/><inertia ixx="0.1" ixy="0" ixz="0" '
+                  'iyy="0.1" iyz="0" izz="0.1"/></inertial></link>' for n, m in (("root", 2), ("a", 5), ("b", 4)))
+        + '<joint name="j1" type="revolute"><parent link="root"/><child link="a"/><origin xyz="0 0 0.5"/>'
+          '<axis xyz="0 0 1"/><limit lower="-2" upper="2" velocity="1" effort="1"/></joint>'
+          '<joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.4"/>'
+          '<axis xyz="0 1 0"/><limit lower="-2" upper="2" velocity="1" effort="1"/></joint></robot>')
+    cfg = tmp_path / "plan.toml"
+    cfg.write_text('[robot]\nurdf = "arm.urdf"\n[scenario]\nproblem = "joint"\ntheta0 = [0.0, 0.0]\n'
+                   'thetaf = [0.5, 0.3]\ntf = 5.0\nshape_terms = 1\n[optimizer]\npopsize = 5\nmaxiter = 3\n'
+                   '[output]\nplots = false\n')
+    out = tmp_path / "o"
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg), "--out", str(out), "--quiet"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    # As they arise, one line each on stderr; again in the summary; and in result.json.
+    err = proc.stderr.strip().splitlines()
+    assert [line.split(": ")[:3] for line in err] == [["warning", str(cfg), "robot.base"],
+                                                       ["warning", str(cfg), "robot.max_acceleration"]]
+    assert "root link 'root'" in err[0] and "2 kg" in err[0] and "9 kg" in err[0]
+    assert "  warning: robot.base: the root link 'root' becomes the satellite base" in proc.stdout
+    assert "  warning: robot.max_acceleration: no joint has an acceleration limit" in proc.stdout
+    saved = json.loads((out / "result.json").read_text())["warnings"]
+    assert [w.split(": ")[1] for w in saved] == ["robot.base", "robot.max_acceleration"]
 
 
 @pytest.mark.slow
@@ -85,6 +135,7 @@ def test_cli_help_for_every_command():
         proc = subprocess.run([sys.executable, "-m", "fbswarm", *cmd, "--help"], capture_output=True,
                               text=True, timeout=120)
         assert proc.returncode == 0 and "usage" in proc.stdout
+        assert "--debug" in proc.stdout, cmd
 
 
 def _read_pty(fd, until=None, timeout=120.0):

@@ -60,6 +60,30 @@ def test_a_core_error_inside_a_config_is_located_from_the_top_of_the_config():
     assert info.value.loc == ("robot", "joints", 0, "limits")
 
 
+def test_limit_messages_are_rounded_with_units_and_keep_their_side_of_the_limit():
+    hi = float(np.radians(120.0))
+    for value, shown in ((2.5, "2.5 rad (143.2°) is outside joint 4's limits [-2.094, 2.094] rad "
+                               "([-120°, 120°])"),
+                         # Just outside: as many digits as show it outside, no more.
+                         (hi + 1e-9, "2.094395103 rad (120.0000001°) is outside joint 4's limits "
+                                     "[-2.094395102, 2.094395102] rad ([-120°, 120°])")):
+        theta0 = [0.0, 0.5, 0.0, value, 0.0, 0.5, 0.0]
+        with pytest.raises(config.ConfigError) as info:
+            fb.PlanningProblem.from_config({"scenario": {"problem": "joint", "theta0": theta0}})
+        assert info.value.loc == ("scenario", "theta0", 3)
+        assert info.value.msg == shown
+    d = {"robot": _robot_dict()}
+    d["robot"]["joints"][0]["limits"] = [0.3, 0.3]
+    with pytest.raises(config.ConfigError) as info:
+        config.from_dict(d)
+    assert info.value.loc == ("robot", "joints", 0, "limits")
+    assert info.value.msg == "min must be below max, got [0.3, 0.3] rad"
+    # Degrees where the schema has degrees.
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem(objective="peak", final_rotation=1.0, max_rotation=0.5)
+    assert info.value.msg == "must be at least final_rotation (1 degrees), got 0.5"
+
+
 def test_errors_pickle_with_their_location():
     e = fb.FbswarmError(("scenario", "theta0", 2), "must be finite", file="a.toml")
     back = pickle.loads(pickle.dumps(e))

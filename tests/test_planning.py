@@ -151,3 +151,59 @@ def test_summary_warns_when_a_plan_breaks_the_limits_or_misses_the_target():
     assert "NO FEASIBLE PLAN" in text and f"{bad.tf_min:.4g}" in text
     good = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=1), seed=1)
     assert good.feasible and good.warnings() == []
+
+
+def _headline(text):
+    """The summary's headline base rotation: (final, peak) in degrees, as printed."""
+    import re
+
+    m = re.search(r"^  base rotation +final (\S+) deg, peak (\S+) deg", text, re.M)
+    assert m, text
+    return float(m.group(1)), float(m.group(2))
+
+
+def test_the_summary_leads_with_the_refined_rollout_and_a_joint_move_has_no_end_effector_line():
+    # On 1 step the optimizer's own rollout is far off (16.1° against 18.8°): the headline
+    # must not be it.
+    res = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=1, steps=1), seed=1, popsize=6,
+                  maxiter=3, starts=2)
+    text = res.text()
+    final, peak = _headline(text)
+    fine = fb.rollout(res.problem.robot, res.trajectory, steps=4000)
+    assert final == float(f"{np.degrees(fine.attitude_change):.3g}")
+    assert peak == float(f"{np.degrees(fine.peak_rotation):.4g}")
+    optimised = np.degrees(res.terms["attitude_change_rad"])
+    assert abs(final - optimised) > 1.0, (final, optimised)
+    # The optimizer's figure is the detail, with its integration error.
+    assert f"optimised rollout      base final {optimised:.3g} deg" in text
+    assert "the optimizer's own 1 step, integration error" in text
+    # A joint move has no target: no end-effector error.
+    assert "end-effector" not in text
+    # The fitness says which it is; the robot and the rate limits it planned with.
+    assert f"fitness                {res.fitness:.6e}, the penalty fitness at the plan" in text
+    assert "swarm_fitness" in text
+    assert "base 400 kg, arm 120 kg, 7 joints" in text
+    assert "rate limits            velocity 0.2 rad/s, acceleration 0.1 rad/s²" in text
+    # Counts take their number: a single start is "1 swarm point", not "1 swarm points".
+    assert "from 1 swarm point, the straight path" in res.result.message, res.result.message
+    one = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=1), method="local", starts=1)
+    assert one.result.message.endswith("1 start") and "local solve" in one.text()
+
+
+def test_a_cartesian_summary_gives_the_refined_end_effector_error():
+    res = fb.plan(fb.PlanningProblem("cartesian", tf=30.0, shape_terms=1, steps=8), seed=1,
+                  popsize=6, maxiter=3, starts=3)
+    pos, ang = res.ee_error
+    tp = np.asarray(res.problem.target[0])
+    assert pos == pytest.approx(np.linalg.norm(res.rollout.ee_pos[-1] - tp), rel=1e-12)
+    assert f"end-effector error     {pos * 1e3:.3g} mm" in res.text()
+    summary = res.summary()
+    assert summary["ee_position_error_recorded_m"] == pos and summary["ee_attitude_error_recorded_rad"] == ang
+
+
+def test_rate_limits_per_joint_show_each_and_none_for_unlimited():
+    from fbswarm.planning import _rates
+
+    assert _rates([0.2] * 7, "rad/s") == "0.2 rad/s"
+    assert _rates([np.inf] * 3, "rad/s") == "none (unlimited)"
+    assert _rates([2.175, 2.175, 2.61, np.inf], "rad/s") == "[2.175, 2.175, 2.61, none] rad/s"

@@ -361,12 +361,19 @@ def test_mutated_urdf_files_give_a_robot_or_a_located_error(edits, tmp_path_fact
             el.set(key, value)
     path = tmp_path_factory.mktemp("urdf") / "arm.urdf"
     tree.write(path)
+    import warnings
+
     try:
-        r = fb.Robot.from_urdf(path, tip_link="panda_link8",
-                               base={"mass": 200.0, "inertia": np.eye(3) * 20.0})
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            r = fb.Robot.from_urdf(path, tip_link="panda_link8",
+                                   base={"mass": 200.0, "inertia": np.eye(3) * 20.0})
     except fb.FbswarmError as e:
         located(e)
     else:
+        # Its warnings are located too: the options that would state what the file does not.
+        assert all(isinstance(w.message, fb.FbswarmWarning)
+                   and w.message.loc in {("max_velocity",), ("max_acceleration",)} for w in caught)
         event("result")
         assert fb.Robot.from_dict(r.to_dict()) == r
         assert np.all(np.isfinite(fb.kinematics(r, np.zeros(r.n)).ee_pos))

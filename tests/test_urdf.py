@@ -20,7 +20,13 @@ FLANGE = 0.107
 
 
 def panda(**kw):
-    return fb.Robot.from_urdf(PANDA, base=BASE, **{"tip_link": "panda_link8", **kw})
+    if "max_acceleration" in kw:
+        return fb.Robot.from_urdf(PANDA, base=BASE, **{"tip_link": "panda_link8", **kw})
+    # The Panda's URDF (1.0) has no acceleration limits: the import says so.
+    with pytest.warns(fb.FbswarmWarning, match="no joint has an acceleration limit") as caught:
+        robot = fb.Robot.from_urdf(PANDA, base=BASE, **{"tip_link": "panda_link8", **kw})
+    assert [w.message.loc for w in caught] == [("max_acceleration",)]
+    return robot
 
 
 def test_the_panda_imports_with_its_limits_and_names():
@@ -33,6 +39,125 @@ def test_the_panda_imports_with_its_limits_and_names():
     r = panda(max_velocity=0.5, max_acceleration=[0.1] * 7)
     np.testing.assert_allclose(r.max_velocity, [0.5] * 7)
     assert fb.Robot.from_dict(r.to_dict()) == r
+
+
+# ------------------------------------------------------------------------------------------
+# What the import leaves to a default: warnings (a light root link, unlimited rates) and the
+# error of a joint without angle limits, on small URDFs written here.
+# ------------------------------------------------------------------------------------------
+
+def _link(name, mass):
+    return (f'<link name="{name}"><inertial><origin xyz="0 0 0.1"/><mass value="{mass}"/>'
+            '<inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/></inertial></link>')
+
+
+def _arm(path, root_mass=5.0, limit1='<limit lower="-2" upper="2" velocity="1" effort="1"/>',
+         limit2='<limit lower="-2" upper="2" velocity="0.5" effort="1"/>', version=""):
+    """A two-joint arm on a root link of ``root_mass`` kg (the arm: 10 + 8 kg)."""
+    path.write_text(
+        f'<robot name="two"{version}>' + _link("root", root_mass) + _link("l1", 10.0) + _link("l2", 8.0)
+        + '<joint name="Joint_1" type="revolute"><parent link="root"/><child link="l1"/>'
+        f'<origin xyz="0 0 0.5"/><axis xyz="0 0 1"/>{limit1}</joint>'
+        + '<joint name="Joint_2" type="revolute"><parent link="l1"/><child link="l2"/>'
+        f'<origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>{limit2}</joint></robot>')
+    return path
+
+
+def _import(path, **kw):
+    """The robot and the import's warnings, by location."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        robot = fb.Robot.from_urdf(path, **kw)
+    assert all(issubclass(w.category, fb.FbswarmWarning) for w in caught)
+    return robot, {w.message.loc: w.message for w in caught}
+
+
+SAT = {"mass": 300.0, "inertia": [[30.0, 0, 0], [0, 30.0, 0], [0, 0, 30.0]]}
+
+
+def test_a_root_link_lighter_than_the_arm_taken_for_the_base_is_a_warning(tmp_path):
+    path = _arm(tmp_path / "arm.urdf")
+    robot, caught = _import(path, max_acceleration=1.0)
+    assert list(caught) == [("base",)]
+    w = caught[("base",)]
+    # It names the link, its mass and the arm's, and how to give the satellite.
+    assert "root link 'root'" in w.msg and "5 kg" in w.msg and "18 kg" in w.msg, w.msg
+    assert "base = {mass = ..., inertia" in w.msg and "Robot.from_urdf" in w.msg, w.msg
+    assert w.file == str(path) and str(w).startswith(f"{path}: base: ")
+    assert robot.to_dict()["base"]["mass"] == 5.0  # the plan is still made, on that base
+    # A named base link says so; a base given, or a root link heavier than the arm, is silent.
+    _, caught = _import(path, base_link="root", max_acceleration=1.0)
+    assert "base link 'root'" in caught[("base",)].msg
+    assert _import(path, base=SAT, max_acceleration=1.0)[1] == {}
+    assert _import(_arm(tmp_path / "heavy.urdf", root_mass=50.0), max_acceleration=1.0)[1] == {}
+
+
+def test_unlimited_rates_are_warnings_that_name_the_joints(tmp_path):
+    # Joint_2 without <limit velocity> (0: none); no file before URDF 1.2 limits accelerations.
+    path = _arm(tmp_path / "arm.urdf", limit2='<limit lower="-2" upper="2" velocity="0" effort="1"/>')
+    robot, caught = _import(path, base=SAT)
+    assert set(caught) == {("max_velocity",), ("max_acceleration",)}
+    v, a = caught[("max_velocity",)].msg, caught[("max_acceleration",)].msg
+    assert v.startswith("joint 'Joint_2' has no velocity limit") and "<limit velocity>" in v, v
+    assert "max_velocity = ..." in v and "rad/s" in v, v
+    assert a.startswith("no joint has an acceleration limit") and "max_acceleration = ..." in a, a
+    np.testing.assert_array_equal(robot.max_velocity, [1.0, np.inf])
+    assert np.all(np.isinf(robot.max_acceleration))
+    # Stated: no warning (inf states "no limit" on purpose).
+    assert _import(path, base=SAT, max_velocity=[1.0, 2.0], max_acceleration=0.5)[1] == {}
+    assert _import(path, base=SAT, max_velocity=np.inf, max_acceleration=np.inf)[1] == {}
+    # URDF 1.2 states accelerations in <limit acceleration>, which the import takes.
+    v12 = _arm(tmp_path / "v12.urdf", version=' version="1.2"',
+               limit1='<limit lower="-2" upper="2" velocity="1" acceleration="0.3" effort="1"/>',
+               limit2='<limit lower="-2" upper="2" velocity="1" acceleration="0.4" effort="1"/>')
+    robot, caught = _import(v12, base=SAT)
+    assert caught == {}
+    np.testing.assert_array_equal(robot.max_acceleration, [0.3, 0.4])
+
+
+def test_a_revolute_joint_without_limit_element_says_so_and_how_to_give_limits(tmp_path):
+    path = _arm(tmp_path / "arm.urdf", limit1="")
+    with pytest.raises(fb.FbswarmError) as e:
+        fb.Robot.from_urdf(path, base=SAT, max_acceleration=1.0)
+    msg = e.value.msg
+    assert e.value.loc == ("urdf",) and e.value.file == str(path)
+    assert "joint 'Joint_1' is revolute but has no <limit> element" in msg, msg
+    assert 'limits = {"Joint_1" = [min, max]}' in msg and "Robot.from_urdf" in msg, msg
+    assert "min must be below max" not in msg
+    # As it says: the limits given, the robot imports (its velocity limit is then missing).
+    robot, caught = _import(path, base=SAT, max_acceleration=1.0, limits={"Joint_1": (-1.5, 1.5)})
+    assert robot.lower_limits[0] == -1.5 and list(caught) == [("max_velocity",)]
+    # A <limit> that leaves no motion (lower = upper) says that instead.
+    path = _arm(tmp_path / "locked.urdf", limit1='<limit lower="0.3" upper="0.3" velocity="1" effort="1"/>')
+    with pytest.raises(fb.FbswarmError, match=r'lower="0.3" upper="0.3".*no motion.*limits = \{"Joint_1"'):
+        fb.Robot.from_urdf(path, base=SAT, max_acceleration=1.0)
+
+
+def test_a_configs_urdf_warnings_are_kept_planned_with_and_saved(tmp_path):
+    from fbswarm import config
+
+    _arm(tmp_path / "arm.urdf")
+    cfg_file = tmp_path / "plan.toml"
+    cfg_file.write_text('[robot]\nurdf = "arm.urdf"\n[scenario]\nproblem = "joint"\ntheta0 = [0.0, 0.0]\n'
+                        'thetaf = [0.5, 0.3]\ntf = 5.0\nshape_terms = 1\n'
+                        '[optimizer]\npopsize = 5\nmaxiter = 3\nstarts = 2\n')
+    with pytest.warns(fb.FbswarmWarning) as caught:
+        cfg = config.load(cfg_file)
+    # Located in the config, in the order the import gave them.
+    assert [w.message.loc for w in caught] == [("robot", "base"), ("robot", "max_acceleration")]
+    assert all(w.message.file == str(cfg_file) for w in caught)
+    assert [w.split(":")[0] for w in cfg.warnings] == ["robot.base", "robot.max_acceleration"]
+    res = fb.plan(cfg)
+    assert res.warnings() == [f"  warning: {w}" for w in cfg.warnings]
+    text = res.text()
+    assert "warning: robot.base: the root link 'root'" in text
+    assert "base 5 kg, arm 18 kg" in text
+    assert "rate limits            velocity [1, 0.5] rad/s, acceleration none (unlimited)" in text
+    res.save(tmp_path / "out", plots=False)
+    saved = __import__("json").loads((tmp_path / "out" / "result.json").read_text())
+    assert saved["warnings"] == [f"warning: {w}" for w in cfg.warnings]
 
 
 def test_several_leaves_without_a_tip_are_listed():

@@ -3,7 +3,7 @@
 use fbswarm::kinematics::{end_effector, Kinematics};
 use fbswarm::momentum::base_velocity;
 use fbswarm::robot::{Convention, Frame, Robot, RobotSpec};
-use fbswarm::urdf::{robot_from_urdf_str, UrdfOptions};
+use fbswarm::urdf::{import_urdf_str, robot_from_urdf_str, UrdfOptions};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 mod common;
@@ -217,6 +217,74 @@ fn side_branches_are_frozen_and_merged_and_the_tip_is_chosen() {
             .unwrap()
             .dof(),
         1
+    );
+}
+
+#[test]
+fn defaults_that_change_the_physics_are_warnings_and_a_missing_limit_an_error() {
+    let tcp = UrdfOptions {
+        tip_link: Some("tcp".into()),
+        ..Default::default()
+    };
+    let locs = |text: &str, options: &UrdfOptions| -> Vec<String> {
+        let imported = import_urdf_str(text, options).unwrap();
+        imported
+            .warnings
+            .iter()
+            .map(|w| w.loc.to_string())
+            .collect()
+    };
+    // A 100 kg base under an 8.5 kg arm with velocity limits: only the accelerations are unstated.
+    assert_eq!(
+        locs(&small("revolute", "fixed"), &tcp),
+        ["max_acceleration"]
+    );
+    let mut stated = tcp.clone();
+    stated.max_acceleration = Some(vec![0.5]);
+    assert!(locs(&small("revolute", "fixed"), &stated).is_empty());
+    // A 1 kg root link is lighter than the arm; j2 without <limit velocity> is unlimited.
+    let light = small("revolute", "fixed")
+        .replacen(r#"<mass value="100"/>"#, r#"<mass value="1"/>"#, 1)
+        .replacen(
+            r#"<limit lower="-2" upper="2" velocity="1" effort="1"/></joint>
+  <joint name="grip""#,
+            r#"<limit lower="-2" upper="2" velocity="0" effort="1"/></joint>
+  <joint name="grip""#,
+            1,
+        );
+    let imported = import_urdf_str(&light, &stated).unwrap();
+    let msgs: Vec<String> = imported.warnings.iter().map(|w| w.to_string()).collect();
+    assert_eq!(msgs.len(), 2, "{msgs:?}");
+    assert!(
+        msgs[0].starts_with("base: the root link 'base' becomes the satellite base: 1 kg")
+            && msgs[0].contains("the arm's 8.5 kg"),
+        "{}",
+        msgs[0]
+    );
+    assert!(
+        msgs[1].starts_with("max_velocity: joint 'j2' has no velocity limit"),
+        "{}",
+        msgs[1]
+    );
+    // Without <limit>, a revolute joint has no angle limits: an error saying how to give them.
+    let no_limit = small("revolute", "fixed").replacen(
+        r#"<limit lower="-2" upper="2" velocity="1" effort="1"/>"#,
+        "",
+        1,
+    );
+    let e = err(&no_limit, &stated);
+    assert!(
+        e.starts_with("urdf: joint 'j1' is revolute but has no <limit> element")
+            && e.contains(r#"limits = {"j1" = [min, max]}"#),
+        "{e}"
+    );
+    let mut limits = stated.clone();
+    limits.limits.insert("j1".into(), [-1.0, 1.0]);
+    assert_eq!(
+        robot_from_urdf_str(&no_limit, &limits)
+            .unwrap()
+            .lower_limits()[0],
+        -1.0
     );
 }
 

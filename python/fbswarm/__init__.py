@@ -30,7 +30,7 @@ if ((_argv0 == "-m" or _os.path.basename(_argv0) == "fbswarm")
         and _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler):
     _signal.signal(_signal.SIGINT, _interrupted_while_starting)
 
-from fbswarm.errors import FbswarmError  # noqa: E402
+from fbswarm.errors import FbswarmError, FbswarmWarning  # noqa: E402
 from fbswarm._core import (  # noqa: E402
     JointTrajectory,
     Kinematics,
@@ -54,6 +54,7 @@ from fbswarm.validate import Validation, validate  # noqa: E402
 
 __all__ = [
     "FbswarmError",
+    "FbswarmWarning",
     "FrontResult",
     "IkSolution",
     "JointTrajectory",

@@ -11,10 +11,11 @@ what was done saved. A closed stdout (``run | head``): code 141.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import Iterator, NoReturn, TextIO
 
 
 class UserError(Exception):
@@ -148,11 +149,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                             "(--workers 0 runs the items here, one after another)") from None
     res = sweep(spec, scheduler=args.scheduler, workers=args.workers, out=args.out,
                       batch=args.batch, progress=not args.quiet)
-    print(f"{len(res.table)} items: {res.ran} run now, {res.skipped} done before; "
+    from fbswarm.planning import count
+
+    print(f"{count(len(res.table), 'item')}: {res.ran} run now, {res.skipped} done before; "
           f"{res.feasible} feasible, {res.failed} failed")
     print("wrote " + ", ".join(str(p) for p in res.files))
     if res.failed:
-        print(f"{res.failed} of {len(res.table)} items failed: their rows hold the error", file=sys.stderr)
+        print(f"{res.failed} of {count(len(res.table), 'item')} failed: "
+              f"{'its row holds' if res.failed == 1 else 'their rows hold'} the error", file=sys.stderr)
         return 4
     return 0
 
@@ -206,11 +210,16 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m fbswarm",
         description="Plan arm motions of a free-floating space robot that disturb its base least.",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    debug_help = "show the traceback of an error instead of one line"
+    parser.add_argument("--debug", action="store_true", help=debug_help)
+    # --debug after the command too (``run x.toml --debug``): each command takes it, leaving
+    # the value the top-level flag set when it is not given there.
+    common = _Parser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=debug_help)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     run = sub.add_parser(
-        "run",
+        "run", parents=[common],
         help="plan one scenario (default: the default robot's cartesian scenario, IQPSO + SQP)",
         description="Plan one scenario and write result.json, trajectory.csv and PNGs. Exit code "
                     "3: no feasible plan was found.",
@@ -233,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     val = sub.add_parser(
-        "validate",
+        "validate", parents=[common],
         help="replay a plan saved by run in MuJoCo and compare it with fbswarm's rollout",
         description="Build the plan's robot in MuJoCo (free-floating base, zero gravity), replay "
                     "the joint motion with zero momentum and compare the base attitude and "
@@ -250,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     val.set_defaults(func=_cmd_validate)
 
     ani = sub.add_parser(
-        "animate",
+        "animate", parents=[common],
         help="an animation (GIF, or MP4 with ffmpeg) of a plan saved by run",
         description="Draw a saved plan in the inertial frame: the base box turning and shifting, "
                     "the arm, the end-effector path, the target, and the base rotation against time.",
@@ -267,7 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     ani.set_defaults(func=_cmd_animate)
 
     cmp = sub.add_parser(
-        "compare",
+        "compare", parents=[common],
         help="swarm-only, hybrid and local multi-start on one scenario, several seeds each",
         description="Run PSO, QPSO, SAPSO and IQPSO alone, IQPSO + SQP (hybrid) and an SQP "
                     "multi-start on one scenario and tabulate time, quality and feasibility.",
@@ -280,7 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.set_defaults(func=_cmd_compare)
 
     rep = sub.add_parser(
-        "reproduce",
+        "reproduce", parents=[common],
         help="every experiment of the paper into one Markdown report",
         description="Tables 3, 4, 5, eq 36-39, Figures 2 and 5-12, and the well-posed problems.",
     )
@@ -290,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="test-function runs per method (default 50, as the paper)")
     rep.set_defaults(func=_cmd_reproduce)
 
-    fun = sub.add_parser("functions", help="the paper's test-function experiment (Tables 3-4, Figure 2)")
+    fun = sub.add_parser("functions", parents=[common],
+                         help="the paper's test-function experiment (Tables 3-4, Figure 2)")
     fun.add_argument("--runs", type=int, default=50, help="independent runs per method (default 50)")
     fun.add_argument("--dim", type=int, default=10, help="dimension D (default 10)")
     fun.add_argument("--popsize", type=int, default=30, help="population M (default 30)")
@@ -298,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     fun.add_argument("--out", default="out/functions", help="output folder (default out/functions)")
     fun.set_defaults(func=_cmd_functions)
     frt = sub.add_parser(
-        "front", help="the disturbance-duration front: plan a scenario over a range of t_f",
+        "front", parents=[common], help="the disturbance-duration front: plan a scenario over a range of t_f",
         description="Plans CONFIG (default: the default scenario) at POINTS durations over "
                     "A..B seconds, as run would at each, and writes front.csv, front.json "
                     "and front.png (peak and final base rotation against t_f).")
@@ -316,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     frt.set_defaults(func=_cmd_front)
 
     swp = sub.add_parser(
-        "sweep",
+        "sweep", parents=[common],
         help="plan every item of a sweep file (a base config and axes), locally or on a Dask cluster",
         description="Plan each item of SWEEP.toml as an independent task, write OUT/items/<key>.json "
                     "per item (a rerun skips the items done), OUT/sweep.csv (and sweep.parquet with "
@@ -341,6 +351,31 @@ def _interrupt_once(signum: int, frame: object) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _warnings_as_lines() -> Iterator[None]:
+    """fbswarm's warnings (``FbswarmWarning``: a URDF's light root link taken for the base,
+    joints without rate limits) as one line each on stderr, ``warning: plan.toml: robot.base:
+    ...``, when they arise (before a search that may take long); ``run``'s summary repeats
+    them. Other warnings show as Python shows them."""
+    import warnings
+
+    from fbswarm.errors import FbswarmWarning
+
+    with warnings.catch_warnings():
+        shown = warnings.showwarning
+
+        def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: TextIO | None = None, line: str | None = None) -> None:
+            if issubclass(category, FbswarmWarning):
+                print(f"warning: {message}", file=sys.stderr, flush=True)
+            else:
+                shown(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        warnings.simplefilter("default", FbswarmWarning)
+        yield
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -375,7 +410,8 @@ def _main(argv: list[str] | None) -> int:
         parser.print_help()
         return 2
     try:
-        code = int(args.func(args) or 0)
+        with _warnings_as_lines():
+            code = int(args.func(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the flush at exit
         return code
     except BrokenPipeError:

@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import copy
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from fbswarm import _core
-from fbswarm.errors import FbswarmError
+from fbswarm import errors as _errors
+from fbswarm.errors import FbswarmError, FbswarmWarning
 
 #: The default scenario (DESIGN §3): start and goal configurations (rad), duration (s) and
 #: shape terms per joint. The default problem is ``cartesian``: reach the pose THETAF gives
@@ -101,12 +103,22 @@ class Config:
     plots: bool = True
     fastest: bool = False  # also retime the plan (``run --fastest``)
     source: str = ""  # the file the config came from, for messages
+    #: What the config left to a default that changes the physics (a URDF's light root link
+    #: taken for the base, joints without rate limits), located (``robot.base: ...``); each
+    #: is also issued as an ``FbswarmWarning`` when the config is read.
+    warnings: list[str] = field(default_factory=list)
 
 
 def default() -> Config:
     """The default scenario: ``cartesian`` at t_f = 30 s to the pose THETAF reaches with the
     base held fixed, minimising the peak base rotation with the final one held within 1e-4°."""
     return Config(objective=DEFAULT_OBJECTIVE)
+
+
+def _warn(cfg: Config, warning: FbswarmWarning) -> None:
+    """Keeps a warning of the config in ``cfg.warnings`` and issues it (``warnings``)."""
+    cfg.warnings.append(f"{warning.field}: {warning.msg}")
+    _errors.warn(warning)
 
 
 def _fail(source: str, where: str | tuple[Any, ...], message: str) -> ConfigError:
@@ -142,12 +154,19 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
             if base_dir is not None and not path.is_absolute():
                 path = base_dir / path
             try:
-                cfg.robot = Robot.from_urdf(path, **options).to_dict()
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", FbswarmWarning)
+                    cfg.robot = Robot.from_urdf(path, **options).to_dict()
             except FbswarmError as exc:
                 where = f"{exc.file}: " if exc.file else ""
                 raise _fail(source, ("robot",) + exc.loc, where + exc.msg) from None
             except (OSError, TypeError) as exc:
                 raise _fail(source, "robot.urdf", str(exc)) from None
+            for w in caught:
+                if isinstance(w.message, FbswarmWarning):
+                    _warn(cfg, FbswarmWarning(("robot",) + w.message.loc, w.message.msg, file=source or None))
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         elif "path" in robot:
             if set(robot) != {"path"}:
                 raise _fail(source, "robot", "give either path = ... or an inline robot, not both")

@@ -1,4 +1,5 @@
-"""The one exception of fbswarm for bad input: :class:`FbswarmError`.
+"""The one exception of fbswarm for bad input, :class:`FbswarmError`, and its one warning,
+:class:`FbswarmWarning`.
 
 Every error about a value the user gave, from the Rust core or from the Python front, is an
 ``FbswarmError``. Its ``loc`` is the location of the bad field as data, a tuple of keys and
@@ -13,7 +14,11 @@ such a call keeps working. ``str(err)`` reads
 
 from __future__ import annotations
 
+import os
 import re
+import sys
+import warnings
+from types import FrameType
 from typing import Iterable, Union
 
 LocItem = Union[str, int]
@@ -74,4 +79,41 @@ class FbswarmError(ValueError, TypeError):
         return ": ".join(parts + [self.msg])
 
 
-__all__ = ["FbswarmError", "LocItem", "format_loc", "parse_loc"]
+class FbswarmWarning(UserWarning):
+    """A default taken for the user that changes the physics (a URDF's light root link taken
+    for the satellite base, joints without rate limits): the input is accepted, and the
+    warning says what to state instead. ``loc`` locates the option that would state it,
+    ``msg`` says what was taken, ``file`` names the file (or None); ``str(w)`` reads as an
+    ``FbswarmError`` does. ``python -m fbswarm run`` prints these, and a plan made from a
+    config keeps them (``PlanResult.warnings()``, result.json's ``warnings``)."""
+
+    loc: tuple[LocItem, ...]
+    msg: str
+    file: str | None
+
+    def __init__(self, loc: Iterable[LocItem] | str, msg: str, file: str | None = None) -> None:
+        self.loc = parse_loc(loc) if isinstance(loc, str) else tuple(loc)
+        self.msg = str(msg)
+        self.file = None if file is None else str(file)
+        super().__init__(self.loc, self.msg, self.file)
+
+    @property
+    def field(self) -> str:
+        return format_loc(self.loc)
+
+    def __str__(self) -> str:
+        parts = [p for p in (self.file, self.field) if p]
+        return ": ".join(parts + [self.msg])
+
+
+def warn(warning: FbswarmWarning) -> None:
+    """Issues ``warning`` (``warnings.warn``), attributed to the first caller outside fbswarm."""
+    package = os.path.dirname(os.path.abspath(__file__))
+    frame: FrameType | None = sys._getframe(0)
+    level = 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package + os.sep):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(warning, stacklevel=level)
+
+
+__all__ = ["FbswarmError", "FbswarmWarning", "LocItem", "format_loc", "parse_loc", "warn"]

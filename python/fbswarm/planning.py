@@ -47,6 +47,31 @@ def _number(loc: str, value: Any) -> float:
         raise FbswarmError(loc, f"too large: {value!r}") from None
 
 
+def _angle_between(q1: np.ndarray, q2: np.ndarray) -> float:
+    """The rotation angle (rad) between two unit quaternions (w, x, y, z), accurate near 0."""
+    w1, v1 = q1[0], q1[1:]
+    w2, v2 = q2[0], q2[1:]
+    # q1* ⊗ q2
+    w = w1 * w2 + v1 @ v2
+    v = w1 * v2 - w2 * v1 - np.cross(v1, v2)
+    return float(2.0 * np.arctan2(np.linalg.norm(v), abs(w)))
+
+
+def count(n: int, singular: str, plural: str | None = None) -> str:
+    """``n`` and the noun in the number it takes: ``1 swarm point``, ``8 swarm points``."""
+    return f"{n} {singular if n == 1 else (plural or singular + 's')}"
+
+
+def _rates(values: Any, unit: str) -> str:
+    """Per-joint rate limits, compact when all are equal: ``0.2 rad/s``, ``none (unlimited)``,
+    ``[2.175, 2.175, 2.61] rad/s``, ``[1, 1, none] rad/s``."""
+    v = np.asarray(values, dtype=float)
+    show = lambda x: "none" if np.isinf(x) else f"{x:.4g}"
+    if np.all(v == v[0]):
+        return "none (unlimited)" if np.isinf(v[0]) else f"{show(v[0])} {unit}"
+    return "[" + ", ".join(show(x) for x in v) + f"] {unit}"
+
+
 class PlanningProblem:
     """A planning problem: ``paper``, ``joint`` or ``cartesian`` (see the README).
 
@@ -360,6 +385,17 @@ class PlanResult:
         return max(0.0, self.peak_rotation - float(self.terms["peak_rotation_rad"]))
 
     @property
+    def ee_error(self) -> tuple[float, float] | None:
+        """For ``cartesian``: the end-effector's distance (m) and angle (rad) from the target
+        at t_f in the recorded rollout (refined; ``terms`` has the optimizer's own); else None."""
+        target = self.problem.target
+        if self.problem.kind != "cartesian" or target is None:
+            return None
+        pos, quat = np.asarray(target[0], dtype=float), np.asarray(target[1], dtype=float)
+        return (float(np.linalg.norm(self.rollout.ee_pos[-1] - pos)),
+                _angle_between(quat, self.rollout.ee_quat[-1]))
+
+    @property
     def violation(self) -> dict[str, float]:
         """Constraint violation per kind: rate-limit excesses (relative) and, for
         ``cartesian``, the end-effector errors (m, rad)."""
@@ -416,6 +452,8 @@ class PlanResult:
             "base_position_change_m": t["position_change_m"],
             "ee_position_error_m": t["ee_position_error_m"],
             "ee_attitude_error_rad": t["ee_attitude_error_rad"],
+            "ee_position_error_recorded_m": None if self.ee_error is None else self.ee_error[0],
+            "ee_attitude_error_recorded_rad": None if self.ee_error is None else self.ee_error[1],
             "final_base_quat": self.rollout.base_quat[-1].tolist(),
             "final_base_pos": self.rollout.base_pos[-1].tolist(),
             "tf": self.problem.tf,
@@ -425,6 +463,7 @@ class PlanResult:
             "target_reach": (None if self.problem.reach is None else
                              {"position_m": self.problem.reach[0], "attitude_rad": self.problem.reach[1]}),
             **self._problem_record(),
+            "warnings": self._warnings(),
         }
 
     @property
@@ -460,7 +499,9 @@ class PlanResult:
         return rec
 
     def text(self) -> str:
-        """A human summary."""
+        """A human summary. The base rotation it leads with is the recorded rollout's, refined
+        until its own error is ~1e-10 rad; the optimised rollout (the problem's ``steps``,
+        what the optimizer saw) follows as detail, with its integration error."""
         t = self.terms
         th = np.array2string(self.rollout.theta[-1], precision=4, suppress_small=True)
         v = self.violation
@@ -474,48 +515,76 @@ class PlanResult:
             if self.objective_case == "relaxed":
                 held = (f", final NOT held at {self.problem.final_rotation:g} deg: relaxed to the "
                         f"least found, {self.relaxed_final_rotation:.3g} deg")
+        robot = self.problem.robot
+        base_mass = float(robot.to_dict()["base"]["mass"])
         lines = [
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
+            f"  robot                  {robot.name or 'unnamed'}: base {base_mass:.4g} kg, arm "
+            f"{float(robot.total_mass) - base_mass:.4g} kg, {count(robot.n, 'joint')}",
+            f"  rate limits            velocity {_rates(robot.max_velocity, 'rad/s')}, acceleration "
+            f"{_rates(robot.max_acceleration, 'rad/s²')}",
             f"  objective              {obj}: {what}{held} (K = {self.problem.shape_terms})",
             f"  feasible               {'yes' if self.feasible else 'NO'}"
             f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
             f"  base rotation          final {deg(self.final_rotation):.3g} deg, peak "
             f"{deg(self.peak_rotation):.4g} deg at t = {self.peak_time:.3g} s "
-            f"({len(self.rollout.t) - 1}-step recorded rollout, ~{self.rollout.error_estimate:.1e} rad)",
+            f"(rollout refined to ~{self.rollout.error_estimate:.1e} rad, "
+            f"{len(self.rollout.t) - 1} steps)",
         ]
         if self.straight is not None:
             lines.append(f"  straight path          final {deg(self.straight['final_rotation_rad']):.4g} deg, "
                          f"peak {deg(self.straight['peak_rotation_rad']):.4g} deg"
                          + (f", misses the target by {self.straight['ee_position_error_m'] * 1e3:.4g} mm"
                             if self.problem.kind == "cartesian" else ""))
+        err = self.attitude_error_estimate
+        steps = self.problem.steps
         lines += [
-            f"  optimised rollout      final {deg(t['attitude_change_rad']):.3g} deg (|dq_b| = "
-            f"{t['attitude_error']:.3e}), node peak {deg(t['peak_rotation_rad']):.4g} deg "
-            f"({self.problem.steps} steps, integration error ~{self.attitude_error_estimate:.1e} rad)",
-            f"  base position change   {t['position_change_m'] * 1e3:.4f} mm",
+            f"  base position change   {float(self.rollout.position_change) * 1e3:.4f} mm",
             f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
             f"{v['acceleration']:.2e} (relative)",
         ]
-        if self.problem.kind == "cartesian":
-            lines.append(f"  end-effector error     {t['ee_position_error_m'] * 1e3:.3g} mm, "
-                         f"{np.degrees(t['ee_attitude_error_rad']):.3g} deg")
+        ee = self.ee_error
+        if ee is not None:
+            lines.append(f"  end-effector error     {ee[0] * 1e3:.3g} mm, {deg(ee[1]):.3g} deg (refined rollout)")
+        lines += [
+            f"  optimised rollout      base final {deg(t['attitude_change_rad']):.3g} deg, node peak "
+            f"{deg(t['peak_rotation_rad']):.4g} deg"
+            + (f", end-effector error {t['ee_position_error_m'] * 1e3:.3g} mm, "
+               f"{deg(t['ee_attitude_error_rad']):.3g} deg" if ee is not None else ""),
+            f"                         (the optimizer's own {count(steps, 'step')}, integration error ~{err:.1e} rad "
+            f"= {deg(err):.1e} deg; the figures above are the accurate ones)",
+        ]
+        swarm = float(self.result.get("swarm_fun", self.fitness))
+        if self.method == "local":
+            source = "no swarm: a multi-start local solve"
+        elif swarm != self.fitness:
+            source = f"the swarm's best point before the local solve had {swarm:.6e} (swarm_fitness)"
+        else:
+            source = "the swarm's best point"
         lines += [
             f"  final joint angles     {th} rad",
-            f"  fitness                {self.fitness:.6e} (the swarm's penalty fitness at the plan)",
+            f"  fitness                {self.fitness:.6e}, the penalty fitness at the plan (result.json's "
+            f"fitness); {source}",
             f"  evaluations            {self.result.nfev} in {self.result.elapsed:.3f} s",
         ]
         return "\n".join(lines + self.warnings())
 
     def warnings(self) -> list[str]:
-        """Lines that flag a plan the user should not take at face value."""
-        lines: list[str] = []
+        """The summary's lines that flag a plan the user should not take at face value: what
+        the config left to a default that changes the physics (``Config.warnings``: a URDF's
+        light root link taken for the base, joints without rate limits), then what the plan
+        itself shows. result.json's ``warnings`` holds the same, without the indent."""
+        return [f"  {w}" for w in self._warnings()]
+
+    def _warnings(self) -> list[str]:
+        lines: list[str] = [f"warning: {w}" for w in (self.config.warnings if self.config is not None else ())]
         if self.problem.objective == "peak" and self.between_nodes > 1e-9:
-            lines.append(f"  note: between the {self.problem.steps} rollout nodes the objective bounds, "
+            lines.append(f"note: between the {count(self.problem.steps, 'rollout node')} the objective bounds, "
                          f"the base turns {np.degrees(self.between_nodes):.2g} deg further "
                          f"(recorded peak {np.degrees(self.peak_rotation):.4g} deg); more steps bound it closer.")
         if self.objective_case == "relaxed":
-            lines.append(f"  warning: no path found keeps the final rotation within "
+            lines.append(f"warning: no path found keeps the final rotation within "
                          f"{self.problem.final_rotation:g} deg; the least found is "
                          f"{self.relaxed_final_rotation:.3g} deg, and the plan is the least "
                          f"{self.problem.objective} with the final rotation within it. A richer path "
@@ -526,18 +595,18 @@ class PlanResult:
         least = self.least_violation or self.feasibility
         worst = max(_TOLERANCES, key=lambda k: float(least[k]) / _TOLERANCES[k])
         if self.problem.reach is not None:
-            lines.append(f"  warning: the target is out of reach of the arm with the base held at its start: "
+            lines.append(f"warning: the target is out of reach of the arm with the base held at its start: "
                          f"the best inverse kinematics solution misses it by {self.problem.reach[0]:.3g} m "
                          f"and {np.degrees(self.problem.reach[1]):.3g} deg.")
-        lines += [f"  warning: NO FEASIBLE PLAN was found at t_f = {self.problem.tf:g} s; the smallest "
-                  f"violation found is {worst} {float(least[worst]):.3e}."]
         v = self.violation
         if v["ee_position_m"] <= _TOLERANCES["ee_position_m"] and v["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"]:
-            lines.append(f"  This plan does the task and keeps the rate limits from t_f = {self.tf_min:.4g} s "
-                         f"on: re-plan with a t_f at least that long.")
+            then = (f"This plan does the task and keeps the rate limits from t_f = {self.tf_min:.4g} s "
+                    f"on: re-plan with a t_f at least that long.")
         else:
-            lines.append(f"  This plan is the least violating one; its path keeps the rate limits from "
-                         f"t_f = {self.tf_min:.4g} s on.")
+            then = (f"This plan is the least violating one; its path keeps the rate limits from "
+                    f"t_f = {self.tf_min:.4g} s on.")
+        lines.append(f"warning: NO FEASIBLE PLAN was found at t_f = {self.problem.tf:g} s; the smallest "
+                     f"violation found is {worst} {float(least[worst]):.3e}. {then}")
         return lines
 
     def plot_names(self) -> list[str]:
@@ -640,8 +709,8 @@ class RetimedPlan:
             f"  fastest (retimed)      {self.duration:.4g} s against t_f = {tf:g} s and the uniform "
             f"t_f,min = {tmin:.4g} s ({100 * (1 - self.duration / tmin):.1f}% shorter)",
             f"                         same path: base final {np.degrees(self.rollout.attitude_change):.3g} deg, "
-            f"peak {np.degrees(self.rollout.peak_rotation):.4g} deg; largest rate excess "
-            f"{self.trajectory.max_excess:.1e}",
+            f"peak {np.degrees(self.rollout.peak_rotation):.4g} deg (rollout refined to "
+            f"~{self.rollout.error_estimate:.1e} rad); largest rate excess {self.trajectory.max_excess:.1e}",
         ])
 
 
@@ -759,7 +828,7 @@ def plan(
         res = OptimizeResult(
             x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local) + spent,
             success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
-            message=f"multi-start local solve, {len(local)} starts",
+            message=f"multi-start local solve, {count(len(local), 'start')}",
         )
         res["swarm_fun"] = float(res.fun)
         return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
@@ -808,10 +877,14 @@ def plan(
         else:
             res["x"], res["fun"] = x, float(prob(x))
             res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
-            res["message"] = (f"{res.message}; refined by SQP from {len(points) - draws} swarm "
-                              f"points, the straight path, " + (f"{finals} other final configurations "
-                                                                 "of the target, " if finals else "")
-                              + f"{max(draws - 1 - finals, 0)} uniform draws")
+            starts_from = [count(len(points) - draws, "swarm point")]
+            if draws:
+                starts_from.append("the straight path")
+            if finals:
+                starts_from.append(f"{count(finals, 'other final configuration')} of the target")
+            if draws - 1 - finals > 0:
+                starts_from.append(count(draws - 1 - finals, "uniform draw"))
+            res["message"] = f"{res.message}; refined by SQP from {', '.join(starts_from)}"
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
     return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
 

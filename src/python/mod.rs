@@ -24,6 +24,24 @@ fn fbswarm_error(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
     TYPE.import(py, "fbswarm.errors", "FbswarmError")
 }
 
+/// `fbswarm.errors.FbswarmWarning`, the warning of an input default that changes the physics.
+fn fbswarm_warning(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    static TYPE: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+    TYPE.import(py, "fbswarm.errors", "FbswarmWarning")
+}
+
+/// Issues an `FbswarmWarning` through Python's `warnings` module, attributed to the Python
+/// code that called into the core (an "error" filter makes it raise).
+pub(crate) fn warn(py: Python<'_>, loc: &Loc, message: &str, file: Option<&str>) -> PyResult<()> {
+    let warning = fbswarm_warning(py)?.call1((loc_tuple(py, loc)?, message, file))?;
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("stacklevel", 1)?;
+    py.import("warnings")?
+        .getattr("warn")?
+        .call((warning,), Some(&kwargs))?;
+    Ok(())
+}
+
 /// A location as the tuple Python sees on `FbswarmError.loc`.
 fn loc_tuple<'py>(py: Python<'py>, loc: &Loc) -> PyResult<Bound<'py, PyTuple>> {
     let items = loc

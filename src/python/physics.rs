@@ -190,12 +190,18 @@ impl PyRobot {
     /// Imports a URDF file's chain from ``base_link`` (the root when None) to ``tip_link``
     /// (the only leaf when None). ``base`` ({mass, inertia}) replaces the base body's mass
     /// properties; ``max_velocity`` and ``max_acceleration`` are one value or one per moving
-    /// joint (velocities default to the file's, accelerations to none); ``limits`` maps joint
-    /// names to [min, max] and is required for continuous joints.
+    /// joint (default: the file's ``<limit velocity>`` and ``<limit acceleration>``, URDF 1.2,
+    /// else none); ``limits`` maps joint names to [min, max] (rad) and is required for
+    /// continuous joints and joints without a ``<limit>``.
+    ///
+    /// Defaults that change the physics are ``fbswarm.FbswarmWarning`` warnings: a base body
+    /// lighter than the arm (``base`` not given), joints without a velocity or an
+    /// acceleration limit.
     #[staticmethod]
     #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None))]
     #[allow(clippy::too_many_arguments)]
     fn from_urdf(
+        py: Python<'_>,
         path: super::FsPath,
         base_link: Option<super::Arg<String>>,
         tip_link: Option<super::Arg<String>>,
@@ -218,9 +224,13 @@ impl PyRobot {
                 .transpose()?
                 .unwrap_or_default(),
         };
-        let robot = crate::urdf::robot_from_urdf(&path, &options).map_err(to_py_err)?;
+        let imported = crate::urdf::import_urdf(&path, &options).map_err(to_py_err)?;
+        let file = path.display().to_string();
+        for w in &imported.warnings {
+            super::warn(py, &w.loc, &w.message, Some(&file))?;
+        }
         Ok(PyRobot {
-            inner: Arc::new(robot),
+            inner: Arc::new(imported.robot),
         })
     }
 

@@ -320,13 +320,15 @@ impl RobotSpec {
                 ));
             }
             if j.limits[0] >= j.limits[1] {
-                return Err(Error::invalid(
-                    f("limits"),
+                return Err(Error::invalid(f("limits"), {
+                    let [lo, hi] = j.limits;
+                    let k = crate::error::digits_apart(lo, &[hi]);
                     format!(
-                        "min must be below max, got [{}, {}]",
-                        j.limits[0], j.limits[1]
-                    ),
-                ));
+                        "min must be below max, got [{}, {}] rad",
+                        crate::error::round(lo, k),
+                        crate::error::round(hi, k)
+                    )
+                }));
             }
             if j.limits[1] - j.limits[0] < MIN_LIMIT_RANGE {
                 return Err(Error::invalid(
