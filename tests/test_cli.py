@@ -138,6 +138,21 @@ def test_cli_help_for_every_command():
         assert "--debug" in proc.stdout, cmd
 
 
+def test_cli_version_is_the_crate_version(capsys):
+    """``--version`` prints the one version: Cargo.toml's, compiled into the core."""
+    import tomllib
+
+    import fbswarm as fb
+    from fbswarm import cli
+
+    crate = tomllib.loads((Path(__file__).parent.parent / "Cargo.toml").read_text())["package"]["version"]
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"fbswarm {crate}"
+    assert fb.__version__ == crate
+
+
 def _read_pty(fd, until=None, timeout=120.0):
     """What the program on the pseudo-terminal ``fd`` writes, read until ``until`` has appeared
     (else to the end); fails after ``timeout`` seconds."""

@@ -212,6 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     debug_help = "show the traceback of an error instead of one line"
     parser.add_argument("--debug", action="store_true", help=debug_help)
+    from fbswarm._core import __version__
+
+    parser.add_argument("--version", action="version", version=f"fbswarm {__version__}")
     # --debug after the command too (``run x.toml --debug``): each command takes it, leaving
     # the value the top-level flag set when it is not given there.
     common = _Parser(add_help=False)
