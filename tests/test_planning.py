@@ -185,7 +185,7 @@ def test_the_summary_leads_with_the_refined_rollout_and_a_joint_move_has_no_end_
     assert "base 400 kg, arm 120 kg, 7 joints" in text
     assert "rate limits            velocity 0.2 rad/s, acceleration 0.1 rad/s²" in text
     # Counts take their number: a single start is "1 swarm point", not "1 swarm points".
-    assert "from 1 swarm point, the straight path" in res.result.message, res.result.message
+    assert "from 1 swarm point and the straight path" in res.result.message, res.result.message
     one = fb.plan(fb.PlanningProblem("joint", tf=10.0, shape_terms=1), method="local", starts=1)
     assert one.result.message.endswith("1 start") and "local solve" in one.text()
 
