@@ -46,7 +46,7 @@ pub struct Weights {
 }
 
 impl Weights {
-    /// The defaults of each problem kind and objective (see the README for why).
+    /// The defaults of each problem kind and objective (docs/guide/planning.md says why).
     pub fn defaults(kind: Kind, objective: BaseObjective) -> Weights {
         let path = if objective == BaseObjective::Final {
             0.0
@@ -264,7 +264,7 @@ pub const MAX_SHAPE_TERMS: usize = 64;
 
 /// Shape terms per joint of the `joint` and `cartesian` problems when none are given, for
 /// the `final` objective and for the path objectives (`peak`, `integral`: chosen by
-/// measurement on the default task, see the README).
+/// measurement on the default task, see docs/guide/objectives.md).
 pub const DEFAULT_SHAPE_TERMS: usize = 2;
 pub const PATH_SHAPE_TERMS: usize = 4;
 
@@ -300,7 +300,7 @@ fn max_bump_rate() -> f64 {
 /// construction). For the path objectives the local box gives every term the half-width of
 /// the first (b_1's), as the swarm's box did before it had per-term widths: measured on the
 /// default task, the path solves from the straight path end at a peak of 15.17° in it and at
-/// 18.47° in the wider box (on 8 other targets the two were about even; see the README).
+/// 18.47° in the wider box (on 8 other targets the two were about even; see docs/guide/planning.md).
 pub const LOCAL_BOX_SCALE: f64 = 4.0;
 
 impl Problem {

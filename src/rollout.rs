@@ -19,7 +19,7 @@ use crate::quat;
 use crate::robot::{Frame, Robot};
 
 /// Steps of the default integrator: the smallest count that keeps the final base attitude of
-/// the default scenarios within 1e-10 rad of a converged reference (see the README).
+/// the default scenarios within 1e-10 rad of a converged reference (see docs/physics.md).
 pub const DEFAULT_STEPS: usize = 32;
 
 /// The integrator of a rollout (`swarm::Method` is the optimizer).

@@ -73,7 +73,7 @@ def _rates(values: Any, unit: str) -> str:
 
 
 class PlanningProblem:
-    """A planning problem: ``paper``, ``joint`` or ``cartesian`` (see the README).
+    """A planning problem: ``paper``, ``joint`` or ``cartesian`` (see docs/guide/planning.md).
 
     ``objective`` says what is minimised about the base: ``"final"`` (the rotation left at
     t_f, eq 4), ``"peak"`` (the largest rotation over the motion) or ``"integral"``

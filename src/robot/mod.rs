@@ -2,8 +2,8 @@
 //!
 //! A description ([`RobotSpec`], module `spec`) gives the chain as standard or modified
 //! Denavit–Hartenberg rows or in the general (URDF-like) form; module `chain` converts every
-//! form to one joint model at load. One schema serves JSON, TOML and Python dicts (see the
-//! README). A description is validated once, when it is built; every error names the
+//! form to one joint model at load. One schema serves JSON, TOML and Python dicts (see
+//! docs/guide/robots.md). A description is validated once, when it is built; every error names the
 //! offending field (`joints[3].link.inertia`).
 use nalgebra::{Matrix3, Vector3};
 
