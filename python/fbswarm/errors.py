@@ -51,9 +51,10 @@ def format_loc(loc: Iterable[LocItem]) -> str:
     return text
 
 
-class FbswarmError(ValueError, TypeError):
-    """A bad input value or argument: ``loc`` locates it, ``msg`` says what is wrong, ``file``
-    is the file it was read from (or None)."""
+class _Located(Exception):
+    """What an error and a warning of fbswarm share: ``loc`` locates the field, ``msg`` says
+    what is wrong or was taken, ``file`` is the file it was read from (or None); ``str()``
+    reads ``file: loc: msg``."""
 
     loc: tuple[LocItem, ...]
     msg: str
@@ -70,40 +71,27 @@ class FbswarmError(ValueError, TypeError):
         """The location in its dotted/indexed form (``scenario.weights.velocity``)."""
         return format_loc(self.loc)
 
-    def within(self, *outer: LocItem) -> FbswarmError:
-        """The same error, for a value that sits inside ``outer`` (of the same class)."""
-        return type(self)(tuple(outer) + self.loc, self.msg, self.file)
-
     def __str__(self) -> str:
         parts = [p for p in (self.file, self.field) if p]
         return ": ".join(parts + [self.msg])
 
 
-class FbswarmWarning(UserWarning):
+class FbswarmError(_Located, ValueError, TypeError):
+    """A bad input value or argument: ``loc`` locates it, ``msg`` says what is wrong, ``file``
+    is the file it was read from (or None)."""
+
+    def within(self, *outer: LocItem) -> FbswarmError:
+        """The same error, for a value that sits inside ``outer`` (of the same class)."""
+        return type(self)(tuple(outer) + self.loc, self.msg, self.file)
+
+
+class FbswarmWarning(_Located, UserWarning):
     """A default taken for the user that changes the physics (a URDF's light root link taken
     for the satellite base, joints without rate limits): the input is accepted, and the
     warning says what to state instead. ``loc`` locates the option that would state it,
     ``msg`` says what was taken, ``file`` names the file (or None); ``str(w)`` reads as an
     ``FbswarmError`` does. ``python -m fbswarm run`` prints these, and a plan made from a
     config keeps them (``PlanResult.warnings()``, result.json's ``warnings``)."""
-
-    loc: tuple[LocItem, ...]
-    msg: str
-    file: str | None
-
-    def __init__(self, loc: Iterable[LocItem] | str, msg: str, file: str | None = None) -> None:
-        self.loc = parse_loc(loc) if isinstance(loc, str) else tuple(loc)
-        self.msg = str(msg)
-        self.file = None if file is None else str(file)
-        super().__init__(self.loc, self.msg, self.file)
-
-    @property
-    def field(self) -> str:
-        return format_loc(self.loc)
-
-    def __str__(self) -> str:
-        parts = [p for p in (self.file, self.field) if p]
-        return ": ".join(parts + [self.msg])
 
 
 def warn(warning: FbswarmWarning) -> None:
