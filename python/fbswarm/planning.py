@@ -11,6 +11,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from fbswarm import _core
+from fbswarm._rotation import angles as _angles
 from fbswarm import config as _config
 from fbswarm import ik as _ik
 from fbswarm import output
@@ -45,16 +46,6 @@ def _number(loc: str, value: Any) -> float:
         return float(value)
     except OverflowError:
         raise FbswarmError(loc, f"too large: {value!r}") from None
-
-
-def _angle_between(q1: np.ndarray, q2: np.ndarray) -> float:
-    """The rotation angle (rad) between two unit quaternions (w, x, y, z), accurate near 0."""
-    w1, v1 = q1[0], q1[1:]
-    w2, v2 = q2[0], q2[1:]
-    # q1* ⊗ q2
-    w = w1 * w2 + v1 @ v2
-    v = w1 * v2 - w2 * v1 - np.cross(v1, v2)
-    return float(2.0 * np.arctan2(np.linalg.norm(v), abs(w)))
 
 
 def count(n: int, singular: str, plural: str | None = None) -> str:
@@ -393,7 +384,7 @@ class PlanResult:
             return None
         pos, quat = np.asarray(target[0], dtype=float), np.asarray(target[1], dtype=float)
         return (float(np.linalg.norm(self.rollout.ee_pos[-1] - pos)),
-                _angle_between(quat, self.rollout.ee_quat[-1]))
+                float(_angles(quat, self.rollout.ee_quat[-1])[0]))
 
     @property
     def violation(self) -> dict[str, float]:
@@ -406,6 +397,7 @@ class PlanResult:
     def summary(self) -> dict[str, Any]:
         """The fields of result.json."""
         t = self.terms
+        ee = self.ee_error
         return {
             "problem": self.problem.kind,
             "family": self.problem.family,
@@ -452,8 +444,8 @@ class PlanResult:
             "base_position_change_m": t["position_change_m"],
             "ee_position_error_m": t["ee_position_error_m"],
             "ee_attitude_error_rad": t["ee_attitude_error_rad"],
-            "ee_position_error_recorded_m": None if self.ee_error is None else self.ee_error[0],
-            "ee_attitude_error_recorded_rad": None if self.ee_error is None else self.ee_error[1],
+            "ee_position_error_recorded_m": None if ee is None else ee[0],
+            "ee_attitude_error_recorded_rad": None if ee is None else ee[1],
             "final_base_quat": self.rollout.base_quat[-1].tolist(),
             "final_base_pos": self.rollout.base_pos[-1].tolist(),
             "tf": self.problem.tf,

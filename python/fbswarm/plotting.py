@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, MaxNLocator, NullFormatter  # noqa: E402
 
+from fbswarm._rotation import angles  # noqa: E402
 from fbswarm.output import atomic_write  # noqa: E402
 
 if TYPE_CHECKING:
@@ -30,12 +31,8 @@ def save_png(fig: Any, path: Path, tight: bool = True) -> Path:
 
 
 def rotation_angle_deg(quats: np.ndarray) -> np.ndarray:
-    """Rotation angle (deg) of each attitude from the first: 2 atan2(‖v‖, |w|) of q0⁻¹ ⊗ q,
-    exact for small angles too (an arccos of the scalar part loses them below ~1e-6°)."""
-    q0 = quats[0]
-    w = quats @ q0
-    v = q0[0] * quats[:, 1:] - quats[:, :1] * q0[1:] - np.cross(q0[1:], quats[:, 1:])
-    return np.degrees(2 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w)))
+    """Rotation angle (deg) of each attitude from the first (``_rotation.angles``)."""
+    return np.degrees(angles(quats[:1], quats))
 
 
 #: The style of the limit lines in the plots.

@@ -44,6 +44,7 @@ from typing import Any, Callable
 import numpy as np
 
 from fbswarm import _core, results
+from fbswarm._rotation import angles as _angles
 from fbswarm.errors import FbswarmError
 
 #: Default tolerance (rad) of the attitude differences; positions get TOL × the robot's length
@@ -91,16 +92,6 @@ def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
                      w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def _angles(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
-    """Rotation angles (rad) of qa⁻¹ ⊗ qb, row by row: 2·atan2(‖vector part‖, |scalar|), which
-    keeps small angles accurate and ignores the quaternions' signs."""
-    qa = qa / np.linalg.norm(qa, axis=1, keepdims=True)
-    qb = qb / np.linalg.norm(qb, axis=1, keepdims=True)
-    w = np.einsum("ij,ij->i", qa, qb)
-    v = (qa[:, :1] * qb[:, 1:] - qb[:, :1] * qa[:, 1:] - np.cross(qa[:, 1:], qb[:, 1:]))
-    return 2.0 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))
 
 
 def _mat2quat(mj: Any, R: np.ndarray) -> np.ndarray:
