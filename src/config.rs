@@ -417,10 +417,8 @@ impl PlanConfig {
                 !holds_final || m >= f,
                 &["scenario", "max_rotation"],
                 || {
-                    format!(
-                        "must be at least final_rotation ({} degrees), got {m:?}",
-                        crate::error::round_apart(f, &[m])
-                    )
+                    let (fd, md) = crate::error::round_both(f, m);
+                    format!("must be at least final_rotation ({fd} degrees), got {md}")
                 },
             )?;
         }

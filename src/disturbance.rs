@@ -100,15 +100,11 @@ impl Disturbance {
                 ));
             }
             if self.objective != Objective::Final && m < f {
-                return Err(Error::invalid("max_rotation", {
-                    let (fd, md) = (f.to_degrees(), m.to_degrees());
-                    let k = crate::error::digits_apart(md, &[fd]);
-                    format!(
-                        "must be at least final_rotation ({} degrees), got {}",
-                        crate::error::round(fd, k),
-                        crate::error::round(md, k)
-                    )
-                }));
+                let (fd, md) = crate::error::round_both(f.to_degrees(), m.to_degrees());
+                return Err(Error::invalid(
+                    "max_rotation",
+                    format!("must be at least final_rotation ({fd} degrees), got {md}"),
+                ));
             }
         }
         Ok(())

@@ -196,6 +196,12 @@ pub fn round_apart(v: f64, bounds: &[f64]) -> String {
     round(v, digits_apart(v, bounds))
 }
 
+/// `a` and `b` rounded alike, to the digits that keep them apart (`[0.3, 0.3001]`).
+pub fn round_both(a: f64, b: f64) -> (String, String) {
+    let k = digits_apart(a, &[b]);
+    (round(a, k), round(b, k))
+}
+
 /// The significant digits (4 at least) at which `v` still prints on its own side of each of
 /// `bounds`: `2.0944 rad is outside [-2.094, 2.094]`, not `2.094 … [-2.094, 2.094]`.
 pub fn digits_apart(v: f64, bounds: &[f64]) -> usize {

@@ -82,6 +82,11 @@ def test_limit_messages_are_rounded_with_units_and_keep_their_side_of_the_limit(
     with pytest.raises(fb.FbswarmError) as info:
         fb.PlanningProblem(objective="peak", final_rotation=1.0, max_rotation=0.5)
     assert info.value.msg == "must be at least final_rotation (1 degrees), got 0.5"
+    # The config's own check rounds too, keeping a value just below the bound apart from it.
+    with pytest.raises(config.ConfigError) as info:
+        config.from_dict({"scenario": {"objective": "peak", "final_rotation": 1.0, "max_rotation": 0.99999}})
+    assert info.value.loc == ("scenario", "max_rotation")
+    assert info.value.msg == "must be at least final_rotation (1 degrees), got 0.99999"
 
 
 def test_errors_pickle_with_their_location():

@@ -320,15 +320,11 @@ impl RobotSpec {
                 ));
             }
             if j.limits[0] >= j.limits[1] {
-                return Err(Error::invalid(f("limits"), {
-                    let [lo, hi] = j.limits;
-                    let k = crate::error::digits_apart(lo, &[hi]);
-                    format!(
-                        "min must be below max, got [{}, {}] rad",
-                        crate::error::round(lo, k),
-                        crate::error::round(hi, k)
-                    )
-                }));
+                let (lo, hi) = crate::error::round_both(j.limits[0], j.limits[1]);
+                return Err(Error::invalid(
+                    f("limits"),
+                    format!("min must be below max, got [{lo}, {hi}] rad"),
+                ));
             }
             if j.limits[1] - j.limits[0] < MIN_LIMIT_RANGE {
                 return Err(Error::invalid(
