@@ -5,6 +5,7 @@
 //! `rollout`, with `urdf` import) and the optimizers (`swarm`, `functions`). The Python bindings live in
 //! `python` behind the `python` cargo feature, so `cargo test` and `cargo bench` need no
 //! Python.
+pub mod collision;
 pub mod config;
 pub mod disturbance;
 pub mod error;

@@ -541,11 +541,11 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
                 mv.origin.to_placement(),
                 j.axis.xyz.0,
                 limits,
-                Link {
-                    mass: mv.mass.m,
-                    com: [mv.mass.com.x, mv.mass.com.y, mv.mass.com.z],
-                    inertia: inertia_of(&mv.mass.inertia),
-                },
+                Link::new(
+                    mv.mass.m,
+                    [mv.mass.com.x, mv.mass.com.y, mv.mass.com.z],
+                    inertia_of(&mv.mass.inertia),
+                ),
             )
         });
     }
@@ -607,6 +607,8 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
             mount: mount.to_placement(),
             joints,
             tool: tool.to_placement(),
+            base_shape: Vec::new(),
+            allowed_pairs: Vec::new(),
         },
         warnings,
     })

@@ -13,6 +13,7 @@ use rayon::{ThreadPool, ThreadPoolBuilder};
 
 use crate::error::{Error, Key, Loc};
 
+mod collision;
 mod physics;
 mod planning;
 mod retime;
@@ -514,6 +515,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("FbswarmError", fbswarm_error(m.py())?)?;
     physics::register(m)?;
+    collision::register(m)?;
     planning::register(m)?;
     retime::register(m)?;
     swarm::register(m)?;

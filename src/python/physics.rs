@@ -91,7 +91,7 @@ fn base_frame(quat_in: Option<super::Vector>, pos: Option<super::Vector>) -> PyR
 
 /// Joint angles (`theta…`, rad) or rates (`dtheta`, rad/s) given to the physics: one per
 /// joint, finite and within the ranges the physics stays finite in (as the robot's own).
-fn check_theta(robot: &Robot, name: &str, v: &[f64]) -> PyResult<()> {
+pub(crate) fn check_theta(robot: &Robot, name: &str, v: &[f64]) -> PyResult<()> {
     let (max, unit) = if name.starts_with("dtheta") {
         (crate::robot::MAX_RATE, "rad/s")
     } else {
@@ -275,6 +275,29 @@ impl PyRobot {
     #[getter]
     fn n(&self) -> usize {
         self.inner.dof()
+    }
+
+    /// The bodies' names: ``base``, then each link's.
+    #[getter]
+    fn body_names(&self) -> Vec<String> {
+        self.inner.geometry.names.clone()
+    }
+
+    /// Whether any body has a collision shape.
+    #[getter]
+    fn has_geometry(&self) -> bool {
+        !self.inner.geometry.is_empty()
+    }
+
+    /// The pairs of bodies whose distance is checked (by name): every two with shapes,
+    /// except those that meet at a joint and the description's ``allowed_pairs``.
+    #[getter]
+    fn checked_pairs(&self) -> Vec<(String, String)> {
+        let g = &self.inner.geometry;
+        g.pairs
+            .iter()
+            .map(|&(a, b)| (g.names[a].clone(), g.names[b].clone()))
+            .collect()
     }
 
     #[getter]

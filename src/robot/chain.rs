@@ -197,9 +197,20 @@ pub fn to_general(spec: &RobotSpec) -> RobotSpec {
                 origin: Some(g.origin.to_placement()),
                 axis: Some([g.axis.x, g.axis.y, g.axis.z]),
                 link: Link {
-                    mass: j.link.mass,
                     com: [com.x, com.y, com.z],
                     inertia: inertia_of(&inertia),
+                    shapes: j
+                        .link
+                        .shapes
+                        .iter()
+                        .map(|s| {
+                            let mut s = s.clone();
+                            let o = g.display.compose(&Frame::from_placement(s.origin()));
+                            *s.origin_mut() = o.to_placement();
+                            s
+                        })
+                        .collect(),
+                    ..j.link.clone()
                 },
                 ..j.clone()
             }
@@ -218,5 +229,7 @@ pub fn to_general(spec: &RobotSpec) -> RobotSpec {
         tool: last
             .compose(&Frame::from_placement(&spec.tool))
             .to_placement(),
+        base_shape: spec.base_shape.clone(),
+        allowed_pairs: spec.allowed_pairs.clone(),
     }
 }

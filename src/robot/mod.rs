@@ -11,14 +11,16 @@ use crate::error::{Error, Result};
 
 mod chain;
 mod default;
+mod geometry;
 mod spec;
 
 pub use chain::{to_general, ChainJoint, OriginRotation};
 pub use default::default_spec;
+pub use geometry::{Shape, MIN_SIZE};
 use spec::mat3;
 pub use spec::{
-    check_bounded, schema_error, Base, Convention, Joint, Link, Placement, RobotSpec, MAX_ANGLE,
-    MAX_LENGTH, MAX_RATE,
+    check_bounded, schema_error, Base, Convention, Joint, Link, Placement, RobotSpec, BASE_NAME,
+    MAX_ANGLE, MAX_LENGTH, MAX_RATE,
 };
 pub(crate) use spec::{check_inertia, inertia_of};
 
@@ -113,6 +115,8 @@ pub struct Robot {
     pub joints: Vec<JointModel>,
     /// Total mass M of base and links.
     pub total_mass: f64,
+    /// Collision shapes and the body pairs checked (see [`crate::collision`]).
+    pub geometry: crate::collision::Geometry,
 }
 
 /// The principal moments of an inertia that is diagonal up to rounding (a DH frame turned by
@@ -137,6 +141,8 @@ impl Robot {
     pub fn new(spec: RobotSpec) -> Result<Robot> {
         spec.validate()?;
         let (chain, tool) = chain::chain(&spec);
+        let link_frames: Vec<Frame> = chain.iter().map(|c| c.link_frame).collect();
+        let geometry = crate::collision::Geometry::new(&spec, &link_frames);
         let joints = spec
             .joints
             .iter()
@@ -163,6 +169,7 @@ impl Robot {
             tool,
             joints,
             total_mass,
+            geometry,
             spec,
         })
     }

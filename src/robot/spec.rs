@@ -7,6 +7,7 @@
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
+use super::geometry::Shape;
 use crate::error::{Error, Result};
 
 /// How the joints of a description are given.
@@ -89,10 +90,30 @@ impl Default for Placement {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Link {
+    /// The link's name (URDF's); unnamed links are `link1` … `linkn` in allowed pairs and
+    /// reports.
+    #[serde(default, skip_serializing_if = "is_empty")]
+    pub name: String,
     pub mass: f64,
     pub com: [f64; 3],
     /// Inertia about the link CoM, in frame {k}.
     pub inertia: Mat3,
+    /// Collision shapes, in frame {k}.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shapes: Vec<Shape>,
+}
+
+impl Link {
+    /// A link with these mass properties, no name and no shapes.
+    pub fn new(mass: f64, com: [f64; 3], inertia: Mat3) -> Link {
+        Link {
+            name: String::new(),
+            mass,
+            com,
+            inertia,
+            shapes: Vec::new(),
+        }
+    }
 }
 
 /// One revolute joint and the link it moves.
@@ -177,7 +198,17 @@ pub struct RobotSpec {
     pub joints: Vec<Joint>,
     #[serde(default)]
     pub tool: Placement,
+    /// Collision shapes of the base, in the base frame.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub base_shape: Vec<Shape>,
+    /// Pairs of bodies (`base` or link names) never checked against each other, besides
+    /// those that meet at a joint (see [`crate::collision`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub allowed_pairs: Vec<[String; 2]>,
 }
+
+/// The name of the base body in allowed pairs and reports.
+pub const BASE_NAME: &str = "base";
 
 pub(crate) fn mat3(m: &Mat3) -> Matrix3<f64> {
     Matrix3::from_fn(|i, j| m[i][j])
@@ -293,7 +324,7 @@ fn check_rotation(field: &str, m: &Mat3) -> Result<()> {
     Ok(())
 }
 
-fn check_placement(field: &str, pl: &Placement) -> Result<()> {
+pub(crate) fn check_placement(field: &str, pl: &Placement) -> Result<()> {
     check_bounded(&format!("{field}.position"), &pl.position, MAX_LENGTH, "m")?;
     check_rotation(&format!("{field}.rotation"), &pl.rotation)
 }
@@ -355,8 +386,56 @@ impl RobotSpec {
             check_mass(&f("link.mass"), j.link.mass)?;
             check_bounded(&f("link.com"), &j.link.com, MAX_LENGTH, "m")?;
             check_inertia(&f("link.inertia"), &j.link.inertia)?;
+            for (i, shape) in j.link.shapes.iter().enumerate() {
+                shape.validate(&f(&format!("link.shapes[{i}]")))?;
+            }
+        }
+        for (i, shape) in self.base_shape.iter().enumerate() {
+            shape.validate(&format!("base_shape[{i}]"))?;
+        }
+        let names = self.body_names();
+        for (k, name) in names.iter().enumerate().skip(1) {
+            if names[..k].contains(name) {
+                return Err(Error::invalid(
+                    format!("joints[{}].link.name", k - 1),
+                    format!("{name:?} names another body too; body names must differ"),
+                ));
+            }
+        }
+        for (i, pair) in self.allowed_pairs.iter().enumerate() {
+            for (j, name) in pair.iter().enumerate() {
+                if !names.contains(name) {
+                    return Err(Error::invalid(
+                        format!("allowed_pairs[{i}][{j}]"),
+                        format!(
+                            "the robot has no body {name:?}; its bodies are {}",
+                            names.join(", ")
+                        ),
+                    ));
+                }
+            }
+            if pair[0] == pair[1] {
+                return Err(Error::invalid(
+                    format!("allowed_pairs[{i}]"),
+                    format!("names {:?} twice; a pair is two bodies", pair[0]),
+                ));
+            }
         }
         Ok(())
+    }
+
+    /// The bodies' names: [`BASE_NAME`], then each link's name (`link{k}`, 1-based, when it
+    /// has none).
+    pub fn body_names(&self) -> Vec<String> {
+        std::iter::once(BASE_NAME.to_string())
+            .chain(self.joints.iter().enumerate().map(|(k, j)| {
+                if j.link.name.is_empty() {
+                    format!("link{}", k + 1)
+                } else {
+                    j.link.name.clone()
+                }
+            }))
+            .collect()
     }
 
     /// The geometry fields a joint needs in the description's convention, and no others.

@@ -36,11 +36,11 @@ pub fn random_robot(rng: &mut impl Rng, n: usize, convention: Convention) -> Rob
             let a = r2.random_range(-0.5..0.5);
             let d = r2.random_range(-0.8..0.8);
             let offset = r2.random_range(-1.0..1.0);
-            let link = Link {
-                mass: r2.random_range(1.0..50.0),
-                com: v3(&mut r2, 0.5),
-                inertia: random_inertia(&mut r2, 2.0),
-            };
+            let link = Link::new(
+                r2.random_range(1.0..50.0),
+                v3(&mut r2, 0.5),
+                random_inertia(&mut r2, 2.0),
+            );
             let mut j = Joint::dh(alpha, a, d, [-3.0, 3.0], link);
             j.offset = offset;
             if convention == Convention::General {
@@ -73,6 +73,8 @@ pub fn random_robot(rng: &mut impl Rng, n: usize, convention: Convention) -> Rob
             position: v3(&mut r2, 0.3),
             rotation: to_arr(&random_rotation(&mut r2)),
         },
+        base_shape: Vec::new(),
+        allowed_pairs: Vec::new(),
     };
     Robot::new(spec).unwrap()
 }

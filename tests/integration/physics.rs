@@ -192,13 +192,15 @@ fn one_joint_robot_matches_closed_form() {
             0.0,
             0.0,
             [-3.0, 3.0],
-            Link {
-                mass: m1,
-                com: [l, 0.0, 0.0],
-                inertia: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, i1]],
-            },
+            Link::new(
+                m1,
+                [l, 0.0, 0.0],
+                [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, i1]],
+            ),
         )],
         tool: Placement::default(),
+        base_shape: Vec::new(),
+        allowed_pairs: Vec::new(),
     };
     let robot = Robot::new(spec).unwrap();
     let mu = m0 * m1 / (m0 + m1);
