@@ -7,6 +7,7 @@
 //! Python.
 pub mod collision;
 pub mod config;
+pub mod constraints;
 pub mod disturbance;
 pub mod error;
 pub mod functions;

@@ -24,9 +24,9 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
-use crate::disturbance::{
-    self, Objective as BaseObjective, FINAL_EQUALITY_BELOW, ROTATION_TOLERANCE,
-};
+use crate::constraints::clearance::CLEARANCE_TOLERANCE;
+use crate::constraints::{self, CheckPoint, NlpPoint, Rows};
+use crate::disturbance::{Objective as BaseObjective, ROTATION_TOLERANCE};
 use crate::error::Result;
 use crate::nlp::{self, Eval, Nlp};
 use crate::problem::{CartesianFamily, Problem, Task};
@@ -61,6 +61,31 @@ pub struct Feasibility {
     /// `integral`; else 0), and of its largest node value over the max rotation (if any).
     pub final_rotation: f64,
     pub max_rotation: f64,
+    /// With a clearance held: how far (m) the closest checked pair comes inside the margin
+    /// (0 when it keeps it), and that pair's distance (m; +inf when none is held), time (s)
+    /// and bodies.
+    pub clearance: f64,
+    pub clearance_distance: f64,
+    pub clearance_time: f64,
+    pub clearance_pair: Option<(usize, usize)>,
+}
+
+impl Default for Feasibility {
+    fn default() -> Self {
+        Feasibility {
+            velocity: 0.0,
+            acceleration: 0.0,
+            ee_position: 0.0,
+            ee_attitude: 0.0,
+            tf_min: 0.0,
+            final_rotation: 0.0,
+            max_rotation: 0.0,
+            clearance: 0.0,
+            clearance_distance: f64::INFINITY,
+            clearance_time: 0.0,
+            clearance_pair: None,
+        }
+    }
 }
 
 impl Feasibility {
@@ -71,6 +96,7 @@ impl Feasibility {
             && self.ee_attitude <= ATTITUDE_TOLERANCE
             && self.final_rotation <= ROTATION_TOLERANCE
             && self.max_rotation <= ROTATION_TOLERANCE
+            && self.clearance <= CLEARANCE_TOLERANCE
     }
 
     /// Whether everything but the rotation limits holds: the task is done within the rates.
@@ -91,6 +117,7 @@ impl Feasibility {
             .max(self.ee_attitude / ATTITUDE_TOLERANCE)
             .max(self.final_rotation / ROTATION_TOLERANCE)
             .max(self.max_rotation / ROTATION_TOLERANCE)
+            .max(self.clearance / CLEARANCE_TOLERANCE)
             .max(0.0)
     }
 }
@@ -133,7 +160,7 @@ pub struct LocalResult {
 impl Problem {
     /// Where the natural per-joint parameter m of joint i ([p_i, c_i1..c_iK], see
     /// [`Sensitivity`]) sits in x, if it is a decision variable.
-    fn x_index(&self, i: usize, m: usize) -> Option<usize> {
+    pub(crate) fn x_index(&self, i: usize, m: usize) -> Option<usize> {
         let n = self.robot.dof();
         match &self.task {
             Task::Paper => (m == 0).then_some(i),
@@ -260,7 +287,9 @@ impl Problem {
         self.nlp_eval_with(v, true)
     }
 
-    /// [`Self::nlp_eval`], with the rate-limit inequalities left out unless `rates`.
+    /// [`Self::nlp_eval`], with the rate-limit inequalities left out unless `rates`: the
+    /// objective of [`constraints::rotation::objective`] and the rows of every block the
+    /// problem holds ([`Problem::blocks`]).
     fn nlp_eval_with(&self, v: &[f64], rates: bool) -> Result<Eval> {
         let dim = self.dim();
         let nv = dim + self.extra_variables();
@@ -274,93 +303,28 @@ impl Problem {
         let x = &v[..dim];
         let nodes = d.objective != BaseObjective::Final || d.max_rotation.is_some();
         let out = self.outputs_with(x, rates, nodes)?;
-        // Rows over x as rows over v.
-        let wide = |m: &DMatrix<f64>| m.clone().resize_horizontally(nv, 0.0);
-        let (mut ce, mut je_rows): (Vec<f64>, Vec<DMatrix<f64>>) = (Vec::new(), Vec::new());
-        if let (Task::Cartesian { target, .. }, Some((dq, ja))) =
-            (&self.task, &out.ee_attitude_error)
-        {
-            ce.extend((out.ee_position.0 - target.p).iter());
-            ce.extend(dq.iter());
-            je_rows.push(wide(&out.ee_position.1));
-            je_rows.push(wide(ja));
-        }
-        let (mut ci, mut ji_rows): (Vec<f64>, Vec<DMatrix<f64>>) = (Vec::new(), Vec::new());
-        // 1 − peak/limit ≥ 0 for every finite limit.
-        let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
-        for ((values, jac), limits) in [
-            (&out.velocity_peaks, &vmax),
-            (&out.acceleration_peaks, &amax),
-        ] {
-            for (i, (val, l)) in values.iter().zip(limits).enumerate() {
-                if l.is_finite() {
-                    ci.push(1.0 - val / l);
-                    ji_rows.push(wide(&(jac.rows(i, 1) / -*l)));
-                }
-            }
-        }
-        let (qf, jqf) = &out.attitude_error;
-        if d.holds_final() {
-            if d.final_rotation < FINAL_EQUALITY_BELOW {
-                ce.extend(qf.iter());
-                je_rows.push(wide(jqf));
-            } else {
-                let s2 = (d.final_rotation / 2.0).sin().powi(2);
-                ci.push(1.0 - qf.norm_squared() / s2);
-                let g = jqf.tr_mul(qf) * (-2.0 / s2);
-                ji_rows.push(wide(&DMatrix::from_row_slice(1, dim, g.as_slice())));
-            }
-        }
-        // Node rotations φ_k and their gradients (1 × nv).
-        let node_phi = || {
-            out.nodes.iter().map(|(q, j)| {
-                let g = disturbance::rotation_gradient(q);
-                let g = j.tr_mul(&g);
-                (
-                    disturbance::rotation(q),
-                    wide(&DMatrix::from_row_slice(1, dim, g.as_slice())),
-                )
-            })
+        let traj = self.trajectory(x)?;
+        let at = NlpPoint {
+            problem: self,
+            v,
+            traj: &traj,
+            out: &out,
+            rates,
         };
-        let (r, jr) = match d.objective {
-            BaseObjective::Final => (qf.as_slice().to_vec(), wide(jqf)),
-            BaseObjective::Peak => {
-                let z = v[dim];
-                for (phi, mut g) in node_phi() {
-                    g *= -1.0;
-                    g[(0, dim)] = 1.0;
-                    ci.push(z - phi);
-                    ji_rows.push(g);
-                }
-                let mut jr = DMatrix::zeros(1, nv);
-                jr[(0, dim)] = 1.0;
-                (vec![z], jr)
-            }
-            BaseObjective::Integral => integral_residuals(&out.nodes, dim, nv),
-        };
-        if let (Some(m), false) = (d.max_rotation, d.objective == BaseObjective::Peak) {
-            for (phi, g) in node_phi() {
-                ci.push(1.0 - phi / m);
-                ji_rows.push(g / -m);
-            }
+        let (mut eq, mut ineq) = (Rows::default(), Rows::default());
+        for block in self.blocks() {
+            block.rows(&at, &mut eq, &mut ineq)?;
         }
-        let stack = |rows: Vec<DMatrix<f64>>| {
-            let total: usize = rows.iter().map(|m| m.nrows()).sum();
-            let mut out = DMatrix::zeros(total, nv);
-            let mut at = 0;
-            for m in rows {
-                out.rows_mut(at, m.nrows()).copy_from(&m);
-                at += m.nrows();
-            }
-            out
-        };
+        let (r, jr) = constraints::rotation::objective(&at);
+        let (ce, je) = eq.stacked(nv);
+        let (ci, ji) = ineq.stacked(nv);
         Ok(Eval {
             r,
             jr,
             ce,
-            je: stack(je_rows),
+            je,
             ci,
-            ji: stack(ji_rows),
+            ji,
         })
     }
 
@@ -374,20 +338,10 @@ impl Problem {
         }
     }
 
-    /// How far x is from the constraints (exact peaks; end-effector pose for `cartesian`),
-    /// and the duration its path needs.
+    /// How far x is from the constraints, each block's part ([`constraints::Block::report`]), and the
+    /// duration its path needs.
     pub fn feasibility(&self, x: &[f64]) -> Result<Feasibility> {
         let traj = self.trajectory(x)?;
-        let (vpeaks, apeaks) = traj.rate_peaks();
-        let (vmax, amax) = (self.robot.max_velocity(), self.robot.max_acceleration());
-        let excess = |peaks: &[crate::trajectory::Peak], limits: &[f64]| {
-            peaks
-                .iter()
-                .zip(limits)
-                .map(|(p, l)| (p.value / l - 1.0).max(0.0))
-                .fold(0.0, f64::max)
-        };
-        let (mut ee_position, mut ee_attitude) = (0.0, 0.0);
         let run = crate::rollout::integrate(
             &self.robot,
             &traj,
@@ -397,35 +351,16 @@ impl Problem {
             false,
             |_, _, _, _| {},
         )?;
-        let d = &self.disturbance;
-        let final_rotation = if d.holds_final() {
-            (disturbance::rotation(&run.state.quat) - d.final_rotation).max(0.0)
-        } else {
-            0.0
+        let at = CheckPoint {
+            problem: self,
+            traj: &traj,
+            summary: &run,
         };
-        let max_rotation = d.max_rotation.map_or(0.0, |m| (run.path.peak - m).max(0.0));
-        if let Task::Cartesian { target, .. } = &self.task {
-            let st = run.state;
-            let base = crate::robot::Frame {
-                r: quat::rotation(&st.quat),
-                p: st.pos,
-            };
-            let ee =
-                crate::kinematics::Kinematics::compute(&self.robot, &traj.final_angles(), &base)
-                    .end_effector;
-            ee_position = (ee.p - target.p).norm();
-            let q_target = quat::from_rotation(&target.r, &Quaternion::identity());
-            ee_attitude = quat::rotation_angle(&q_target, &quat::from_rotation(&ee.r, &q_target));
+        let mut f = Feasibility::default();
+        for block in self.blocks() {
+            block.report(&at, &mut f)?;
         }
-        Ok(Feasibility {
-            velocity: excess(&vpeaks, &vmax),
-            acceleration: excess(&apeaks, &amax),
-            ee_position,
-            ee_attitude,
-            tf_min: traj.tf_min(&vmax, &amax),
-            final_rotation,
-            max_rotation,
-        })
+        Ok(f)
     }
 
     /// One constrained local solve from `x0` (clipped into the local box); without `rates`,
@@ -650,6 +585,7 @@ impl Problem {
                 + f.acceleration
                 + f.final_rotation
                 + f.max_rotation
+                + f.clearance
         };
         let mut order: Vec<usize> = (0..results.len()).collect();
         order.sort_by(|&a, &b| {
@@ -820,26 +756,6 @@ fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     };
     let (ka, kb) = (key(a), key(b));
     ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
-}
-
-/// Residuals r_k = √w_k Log Q_k of the node attitudes (trapezoid weights w_k), so
-/// ½‖r‖² = ½ Σ_k w_k φ_k² ≈ ½ ∫₀¹ φ² dτ, and their Jacobian (rows × nv).
-fn integral_residuals(
-    nodes: &[(Quaternion<f64>, DMatrix<f64>)],
-    dim: usize,
-    nv: usize,
-) -> (Vec<f64>, DMatrix<f64>) {
-    let steps = nodes.len();
-    let mut r = Vec::with_capacity(3 * steps);
-    let mut jr = DMatrix::zeros(3 * steps, nv);
-    for (k, (q, j)) in nodes.iter().enumerate() {
-        let sw = disturbance::trapezoid_weight(k + 1, steps).sqrt();
-        let (lv, jinv) = disturbance::rotation_vector(q);
-        r.extend((lv * sw).iter());
-        jr.view_mut((3 * k, 0), (3, dim))
-            .copy_from(&(jinv * j * sw));
-    }
-    (r, jr)
 }
 
 /// The nearest point to `.1` that meets the constraints of `.0`: min ½‖v − v₀‖².

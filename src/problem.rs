@@ -15,6 +15,8 @@ use std::sync::Arc;
 
 use nalgebra::Quaternion;
 
+use crate::constraints::clearance::{self, ClearanceLimit};
+use crate::constraints::{rates, SwarmPoint};
 use crate::disturbance::{Disturbance, Objective as BaseObjective};
 use crate::error::{Error, Result};
 use crate::ik::{self, IkOptions};
@@ -43,6 +45,8 @@ pub struct Weights {
     /// Per radian of the whole-motion measure of the objective: the peak rotation (`peak`),
     /// the root mean square rotation √∫₀¹φ²dτ (`integral`); unused by `final`.
     pub path: f64,
+    /// Per metre that the closest checked pair comes inside the clearance margin.
+    pub clearance: f64,
 }
 
 impl Weights {
@@ -62,6 +66,7 @@ impl Weights {
                 ee_position: 0.0,
                 ee_attitude: 0.0,
                 path: 0.0,
+                clearance: 0.0,
             },
             Kind::Joint => Weights {
                 attitude: 1.0,
@@ -71,6 +76,7 @@ impl Weights {
                 ee_position: 0.0,
                 ee_attitude: 0.0,
                 path: 0.0,
+                clearance: 10.0,
             },
             Kind::Cartesian => Weights {
                 attitude: 1.0,
@@ -80,13 +86,14 @@ impl Weights {
                 ee_position: 100.0,
                 ee_attitude: 100.0,
                 path: 0.0,
+                clearance: 10.0,
             },
         };
         Weights { path, ..w }
     }
 
     /// Each weight by its name in configs and dicts.
-    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 7] {
+    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 8] {
         [
             ("attitude", &mut self.attitude),
             ("position", &mut self.position),
@@ -95,6 +102,7 @@ impl Weights {
             ("ee_position", &mut self.ee_position),
             ("ee_attitude", &mut self.ee_attitude),
             ("path", &mut self.path),
+            ("clearance", &mut self.clearance),
         ]
     }
 
@@ -232,6 +240,9 @@ pub struct Terms {
     pub peak_time: f64,
     /// ∫₀¹ φ² dτ (rad²) by the trapezoid rule over the step ends.
     pub rotation_integral: f64,
+    /// With a clearance held, the least distance (m) between checked bodies over the step
+    /// ends; +inf without.
+    pub node_clearance: f64,
 }
 
 /// A planning problem: robot, scenario, weights and search box.
@@ -253,6 +264,8 @@ pub struct Problem {
     pub local_upper: Vec<f64>,
     /// What is minimised about the base, and the rotation limits held.
     pub disturbance: Disturbance,
+    /// The clearance held between the robot's bodies, if any.
+    pub clearance: Option<ClearanceLimit>,
 }
 
 /// Most integration steps a problem accepts (a rollout holds O(steps) memory only when
@@ -550,7 +563,15 @@ impl Problem {
             local_lower,
             local_upper,
             disturbance,
+            clearance: None,
         })
+    }
+
+    /// The same problem holding `margin` (m) between every checked pair of the robot's
+    /// bodies over the motion; 0 holds none, as does a robot without geometry.
+    pub fn with_clearance(mut self, margin: f64) -> Result<Problem> {
+        self.clearance = ClearanceLimit::new(&self.robot, margin, self.steps)?;
+        Ok(self)
     }
 
     /// The number of decision variables.
@@ -657,20 +678,13 @@ impl Problem {
         }
     }
 
-    /// Every term of the fitness at `x`; a non-finite x gives an infinite fitness.
+    /// Every term of the fitness at `x`; a non-finite x gives an infinite fitness. The
+    /// fitness is w_q ‖δq_b‖ + w_p ‖δp_b‖ and every block's penalty ([`crate::constraints::Block::penalty`]).
     pub fn terms(&self, x: &[f64]) -> Result<Terms> {
         let traj = self.trajectory(x)?;
         let out = rollout::summary(&self.robot, &traj, self.steps, self.integrator)?;
         let w = &self.weights;
-        let penalty = |peaks: &[f64], limits: Vec<f64>| -> f64 {
-            peaks
-                .iter()
-                .zip(limits)
-                .map(|(p, l)| (p - l).max(0.0))
-                .sum()
-        };
-        let velocity_penalty = penalty(&out.peak_velocity, self.robot.max_velocity());
-        let acceleration_penalty = penalty(&out.peak_acceleration, self.robot.max_acceleration());
+        let (velocity_penalty, acceleration_penalty) = rates::penalties(&self.robot, &out);
         let identity = Quaternion::identity();
         let attitude_error = out.state.attitude_error();
         let position_change = out.state.position_change();
@@ -684,41 +698,38 @@ impl Problem {
         let target = self.reference_pose(&qf);
         let q_target = quat::from_rotation(&target.r, &identity);
         let q_ee = quat::from_rotation(&ee.r, &q_target);
-        let ee_position_error = (ee.p - target.p).norm();
-        let ee_quat_error = quat::attitude_error_norm(&q_target, &q_ee);
-        let ee_attitude_error = quat::rotation_angle(&q_target, &q_ee);
-        let mut fitness = w.attitude * attitude_error
-            + w.position * position_change
-            + w.velocity * velocity_penalty
-            + w.acceleration * acceleration_penalty;
-        if self.kind == Kind::Cartesian {
-            fitness += w.ee_position * ee_position_error + w.ee_attitude * ee_quat_error;
-        }
         let path = &out.path;
-        fitness += w.path
-            * match self.disturbance.objective {
-                BaseObjective::Final => 0.0,
-                BaseObjective::Peak => path.peak,
-                BaseObjective::Integral => path.integral.sqrt(),
-            };
-        // A held limit the swarm should respect: its excess, weighed like the attitude.
-        if let Some(m) = self.disturbance.max_rotation {
-            fitness += w.attitude * (path.peak - m).max(0.0);
-        }
-        Ok(Terms {
-            fitness,
+        let node_clearance = match &self.clearance {
+            Some(_) => clearance::node_least(&self.robot, &traj, self.steps),
+            None => f64::INFINITY,
+        };
+        let mut terms = Terms {
+            fitness: 0.0,
             attitude_error,
             attitude_change: quat::rotation_angle(&identity, &out.state.quat),
             position_change,
             velocity_penalty,
             acceleration_penalty,
-            ee_position_error,
-            ee_attitude_error,
-            ee_quat_error,
+            ee_position_error: (ee.p - target.p).norm(),
+            ee_attitude_error: quat::rotation_angle(&q_target, &q_ee),
+            ee_quat_error: quat::attitude_error_norm(&q_target, &q_ee),
             peak_rotation: path.peak,
             peak_time: self.tf * path.peak_node as f64 / self.steps as f64,
             rotation_integral: path.integral,
-        })
+            node_clearance,
+        };
+        let mut fitness = w.attitude * attitude_error + w.position * position_change;
+        let at = SwarmPoint {
+            problem: self,
+            traj: &traj,
+            summary: &out,
+            terms: &terms,
+        };
+        for block in self.blocks() {
+            block.penalty(&at, &mut fitness);
+        }
+        terms.fitness = fitness;
+        Ok(terms)
     }
 }
 
