@@ -215,9 +215,14 @@ impl Posture {
         }
     }
 
-    /// ∂d/∂θ of a pair's signed distance into `out` (length n), from its witness points.
+    /// ∂d/∂θ of a pair's signed distance into `out` (length n), from its witness points
+    /// (zero for a distance that is only a bound).
     pub fn gradient(&self, d: &PairDistance, out: &mut [f64]) {
         let (a, b) = d.pair;
+        if !d.exact {
+            out.fill(0.0);
+            return;
+        }
         for (i, o) in out.iter_mut().enumerate() {
             // Joint i moves bodies i + 1 and beyond.
             let moves = |body: usize| i < body;
@@ -242,6 +247,8 @@ pub struct PairDistance {
     pub distance: f64,
     pub points: [Vector3<f64>; 2],
     pub normal: Vector3<f64>,
+    /// False when `distance` is only a lower bound (see [`distances_within`]).
+    pub exact: bool,
 }
 
 fn to_pose(f: &Frame) -> Pose {
@@ -273,10 +280,29 @@ fn part_distance(
 
 /// The signed distance of every checked pair at a posture (the least over their parts).
 pub fn distances(geometry: &Geometry, posture: &Posture) -> Vec<PairDistance> {
+    distances_within(geometry, posture, f64::INFINITY)
+}
+
+/// The distance between two axis-aligned boxes, a lower bound of their contents' (m).
+fn aabb_gap(a: &parry3d_f64::bounding_volume::Aabb, b: &parry3d_f64::bounding_volume::Aabb) -> f64 {
+    let gap = (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO);
+    gap.length()
+}
+
+/// [`distances`], exact for the pairs that may be closer than `cutoff` (m); a pair whose
+/// bounding boxes are farther apart than that gets their distance, a lower bound, with
+/// `exact` false (and no witness points).
+pub fn distances_within(geometry: &Geometry, posture: &Posture, cutoff: f64) -> Vec<PairDistance> {
     let poses: Vec<Pose> = geometry
         .parts
         .iter()
         .map(|p| to_pose(&posture.frames[p.body].compose(&p.pose)))
+        .collect();
+    let boxes: Vec<_> = geometry
+        .parts
+        .iter()
+        .zip(&poses)
+        .map(|(p, pose)| p.solid.shape().compute_aabb(pose))
         .collect();
     geometry
         .pairs
@@ -287,6 +313,7 @@ pub fn distances(geometry: &Geometry, posture: &Posture) -> Vec<PairDistance> {
                 distance: f64::INFINITY,
                 points: [Vector3::zeros(); 2],
                 normal: Vector3::zeros(),
+                exact: true,
             };
             for (i, pa) in geometry
                 .parts
@@ -300,6 +327,14 @@ pub fn distances(geometry: &Geometry, posture: &Posture) -> Vec<PairDistance> {
                     .enumerate()
                     .filter(|(_, p)| p.body == b)
                 {
+                    let gap = aabb_gap(&boxes[i], &boxes[j]);
+                    if gap > cutoff {
+                        if gap < best.distance {
+                            best.distance = gap;
+                            best.exact = false;
+                        }
+                        continue;
+                    }
                     if let Some((d, points, normal)) = part_distance(&poses[i], pa, &poses[j], pb) {
                         if d < best.distance {
                             best = PairDistance {
@@ -307,6 +342,7 @@ pub fn distances(geometry: &Geometry, posture: &Posture) -> Vec<PairDistance> {
                                 distance: d,
                                 points,
                                 normal,
+                                exact: true,
                             };
                         }
                     }

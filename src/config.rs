@@ -203,6 +203,8 @@ pub struct WeightsTable {
     pub ee_attitude: Option<Real>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub path: Option<Real>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<Real>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
@@ -236,6 +238,9 @@ pub struct Scenario {
     /// Degrees.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_rotation: Option<Real>,
+    /// Metres (0: none held).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clearance: Option<Real>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
@@ -421,6 +426,12 @@ impl PlanConfig {
                     format!("must be at least final_rotation ({fd} degrees), got {md}")
                 },
             )?;
+        }
+        if let Some(Real(c)) = sc.clearance {
+            let max = crate::constraints::clearance::MAX_MARGIN;
+            check((0.0..=max).contains(&c), &["scenario", "clearance"], || {
+                format!("must be a distance from 0 to {max} m (0: not held), got {c:?}")
+            })?;
         }
         let op = &self.optimizer;
         // The swarm's budget is checked by the swarm's own options builder (its method

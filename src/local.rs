@@ -24,7 +24,7 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
-use crate::constraints::clearance::CLEARANCE_TOLERANCE;
+use crate::constraints::clearance::{self, CLEARANCE_TOLERANCE};
 use crate::constraints::{self, CheckPoint, NlpPoint, Rows};
 use crate::disturbance::{Objective as BaseObjective, ROTATION_TOLERANCE};
 use crate::error::Result;
@@ -45,6 +45,11 @@ pub const CONTINUE_FROM: usize = 2;
 
 /// Most iterations of a path objective's local solve (its convergence is linear).
 pub const PATH_MAX_ITER: usize = 200;
+
+/// Most re-solves of a plan that dips below its clearance between the NLP's nodes.
+pub const CLEARANCE_ROUNDS: usize = 4;
+/// Most iterations of each such re-solve.
+pub const CLEARANCE_REFINE_ITER: usize = 40;
 
 /// How far a plan is from the constraints, per kind, and the duration its path needs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -366,7 +371,55 @@ impl Problem {
     /// One constrained local solve from `x0` (clipped into the local box); without `rates`,
     /// the rate limits are left out (a path that reaches the task at any speed: its `tf_min`
     /// says how long it needs).
+    ///
+    /// With a clearance held, a plan that keeps it at the NLP's nodes but dips below it
+    /// between them (the dense check) is solved again from where it ended with the dips as
+    /// extra nodes, up to [`CLEARANCE_ROUNDS`] times; the better of the two is kept each time.
     pub fn refine(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
+        let mut result = self.refine_once(x0, options, rates)?;
+        let Some(limit) = &self.clearance else {
+            return Ok(result);
+        };
+        let mut p = self.clone();
+        // A re-solve starts next to the plan: a short budget.
+        let mut short = options.clone();
+        short.max_iter = options.max_iter.min(CLEARANCE_REFINE_ITER);
+        short.max_eval = options.max_eval.min(3 * CLEARANCE_REFINE_ITER);
+        for _ in 0..CLEARANCE_ROUNDS {
+            if result.feasibility.clearance <= CLEARANCE_TOLERANCE
+                || options
+                    .cancel
+                    .as_ref()
+                    .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+            {
+                break;
+            }
+            let traj = self.trajectory(&result.x)?;
+            let dips = clearance::dips(&self.robot, &traj, limit.nodes, limit.margin);
+            if dips.is_empty() {
+                break;
+            }
+            if let Some(c) = p.clearance.as_mut() {
+                c.extra.extend(dips);
+            }
+            let again = p.refine_once(&result.x, &short, rates)?;
+            let spent = (
+                result.iterations + again.iterations,
+                result.evaluations + again.evaluations,
+            );
+            if compare(&again, &result).is_lt() {
+                result = LocalResult {
+                    start: result.start,
+                    ..again
+                };
+            }
+            (result.iterations, result.evaluations) = spent;
+        }
+        Ok(result)
+    }
+
+    /// One local solve of [`Self::refine`], at the problem's own nodes.
+    fn refine_once(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
         let start: Vec<f64> = x0
             .iter()
             .zip(self.local_lower.iter().zip(&self.local_upper))
@@ -489,6 +542,9 @@ impl Problem {
         options: &nlp::Options,
         rates: bool,
     ) -> Result<Vec<LocalResult>> {
+        if self.clearance.is_some() {
+            return self.clear_race(starts, scout_iter, finalists, options, rates);
+        }
         if self.disturbance.objective == BaseObjective::Final {
             return self.race(starts, scout_iter, finalists, options, rates);
         }
@@ -557,6 +613,51 @@ impl Problem {
                     };
                 }
             }
+        }
+        Ok(results)
+    }
+
+    /// [`Self::refine_race`] of a problem that holds a clearance: the race of the same problem
+    /// without it first, then the `finalists` best of its plans solved again with the
+    /// clearance, each judged by this problem. Measured on the default task, solves that
+    /// start from the plans that ignore the robot's body end lower (21.5–24° peaks) than
+    /// those that start from the straight path or the swarm with the clearance held (33° and
+    /// above): the clearance rows bind where the motion already turns the base least.
+    fn clear_race(
+        &self,
+        starts: &[Vec<f64>],
+        scout_iter: usize,
+        finalists: usize,
+        options: &nlp::Options,
+        rates: bool,
+    ) -> Result<Vec<LocalResult>> {
+        let free = Problem {
+            clearance: None,
+            ..self.clone()
+        };
+        let first = free.refine_race(starts, scout_iter, finalists, options, rates)?;
+        let mut order: Vec<usize> = (0..first.len()).collect();
+        order.sort_by(|&a, &b| compare(&first[a], &first[b]).then(a.cmp(&b)));
+        order.truncate(finalists);
+        let again: Vec<Vec<f64>> = order.iter().map(|&i| first[i].x.clone()).collect();
+        let mut results: Vec<LocalResult> = first
+            .iter()
+            .map(|r| {
+                let mut j = self.local_result(r.start.clone(), r.x.clone(), r.status)?;
+                j.iterations = r.iterations;
+                j.evaluations = r.evaluations;
+                Ok(j)
+            })
+            .collect::<Result<_>>()?;
+        for (i, mut r) in order
+            .into_iter()
+            .zip(self.refine_all(&again, options, rates)?)
+        {
+            let before = &results[i];
+            r.start = before.start.clone();
+            r.iterations += before.iterations;
+            r.evaluations += before.evaluations;
+            results[i] = r;
         }
         Ok(results)
     }

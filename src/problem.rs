@@ -241,7 +241,8 @@ pub struct Terms {
     /// ∫₀¹ φ² dτ (rad²) by the trapezoid rule over the step ends.
     pub rotation_integral: f64,
     /// With a clearance held, the least distance (m) between checked bodies over the step
-    /// ends; +inf without.
+    /// ends, exact up to [`clearance::REPORT_BAND`] beyond the margin (a lower bound above);
+    /// +inf without.
     pub node_clearance: f64,
 }
 
@@ -700,7 +701,12 @@ impl Problem {
         let q_ee = quat::from_rotation(&ee.r, &q_target);
         let path = &out.path;
         let node_clearance = match &self.clearance {
-            Some(_) => clearance::node_least(&self.robot, &traj, self.steps),
+            Some(c) => clearance::node_least(
+                &self.robot,
+                &traj,
+                self.steps,
+                c.margin + clearance::REPORT_BAND,
+            ),
             None => f64::INFINITY,
         };
         let mut terms = Terms {

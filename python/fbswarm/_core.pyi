@@ -46,6 +46,7 @@ __all__ = [
     "distances",
     "generalized_jacobian",
     "kinematics",
+    "path_clearance",
     "retime",
     "rollout",
 ]
@@ -132,6 +133,7 @@ def base_twist(
 def clearance(robot: Robot, theta: ArrayLike) -> dict[str, Any] | None: ...
 def distances(robot: Robot, theta: ArrayLike) -> list[dict[str, Any]]: ...
 def collision_shapes(robot: Robot, theta: ArrayLike) -> list[dict[str, Any]]: ...
+def path_clearance(traj: Trajectory, samples: int | None = None) -> dict[str, Any] | None: ...
 def generalized_jacobian(
     robot: Robot, theta: ArrayLike, base_quat: Sequence[float] | None = None
 ) -> _Array: ...
@@ -288,7 +290,11 @@ class Problem:
         objective: str = "final",
         final_rotation: float | None = None,
         max_rotation: float | None = None,
+        clearance: float | None = None,
     ) -> Self: ...
+    def with_clearance(self, margin: float) -> Problem: ...
+    @property
+    def clearance(self) -> float | None: ...
     def with_objective(
         self,
         objective: str | None = None,

@@ -7,6 +7,7 @@ A config has four tables, all optional::
                             #   max_velocity, max_acceleration, limits (Robot.from_urdf)
     [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
                             #   objective, final_rotation, max_rotation (degrees),
+                            #   clearance (m; default 0.05 with collision geometry),
     [scenario.target]       #   position, quat or rotation (3×3) (cartesian; default: the pose thetaf reaches
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
     [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
@@ -51,7 +52,8 @@ PROBLEMS = ("paper", "joint", "cartesian")
 FAMILIES = ("joint", "paper")
 #: The swarm methods; ``local`` (a multi-start local solve) is a planning method too.
 METHODS = ("pso", "qpso", "iqpso", "sapso")
-WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude", "path")
+WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude", "path",
+           "clearance")
 
 #: The tables and their fields, for the sweep's axis paths; the values are checked by the
 #: Rust schema (``fbswarm::config``), whose test keeps these names in step.
@@ -59,7 +61,7 @@ _SCHEMA = {
     "robot": None,  # validated by Robot.from_dict
     "scenario": {
         "problem", "family", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds", "target",
-        "weights", "objective", "final_rotation", "max_rotation",
+        "weights", "objective", "final_rotation", "max_rotation", "clearance",
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
                   "options"},
@@ -90,6 +92,7 @@ class Config:
     objective: str = OBJECTIVE
     final_rotation: float | None = None  # degrees; None: 1e-4
     max_rotation: float | None = None  # degrees; None: no limit
+    clearance: float | None = None  # m; None: 0.05 with collision geometry (paper: none)
     method: str = "iqpso"
     popsize: int = 30
     maxiter: int = 100
@@ -187,7 +190,7 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
 
     sc = checked["scenario"]
     for key in ("problem", "family", "theta0", "tf", "shape_terms", "steps", "bounds", "weights",
-                "objective", "final_rotation", "max_rotation"):
+                "objective", "final_rotation", "max_rotation", "clearance"):
         if key in sc:
             setattr(cfg, key, sc[key])
     if "thetaf" in sc:
@@ -254,7 +257,7 @@ def to_dict(cfg: Config) -> dict[str, Any]:
     if cfg.weights:
         scenario["weights"] = dict(cfg.weights)
     scenario["objective"] = cfg.objective
-    for key in ("final_rotation", "max_rotation"):
+    for key in ("final_rotation", "max_rotation", "clearance"):
         if getattr(cfg, key) is not None:
             scenario[key] = getattr(cfg, key)
     optimizer: dict[str, Any] = {

@@ -70,7 +70,10 @@ class PlanningProblem:
     t_f, eq 4), ``"peak"`` (the largest rotation over the motion) or ``"integral"``
     (∫₀¹ φ² dτ); the last two hold the final rotation within ``final_rotation`` degrees
     (default 1e-4). ``max_rotation`` (degrees) bounds the rotation over the whole motion for
-    any objective.
+    any objective. ``clearance`` (m) is the least distance held between the robot's bodies
+    that may not touch, over the whole motion: by default 0.05 for the ``joint`` and
+    ``cartesian`` problems of a robot with collision geometry, none for the ``paper`` problem;
+    0 holds none.
 
     Build it from keyword arguments, ``PlanningProblem(problem="joint", thetaf=...)``, or
     from a config, ``PlanningProblem.from_config("plan.toml")``. Calling it on a decision
@@ -93,12 +96,14 @@ class PlanningProblem:
         objective: str = _config.OBJECTIVE,
         final_rotation: float | None = None,
         max_rotation: float | None = None,
+        clearance: float | None = None,
     ) -> None:
         # The constructor's arguments, which pickling rebuilds the problem from.
         self._args = {"problem": problem, "robot": robot, "theta0": theta0, "thetaf": thetaf,
                       "target": target, "tf": tf, "shape_terms": shape_terms, "weights": weights,
                       "steps": steps, "bounds": bounds, "family": family, "objective": objective,
-                      "final_rotation": final_rotation, "max_rotation": max_rotation}
+                      "final_rotation": final_rotation, "max_rotation": max_rotation,
+                      "clearance": clearance}
         if not isinstance(objective, str):
             raise FbswarmError("objective", f"expected a string, got {objective!r}")
         if robot is None:
@@ -142,6 +147,7 @@ class PlanningProblem:
             objective=objective,
             final_rotation=final_rotation,
             max_rotation=max_rotation,
+            clearance=clearance,
         )
         self._last: tuple[bytes, dict[str, np.ndarray]] | None = None
 
@@ -168,6 +174,7 @@ class PlanningProblem:
                 objective=cfg.objective,
                 final_rotation=cfg.final_rotation,
                 max_rotation=cfg.max_rotation,
+                clearance=cfg.clearance,
             )
         except _config.ConfigError:
             raise
@@ -190,6 +197,8 @@ class PlanningProblem:
     #: Degrees.
     final_rotation = property(lambda self: self.core.final_rotation)
     max_rotation = property(lambda self: self.core.max_rotation)
+    #: Metres, or None when no clearance is held.
+    clearance = property(lambda self: self.core.clearance)
     shape_terms = property(lambda self: self.core.shape_terms)
 
     def __call__(self, x: Any) -> float:

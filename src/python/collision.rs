@@ -121,7 +121,36 @@ fn collision_shapes<'py>(
     Ok(out)
 }
 
+/// The least distance between checked bodies over a trajectory's whole path, by a dense check
+/// (``samples`` intervals, default 1024, each local minimum refined by golden-section search),
+/// as :func:`clearance` gives it plus ``time`` (s, under the trajectory's uniform time law);
+/// None when the robot has no pair to check.
+#[pyfunction]
+#[pyo3(signature = (traj, samples=None))]
+fn path_clearance<'py>(
+    py: Python<'py>,
+    traj: super::Arg<PyRef<'py, super::physics::PyTrajectory>>,
+    samples: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    use crate::constraints::clearance as block;
+    let traj = traj.get("traj")?;
+    let samples = match samples {
+        None => block::DENSE_PER_NODE * block::NODES_PER_STEP * crate::rollout::DEFAULT_STEPS,
+        Some(s) => super::usize_arg("samples", s, 2, 10_000_000)?,
+    };
+    let (robot, path) = (traj.robot.clone(), traj.traj.clone());
+    let found = super::detached(py, || block::least(&robot, &path, samples, f64::INFINITY))?;
+    found
+        .map(|(d, tau)| {
+            let out = pair_dict(py, &robot, &d, None)?;
+            out.set_item("time", tau * path.tf)?;
+            Ok(out)
+        })
+        .transpose()
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(path_clearance, m)?)?;
     m.add_function(wrap_pyfunction!(clearance, m)?)?;
     m.add_function(wrap_pyfunction!(distances, m)?)?;
     m.add_function(wrap_pyfunction!(collision_shapes, m)?)?;

@@ -96,8 +96,8 @@ impl PyProblem {
     #[pyo3(signature = (robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None,
         shape_terms=None, weights=None, steps=None, bounds=None,
         family=super::Arg::of("joint".to_string()), objective=super::Arg::of("final".to_string()),
-        final_rotation=None, max_rotation=None),
-        text_signature = "(robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None, shape_terms=None, weights=None, steps=None, bounds=None, family='joint', objective='final', final_rotation=None, max_rotation=None)")]
+        final_rotation=None, max_rotation=None, clearance=None),
+        text_signature = "(robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None, shape_terms=None, weights=None, steps=None, bounds=None, family='joint', objective='final', final_rotation=None, max_rotation=None, clearance=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -116,9 +116,16 @@ impl PyProblem {
         objective: super::Arg<String>,
         final_rotation: Option<super::Real>,
         max_rotation: Option<super::Real>,
+        clearance: Option<super::Real>,
     ) -> PyResult<Self> {
         let robot = robot.get("robot")?;
         let kind = Kind::parse(&problem.get("problem")?).map_err(to_py_err)?;
+        // None: the default margin for the joint and cartesian problems, none for the paper's.
+        let clearance = match clearance {
+            Some(c) => c.get("clearance")?,
+            None if kind == Kind::Paper => 0.0,
+            None => crate::constraints::clearance::DEFAULT_CLEARANCE,
+        };
         let family = CartesianFamily::parse(&family.get("family")?).map_err(to_py_err)?;
         let objective = Objective::parse(&objective.get("objective")?).map_err(to_py_err)?;
         let theta0 = theta0.get("theta0")?;
@@ -212,6 +219,7 @@ impl PyProblem {
                     bounds,
                     disturbance,
                 )
+                .and_then(|p| p.with_clearance(clearance))
             })
         })?
         .map_err(to_py_err)?;
@@ -240,6 +248,22 @@ impl PyProblem {
         }
         p.disturbance.validate().map_err(to_py_err)?;
         Ok(PyProblem { inner: Arc::new(p) })
+    }
+
+    /// The same problem holding ``margin`` (m) between the robot's checked bodies (0: none).
+    fn with_clearance(&self, margin: super::Real) -> PyResult<Self> {
+        let p = (*self.inner)
+            .clone()
+            .with_clearance(margin.get("clearance")?)
+            .map_err(to_py_err)?;
+        Ok(PyProblem { inner: Arc::new(p) })
+    }
+
+    /// The clearance held between the robot's checked bodies (m), or None (not held: a margin
+    /// of 0, or a robot without collision geometry).
+    #[getter]
+    fn clearance(&self) -> Option<f64> {
+        self.inner.clearance.as_ref().map(|c| c.margin)
     }
 
     /// The objective: ``"final"``, ``"peak"`` or ``"integral"``.
@@ -514,11 +538,14 @@ impl PyProblem {
 
     /// How far ``x`` is from the constraints, per kind, and the duration its path needs:
     /// ``feasible``, ``velocity`` and ``acceleration`` (largest relative excess of a rate
-    /// peak over its limit), ``ee_position_m``, ``ee_attitude_rad``, ``tf_min``.
+    /// peak over its limit), ``ee_position_m``, ``ee_attitude_rad``, ``tf_min``,
+    /// ``final_rotation_rad`` and ``max_rotation_rad`` (excess over the limits held), and with
+    /// a clearance held ``clearance_m`` (how far the closest pair comes inside the margin),
+    /// ``clearance_distance_m``, ``clearance_time`` (s) and ``clearance_pair`` (body names).
     fn feasibility<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyDict>> {
         let x = x.get("x")?;
         let f = super::detached(py, || self.inner.feasibility(&x))?.map_err(to_py_err)?;
-        feasibility_dict(py, &f)
+        feasibility_dict(py, &f, &self.inner.robot)
     }
 
     /// Constrained local solves (SQP with exact derivatives) from each start, in parallel
@@ -592,7 +619,10 @@ impl PyProblem {
                 d.set_item("value", r.value)?;
                 d.set_item("peak_rotation", r.peak_rotation)?;
                 d.set_item("rotation_integral", r.rotation_integral)?;
-                d.set_item("feasibility", feasibility_dict(py, &r.feasibility)?)?;
+                d.set_item(
+                    "feasibility",
+                    feasibility_dict(py, &r.feasibility, &self.inner.robot)?,
+                )?;
                 d.set_item("status", r.status.name())?;
                 d.set_item("iterations", r.iterations)?;
                 d.set_item("evaluations", r.evaluations)?;
@@ -702,7 +732,11 @@ fn matrix<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'p
     super::physics::array2(py, flat, cols)
 }
 
-fn feasibility_dict<'py>(py: Python<'py>, f: &Feasibility) -> PyResult<Bound<'py, PyDict>> {
+fn feasibility_dict<'py>(
+    py: Python<'py>,
+    f: &Feasibility,
+    robot: &crate::robot::Robot,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("feasible", f.feasible())?;
     d.set_item("velocity", f.velocity)?;
@@ -712,6 +746,15 @@ fn feasibility_dict<'py>(py: Python<'py>, f: &Feasibility) -> PyResult<Bound<'py
     d.set_item("tf_min", f.tf_min)?;
     d.set_item("final_rotation_rad", f.final_rotation)?;
     d.set_item("max_rotation_rad", f.max_rotation)?;
+    d.set_item("clearance_m", f.clearance)?;
+    d.set_item("clearance_distance_m", f.clearance_distance)?;
+    d.set_item("clearance_time", f.clearance_time)?;
+    let names = &robot.geometry.names;
+    d.set_item(
+        "clearance_pair",
+        f.clearance_pair
+            .map(|(a, b)| (names[a].clone(), names[b].clone())),
+    )?;
     d.set_item("task_feasible", f.task_feasible())?;
     d.set_item("violation", f.violation())?;
     Ok(d)
