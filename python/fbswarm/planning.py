@@ -401,7 +401,37 @@ class PlanResult:
         ``cartesian``, the end-effector errors (m, rad)."""
         f = self.feasibility
         return {k: float(f[k]) for k in ("velocity", "acceleration", "ee_position_m", "ee_attitude_rad",
-                                         "final_rotation_rad", "max_rotation_rad")}
+                                         "final_rotation_rad", "max_rotation_rad", "clearance_m")}
+
+    @property
+    def clearance(self) -> dict[str, Any] | None:
+        """The least distance between the robot's checked bodies over the plan's path (a dense
+        check, ``_core.path_clearance``): ``distance`` (m; negative when they overlap),
+        ``pair`` (body names), ``time`` (s), ``points`` and ``normal``; None when the robot has
+        no collision geometry. Whether the plan had to keep a margin is ``problem.clearance``."""
+        if "_clearance" not in self.__dict__:
+            self.__dict__["_clearance"] = _core.path_clearance(self.trajectory)
+        return self.__dict__["_clearance"]
+
+    def _clearance_record(self) -> dict[str, Any] | None:
+        c = self.clearance
+        if c is None:
+            return None
+        return {"distance_m": float(c["distance"]), "pair": list(c["pair"]), "time_s": float(c["time"]),
+                "held_m": self.problem.clearance}
+
+    def _clearance_line(self) -> str:
+        c, margin = self.clearance, self.problem.clearance
+        head = "  clearance              "
+        if c is None:
+            return head + "not checked: the robot has no collision geometry"
+        where = f"{c['pair'][0]} and {c['pair'][1]} at t = {c['time']:.3g} s"
+        least = f"least {c['distance'] * 1e3:.4g} mm ({where})"
+        if margin is None:
+            overlap = "; the bodies overlap" if c["distance"] < 0 else ""
+            return head + f"{least}; no margin held (clearance = 0){overlap}"
+        kept = "kept" if c["distance"] >= margin - _core.CLEARANCE_TOLERANCE else "NOT kept"
+        return head + f"{least}, margin {margin * 1e3:.4g} mm {kept}"
 
     def summary(self) -> dict[str, Any]:
         """The fields of result.json."""
@@ -429,8 +459,7 @@ class PlanResult:
             "feasible": self.feasible,
             "violation": self.violation,
             "tf_min_s": self.tf_min,
-            "least_violation": None if self.least_violation is None else {
-                k: (bool(v) if k == "feasible" else float(v)) for k, v in self.least_violation.items()},
+            "least_violation": None if self.least_violation is None else _feasibility_record(self.least_violation),
             "x": self.x.tolist(),
             "fitness": self.fitness,
             "swarm_fitness": float(self.result.get("swarm_fun", self.fitness)),
@@ -461,6 +490,8 @@ class PlanResult:
             "retimed_duration_s": self.retimed_duration,
             "steps": self.problem.steps,
             "config": None if self.config is None else _config.to_dict(self.config),
+            "clearance_m": self.problem.clearance,
+            "clearance": self._clearance_record(),
             "target_reach": (None if self.problem.reach is None else
                              {"position_m": self.problem.reach[0], "attitude_rad": self.problem.reach[1]}),
             **self._problem_record(),
@@ -544,6 +575,7 @@ class PlanResult:
             f"  base position change   {float(self.rollout.position_change) * 1e3:.4f} mm",
             f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
             f"{v['acceleration']:.2e} (relative)",
+            self._clearance_line(),
         ]
         ee = self.ee_error
         if ee is not None:
@@ -600,6 +632,12 @@ class PlanResult:
                          f"the best inverse kinematics solution misses it by {self.problem.reach[0]:.3g} m "
                          f"and {np.degrees(self.problem.reach[1]):.3g} deg.")
         v = self.violation
+        if least["clearance_m"] > _TOLERANCES["clearance_m"] and least.get("clearance_pair"):
+            a, b = least["clearance_pair"]
+            lines.append(f"warning: the plan does not keep the clearance: {a} and {b} come "
+                         f"{float(least['clearance_m']) * 1e3:.3g} mm inside the {self.problem.clearance * 1e3:.4g} mm "
+                         f"margin at t = {float(least['clearance_time']):.3g} s "
+                         f"({float(least['clearance_distance_m']) * 1e3:.4g} mm apart).")
         if v["ee_position_m"] <= _TOLERANCES["ee_position_m"] and v["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"]:
             then = (f"This plan does the task and keeps the rate limits from t_f = {self.tf_min:.4g} s "
                     f"on: re-plan with a t_f at least that long.")
@@ -718,7 +756,22 @@ class RetimedPlan:
 #: The feasibility tolerances per violation kind (rates relative; m; rad).
 _TOLERANCES = {"velocity": _core.RATE_TOLERANCE, "acceleration": _core.RATE_TOLERANCE,
                "ee_position_m": _core.POSITION_TOLERANCE, "ee_attitude_rad": _core.ATTITUDE_TOLERANCE,
-               "final_rotation_rad": _core.ROTATION_TOLERANCE, "max_rotation_rad": _core.ROTATION_TOLERANCE}
+               "final_rotation_rad": _core.ROTATION_TOLERANCE, "max_rotation_rad": _core.ROTATION_TOLERANCE,
+               "clearance_m": _core.CLEARANCE_TOLERANCE}
+
+
+def _feasibility_record(f: dict[str, Any]) -> dict[str, Any]:
+    """A feasibility dict as result.json holds it: flags as bools, the closest pair as a list
+    of names, numbers as floats (an infinite distance, none checked, as None)."""
+    out: dict[str, Any] = {}
+    for k, v in f.items():
+        if k in ("feasible", "task_feasible"):
+            out[k] = bool(v)
+        elif k == "clearance_pair":
+            out[k] = None if v is None else list(v)
+        else:
+            out[k] = None if np.isinf(v) else float(v)
+    return out
 
 
 def trajectory_csv(roll: _core.Rollout) -> str:

@@ -876,6 +876,14 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DEFAULT_SHAPE_TERMS", DEFAULT_SHAPE_TERMS)?;
     m.add("PATH_SHAPE_TERMS", crate::problem::PATH_SHAPE_TERMS)?;
     m.add("RATE_TOLERANCE", crate::local::RATE_TOLERANCE)?;
+    m.add(
+        "CLEARANCE_TOLERANCE",
+        crate::constraints::clearance::CLEARANCE_TOLERANCE,
+    )?;
+    m.add(
+        "DEFAULT_CLEARANCE",
+        crate::constraints::clearance::DEFAULT_CLEARANCE,
+    )?;
     m.add("POSITION_TOLERANCE", crate::local::POSITION_TOLERANCE)?;
     m.add("ATTITUDE_TOLERANCE", crate::local::ATTITUDE_TOLERANCE)?;
     m.add("ROTATION_TOLERANCE", crate::disturbance::ROTATION_TOLERANCE)?;
