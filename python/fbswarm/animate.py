@@ -6,195 +6,61 @@ attitude and position, the arm as a chain through its frame origins, the end-eff
 far, the target of a ``cartesian`` problem, the base frame's axes at the base's pose, and
 beside it the base rotation angle against time with a moving cursor. With ``straight`` the
 straight path is drawn beside the plan.
+
+The figure is drawn once without its moving artists; each frame restores that picture and
+draws only the artists that move (the arm, the box, the triad, the path, the cursor and the
+panel titles), from the frames of ``fbswarm.frames`` (the HTML report draws the same ones).
+The frames are encoded once: a GIF with one palette for all of them, an MP4 by ffmpeg from
+the raw pixels.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterator
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
 from matplotlib.legend_handler import HandlerTuple  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
-from fbswarm import _core, results  # noqa: E402
 from fbswarm.errors import FbswarmError  # noqa: E402
+from fbswarm.frames import (  # noqa: E402,F401  (the former home of these names)
+    BASE_SIDE,
+    CORNERS,
+    FACES,
+    Frames,
+    Motion,
+    base_box,
+    frame_times,
+    frames,
+    load_dir,
+    motion_of,
+    quat_matrix,
+    rotation_angle_deg,
+    straight_motion,
+    triad_length,
+)
 from fbswarm.output import current_umask  # noqa: E402
-from fbswarm.plotting import rotation_angle_deg  # noqa: E402
 
 #: Length (s) of an animation when no duration is given.
 DURATION = 4.0
 #: Frames of an animation at most (8 minutes at 20 fps), checked before any is drawn.
 MAX_FRAMES = 10_000
-#: Side (m) of the base box when the base inertia does not give one.
-BASE_SIDE = 1.5
 
-# The 6 faces of a unit cube centred at the origin, as corner indices.
-_CORNERS = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
-_FACES = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
-
-
-@dataclass
-class Motion:
-    """A recorded motion to draw: times, joint angles, base pose and end-effector position
-    per row, the robot and the target position (``cartesian``) if there is one."""
-
-    label: str
-    robot: _core.Robot
-    t: np.ndarray
-    theta: np.ndarray
-    base_quat: np.ndarray
-    base_pos: np.ndarray
-    ee_pos: np.ndarray
-    target: np.ndarray | None = None
-
-    @classmethod
-    def from_rollout(cls, label: str, robot: _core.Robot, roll: _core.Rollout,
-                     target: np.ndarray | None = None) -> Motion:
-        return cls(label, robot, np.asarray(roll.t), np.asarray(roll.theta),
-                   np.asarray(roll.base_quat), np.asarray(roll.base_pos), np.asarray(roll.ee_pos),
-                   target)
-
-    def resample(self, times: np.ndarray) -> Motion:
-        """The motion at ``times``: linear between rows, the attitude normalised."""
-        def lerp(a: np.ndarray) -> np.ndarray:
-            return np.column_stack([np.interp(times, self.t, a[:, i]) for i in range(a.shape[1])])
-
-        q = self.base_quat.copy()
-        for i in range(1, len(q)):  # one hemisphere, so that neighbours interpolate
-            if q[i] @ q[i - 1] < 0:
-                q[i] = -q[i]
-        q = lerp(q)
-        q /= np.linalg.norm(q, axis=1, keepdims=True)
-        return Motion(self.label, self.robot, np.asarray(times, dtype=float), lerp(self.theta), q,
-                      lerp(self.base_pos), lerp(self.ee_pos), self.target)
-
-
-def quat_matrix(q: Any) -> np.ndarray:
-    """The rotation matrix of a unit quaternion (scalar first)."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def base_box(robot: _core.Robot) -> np.ndarray:
-    """Sides (m) of the uniform box with the base's mass and principal inertias
-    (a² = 6 (I_yy + I_zz − I_xx) / m, …; a cube of side s has I = m s²/6), or 1.5 m."""
-    base = robot.to_dict()["base"]
-    m = float(base["mass"])
-    inertia = np.diag(np.asarray(base["inertia"], dtype=float))
-    sq = 6.0 * (inertia.sum() - 2.0 * inertia) / m if m > 0 else np.zeros(3)
-    if not np.all(np.isfinite(sq)) or np.any(sq <= 0):
-        return np.full(3, BASE_SIDE)
-    return np.sqrt(sq)
-
-
-def _chains(m: Motion) -> np.ndarray:
-    """Per row, the points of the arm's chain: the base CoM, the frame origins, the end effector."""
-    pts = []
-    for th, q, p, ee in zip(m.theta, m.base_quat, m.base_pos, m.ee_pos):
-        k = _core.kinematics(m.robot, th, base_quat=q.tolist(), base_pos=p.tolist())
-        pts.append(np.vstack([p, np.asarray(k.frames)[:, :3, 3], ee]))
-    return np.asarray(pts)
-
-
-def _boxes(m: Motion) -> np.ndarray:
-    """Per row, the 8 corners of the base box in the inertial frame."""
-    corners = _CORNERS * base_box(m.robot)
-    return np.asarray([p + corners @ quat_matrix(q).T for q, p in zip(m.base_quat, m.base_pos)])
-
-
-# ------------------------------------------------------------------------------------------
-# Reading a plan
-# ------------------------------------------------------------------------------------------
-
-def load_dir(out_dir: str | os.PathLike[str], label: str = "plan",
-             fastest: bool = False) -> tuple[Motion, dict[str, Any]]:
-    """The motion saved in a result folder (result.json + trajectory.csv, or with ``fastest``
-    the retimed motion of trajectory_fastest.csv; read and checked by ``fbswarm.results.read``)
-    and its summary."""
-    from fbswarm.planning import FASTEST_CSV
-
-    saved = results.read(out_dir, FASTEST_CSV if fastest else "trajectory.csv")
-    robot, target = _robot_and_target(saved)
-    if robot.n != saved.n:
-        raise FbswarmError((), file=str(saved.trajectory_file),
-                           msg=f"{saved.n} joints, but the robot in {saved.result_file} has {robot.n}")
-    motion = Motion(label, robot, saved.t, saved.joints("theta"),
-                    saved.cols("base_qw", "base_qx", "base_qy", "base_qz"),
-                    saved.cols("base_x", "base_y", "base_z"), saved.cols("ee_x", "ee_y", "ee_z"), target)
-    return motion, saved.summary
-
-
-def _robot_and_target(saved: results.SavedPlan) -> tuple[_core.Robot, np.ndarray | None]:
-    prob = saved.problem()
-    if prob is not None:
-        target = prob.target
-        return prob.robot, None if target is None else np.asarray(target[0])
-    robot = saved.robot()
-    target = saved.summary.get("target")
-    if not target:
-        return robot, None
-    try:
-        position = np.asarray(target["position"], dtype=float).reshape(3)
-    except (KeyError, TypeError, ValueError):
-        raise FbswarmError(("target", "position"), "expected 3 numbers", file=str(saved.result_file)) from None
-    if not np.all(np.abs(position) <= results.MAX_VALUE):
-        raise FbswarmError(("target", "position"), f"must be finite and within {results.MAX_VALUE:g} m",
-                           file=str(saved.result_file))
-    return robot, position
-
-
-def _motion(plan_or_dir: Any, label: str = "plan", fastest: bool = False) -> tuple[Motion, Any]:
-    """The motion of a PlanResult (or a RetimedPlan) or a result folder, and the plan (or its
-    summary)."""
-    from fbswarm.planning import PlanResult, RetimedPlan
-
-    if isinstance(plan_or_dir, (PlanResult, RetimedPlan)):
-        target = plan_or_dir.problem.target
-        return Motion.from_rollout(label, plan_or_dir.problem.robot, plan_or_dir.rollout,
-                                   None if target is None else np.asarray(target[0])), plan_or_dir
-    if isinstance(plan_or_dir, Motion):
-        return plan_or_dir, None
-    if isinstance(plan_or_dir, (str, os.PathLike)):
-        return load_dir(plan_or_dir, label, fastest=fastest)
-    raise FbswarmError("plan_or_dir", f"expected a PlanResult, a RetimedPlan or a result folder, got "
-                     f"{type(plan_or_dir).__name__}")
-
-
-def straight_motion(plan_or_dir: Any, steps: int = 200) -> Motion:
-    """The straight path of a plan's problem: no shaping, from θ0 to the plan's final angles
-    (for ``joint`` the problem's own ``straight()``), over the same duration."""
-    from fbswarm.planning import PlanningProblem, PlanResult
-
-    if isinstance(plan_or_dir, PlanResult):
-        prob, final = plan_or_dir.problem, np.asarray(plan_or_dir.rollout.theta[-1])
-    else:
-        motion, summary = load_dir(plan_or_dir)
-        cfg = summary.get("config")
-        if cfg is None:
-            raise FbswarmError((), file=str(plan_or_dir), msg="result.json has no config to rebuild the problem from")
-        prob, final = PlanningProblem.from_config(cfg), motion.theta[-1]
-    if prob.kind == "joint":
-        traj = prob.trajectory(prob.straight())
-    else:
-        traj = _core.JointTrajectory(prob.robot, prob.theta0, final, tf=prob.tf)
-    roll = _core.rollout(prob.robot, traj, steps=max(prob.steps, steps))
-    target = prob.target
-    return Motion.from_rollout("straight path", prob.robot, roll,
-                               None if target is None else np.asarray(target[0]))
+# The motion, its frames and the geometry they are drawn from (``fbswarm.frames``), also
+# under their former names here.
+_motion = motion_of
+_CORNERS, _FACES = CORNERS, FACES
 
 
 # ------------------------------------------------------------------------------------------
@@ -210,10 +76,10 @@ def _check(fps: Any, duration: Any) -> tuple[float, float]:
     if (isinstance(duration, bool) or not isinstance(duration, (int, float))
             or not np.isfinite(duration) or duration <= 0):
         raise FbswarmError("duration", f"must be a positive number of seconds, got {duration!r}")
-    frames = float(fps) * float(duration)
-    if frames > MAX_FRAMES:
+    count = float(fps) * float(duration)
+    if count > MAX_FRAMES:
         raise FbswarmError("fps" if given is None else "duration",
-                           f"{fps:g} fps for {duration:g} s gives {frames:.3g} frames; at most {MAX_FRAMES}")
+                           f"{fps:g} fps for {duration:g} s gives {count:.3g} frames; at most {MAX_FRAMES}")
     return float(fps), float(duration)
 
 
@@ -223,22 +89,28 @@ def frame_count(fps: float, duration: float | None = None) -> int:
     return max(2, int(round(fps * duration)))
 
 
-def _writer(path: Path, fps: float) -> animation.AbstractMovieWriter:
+def _ffmpeg() -> str | None:
+    """The ffmpeg program: imageio-ffmpeg's (``fbswarm[video]``), else matplotlib's setting
+    (``animation.ffmpeg_path``, by default ffmpeg on PATH)."""
+    try:
+        import imageio_ffmpeg
+
+        return str(imageio_ffmpeg.get_ffmpeg_exe())
+    except (ImportError, RuntimeError):
+        pass
+    return shutil.which(str(matplotlib.rcParams["animation.ffmpeg_path"]))
+
+
+def _format(path: Path) -> str:
+    """``gif`` or ``mp4``, checked before any frame is drawn."""
     suffix = path.suffix.lower()
     if suffix == ".gif":
-        return animation.PillowWriter(fps=fps)  # type: ignore[arg-type]  # a float rate is fine
+        return "gif"
     if suffix == ".mp4":
-        try:
-            import imageio_ffmpeg
-
-            matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        except (ImportError, RuntimeError):
-            pass
-        if not animation.FFMpegWriter.isAvailable():
-            raise FbswarmError((), file=str(path), msg=f"an MP4 needs ffmpeg (pip install \"fbswarm[video]\", or ffmpeg "
-                             f"on PATH); write a .gif instead")
-        return animation.FFMpegWriter(fps=fps, codec="libx264",  # type: ignore[arg-type]
-                                      extra_args=["-pix_fmt", "yuv420p"])
+        if _ffmpeg() is None:
+            raise FbswarmError((), file=str(path), msg="an MP4 needs ffmpeg (pip install \"fbswarm[video]\", or ffmpeg "
+                               "on PATH); write a .gif instead")
+        return "mp4"
     raise FbswarmError((), file=str(path), msg="an animation is a .gif or an .mp4")
 
 
@@ -254,25 +126,53 @@ TICK_PT = 8
 TEXT_PT = 8
 #: Colours of the base frame's x, y and z axes.
 TRIAD_COLORS = ("tab:red", "tab:green", "tab:blue")
-
-
-def triad(box: np.ndarray) -> float:
-    """The length (m) of the base frame's axes drawn on a base box of sides ``box``: they
-    reach out of the box, whose half side is below it."""
-    return 0.9 * float(np.max(box))
+#: Colours of a GIF's one palette: 128 keep every line's colour and compress to half the size
+#: of 256 (the antialiased edges take the nearest colour).
+GIF_COLOURS = 128
+#: The length of the base frame's axes on a base box (``fbswarm.frames.triad_length``).
+triad = triad_length
 
 
 @dataclass
 class Scene:
-    """An animation's figure before any frame is written: ``update(j)`` draws frame ``j`` of
-    ``times``. ``panels`` holds, per motion, its 3D axes and the artists that move."""
+    """An animation's figure before any frame is written: ``update(j)`` sets the moving
+    artists to frame ``j`` of ``times``, ``draw(j)`` returns that frame's pixels. ``panels``
+    holds, per motion, its 3D axes and the artists that move; ``frames`` the motions' frames
+    (``fbswarm.frames.frames``) the artists are set from; ``moving`` every moving artist with
+    its axes, in drawing order."""
 
     fig: Any
     times: np.ndarray
     panels: list[dict[str, Any]]
     side: Any
     cursor: Any
-    update: Any
+    update: Callable[[int], None]
+    frames: list[Frames]
+    moving: list[tuple[Any, Any]]
+    _background: Any = None
+
+    def draw(self, j: int) -> np.ndarray:
+        """The pixels (height × width × 4, RGBA) of frame ``j``: the figure without its moving
+        artists is drawn once, then each frame restores it and draws only those. The array
+        is the canvas's own buffer, valid until the next call."""
+        canvas = self.fig.canvas
+        if self._background is None:
+            for _, artist in self.moving:
+                artist.set_animated(True)
+            canvas.draw()
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+        canvas.restore_region(self._background)
+        self.update(j)
+        for ax, artist in self.moving:
+            if isinstance(artist, Poly3DCollection):
+                artist.do_3d_projection()  # its 2D faces from the axes' fixed projection
+            ax.draw_artist(artist)
+        return np.asarray(canvas.buffer_rgba())
+
+    def pictures(self) -> Iterator[np.ndarray]:
+        """Every frame's pixels in turn (``draw``)."""
+        for j in range(len(self.times)):
+            yield self.draw(j)
 
 
 def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
@@ -284,25 +184,24 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
     fps, duration = _check(fps, duration)
     nframes = frame_count(fps, duration)
     tf = max(float(m.t[-1]) for m in motions)
-    times = np.linspace(0.0, tf, nframes)
-    frames = [m.resample(np.clip(times, m.t[0], m.t[-1])) for m in motions]
-    chains = [_chains(f) for f in frames]
-    boxes = [_boxes(f) for f in frames]
-    lengths = [triad(base_box(m.robot)) for m in motions]
+    times = frame_times(tf, nframes)
+    shown = [frames(m, times) for m in motions]
+    lengths = [triad_length(base_box(m.robot)) for m in motions]
     # The path of the end effector as recorded (all rows), drawn up to the current time.
     every = [(m.t, m.ee_pos) for m in motions]
-    pts = [c.reshape(-1, 3) for c in chains] + [b.reshape(-1, 3) for b in boxes]
-    pts += [f.base_pos + s * quat_matrix(q)[:, a] for f, s in zip(frames, lengths)
-            for q in f.base_quat[[0, -1]] for a in range(3)]
+    pts = [f.chain.reshape(-1, 3) for f in shown] + [f.box.reshape(-1, 3) for f in shown]
+    pts += [f.base_pos + s * f.base_rot[j, :, a] for f, s in zip(shown, lengths)
+            for j in (0, -1) for a in range(3)]
     pts += [m.ee_pos for m in motions] + [m.target[None, :] for m in motions if m.target is not None]
     centre, half = _limits(np.vstack(pts))
     angles = [rotation_angle_deg(m.base_quat) for m in motions]
 
     k = len(motions)
-    fig = plt.figure(figsize=(4.4 * k + 3.6, 4.2))
+    fig = plt.figure(figsize=(4.4 * k + 3.6, 4.2), dpi=DPI)
     grid = fig.add_gridspec(1, k + 1, width_ratios=[1.0] * k + [0.8], wspace=0.35,
                             left=0.03, right=0.97, bottom=0.19, top=0.86)
     panels = []
+    moving: list[tuple[Any, Any]] = []
     for i, m in enumerate(motions):
         ax = fig.add_subplot(grid[0, i], projection="3d")
         for setlim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
@@ -340,6 +239,7 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
         text = ax.text2D(0.5, 1.02, "", transform=ax.transAxes, fontsize=TEXT_PT + 1, ha="center")
         panels.append({"ax": ax, "box": box, "triad": axes3, "arm": arm, "trail": trail, "text": text,
                        "length": lengths[i]})
+        moving += [(ax, box), (ax, arm), (ax, trail), *((ax, line) for line in axes3), (ax, text)]
     side = fig.add_subplot(grid[0, k])
     for j, (m, a) in enumerate(zip(motions, angles)):
         # Colours the 3D panels do not use (the triad's, the path's, the target's).
@@ -355,6 +255,7 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
     # the x limits, so that it shows at the last frame too (t = t_f).
     cursor = side.axvline(0.0, color="tab:red", lw=1.6, zorder=5)
     dots = [side.plot([], [], "o", color="tab:red", ms=5, zorder=6)[0] for _ in motions]
+    moving += [(side, cursor), *((side, d) for d in dots)]
     pad = 0.04 * tf
     side.set_xlim(-pad, tf + pad)
     highest = max(float(np.max(a)) for a in angles)
@@ -372,23 +273,104 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
     def update(j: int) -> None:
         t = times[j]
         for i, p in enumerate(panels):
-            p["box"].set_verts([boxes[i][j][face] for face in _FACES])
-            origin, rot = frames[i].base_pos[j], quat_matrix(frames[i].base_quat[j])
+            f = shown[i]
+            p["box"].set_verts([f.box[j][face] for face in FACES])
+            origin, rot = f.base_pos[j], f.base_rot[j]
             for a, line in enumerate(p["triad"]):
                 tip = origin + p["length"] * rot[:, a]
                 line.set_data_3d([origin[0], tip[0]], [origin[1], tip[1]], [origin[2], tip[2]])
-            c = chains[i][j]
+            c = f.chain[j]
             p["arm"].set_data_3d(c[:, 0], c[:, 1], c[:, 2])
             rec_t, rec_ee = every[i]
             upto = rec_ee[rec_t <= t + 1e-12]
-            upto = np.vstack([upto, frames[i].ee_pos[j]])
+            upto = np.vstack([upto, f.ee[j]])
             p["trail"].set_data_3d(upto[:, 0], upto[:, 1], upto[:, 2])
-            turned = float(np.interp(t, motions[i].t, angles[i]))
+            turned = float(f.angle_deg[j])
             p["text"].set_text(f"{motions[i].label}: t = {t:.2f} s, base turned {turned:.3g}°")
             dots[i].set_data([min(t, motions[i].t[-1])], [turned])
         cursor.set_xdata([t, t])
 
-    return Scene(fig=fig, times=times, panels=panels, side=side, cursor=cursor, update=update)
+    return Scene(fig=fig, times=times, panels=panels, side=side, cursor=cursor, update=update,
+                 frames=shown, moving=moving)
+
+
+def _packed(pixels: np.ndarray) -> np.ndarray:
+    """RGB pixels (… × 3, uint8) as one 24-bit integer each."""
+    return (pixels[..., 0].astype(np.uint32) << 16) | (pixels[..., 1].astype(np.uint32) << 8) | pixels[..., 2]
+
+
+class _Palette:
+    """A GIF palette for pictures like the ones it was made from: their ``GIF_COLOURS`` most
+    frequent colours, exactly (the white background stays white), each pixel mapped to the nearest of
+    them through a table filled as new colours show up (no dithering)."""
+
+    def __init__(self, pixels: np.ndarray) -> None:
+        colours, counts = np.unique(_packed(pixels).ravel(), return_counts=True)
+        top = colours[np.argsort(counts, kind="stable")[::-1][:GIF_COLOURS]]
+        self.rgb = np.stack([(top >> 16) & 255, (top >> 8) & 255, top & 255], axis=1).astype(np.int32)
+        self.table = np.full(1 << 24, -1, dtype=np.int16)
+
+    @property
+    def flat(self) -> list[int]:
+        """The palette as Pillow takes it: 768 values."""
+        rgb = np.zeros((256, 3), dtype=np.int32)  # Pillow's palette has 256 entries
+        rgb[:len(self.rgb)] = self.rgb
+        return [int(v) for v in rgb.ravel()]
+
+    def indices(self, pixels: np.ndarray) -> np.ndarray:
+        """The palette index (uint8) of each of ``pixels`` (… × 3)."""
+        packed = _packed(pixels)
+        idx = self.table[packed]
+        if (idx < 0).any():
+            new = np.unique(packed[idx < 0])
+            rgb = np.stack([(new >> 16) & 255, (new >> 8) & 255, new & 255], axis=1).astype(np.int32)
+            d = ((rgb[:, None, :] - self.rgb[None, :, :]) ** 2).sum(axis=2)
+            self.table[new] = np.argmin(d, axis=1).astype(np.int16)
+            idx = self.table[packed]
+        return idx.astype(np.uint8)
+
+
+def _write_gif(sc: Scene, tmp: str, fps: float) -> None:
+    """The frames as a GIF: one palette, from a few frames across the motion, for all of them
+    (``_Palette``), encoded by Pillow in one pass."""
+    from PIL import Image
+
+    n = len(sc.times)
+    samples = sorted({0, n // 3, (2 * n) // 3, n - 1})
+    palette = _Palette(np.concatenate([sc.draw(j)[..., :3] for j in samples], axis=0))
+    images = []
+    for px in sc.pictures():
+        im = Image.fromarray(palette.indices(px[..., :3]), mode="P")
+        im.putpalette(palette.flat)
+        images.append(im)
+    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                   duration=int(1000 / fps), loop=0)
+
+
+def _write_mp4(sc: Scene, tmp: str, fps: float, path: Path) -> None:
+    """The frames as an H.264 MP4 (yuv420p): their raw pixels piped to ffmpeg."""
+    exe = _ffmpeg()
+    assert exe is not None  # _format checked it
+    h, w = (int(v) // 2 * 2 for v in sc.fig.canvas.get_width_height()[::-1])  # yuv420p: even sides
+    cmd = [exe, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
+           "-framerate", repr(float(fps)), "-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+           "-f", "mp4", tmp]
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            assert proc.stdin is not None
+            for px in sc.pictures():
+                proc.stdin.write(np.ascontiguousarray(px[:h, :w, :3]).tobytes())
+            proc.stdin.close()
+            code = proc.wait()
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        if code != 0:
+            err.seek(0)
+            lines = err.read().decode(errors="replace").strip().splitlines()
+            raise FbswarmError((), file=str(path), msg=f"ffmpeg failed ({lines[-1] if lines else f'exit code {code}'})")
 
 
 def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
@@ -397,17 +379,17 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
     side, with a common camera, and their base rotation angle against time."""
     path = Path(path)
     fps, duration = _check(fps, duration)
-    writer = _writer(path, fps)
+    kind = _format(path)
     if not path.parent.is_dir():
         raise FbswarmError((), file=str(path), msg=f"the folder {path.parent} does not exist")
     sc = scene(motions, fps, duration, title)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
     os.close(fd)
     try:
-        with writer.saving(sc.fig, tmp, dpi=DPI):
-            for j in range(len(sc.times)):
-                sc.update(j)
-                writer.grab_frame()
+        if kind == "gif":
+            _write_gif(sc, tmp, fps)
+        else:
+            _write_mp4(sc, tmp, fps, path)
         os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp made it 0600
         os.replace(tmp, path)
     except BaseException:
@@ -416,6 +398,17 @@ def render(motions: list[Motion], path: str | os.PathLike[str], fps: float = 20,
     finally:
         plt.close(sc.fig)
     return path
+
+
+def title_of(plan: Any) -> str | None:
+    """The title of a plan's pictures: its problem and method (a plan or a folder's summary)."""
+    kind = getattr(getattr(plan, "problem", None), "kind", None)
+    if kind is None and isinstance(plan, dict):
+        kind = plan.get("problem")
+    method = getattr(plan, "method", None) or (plan.get("method") if isinstance(plan, dict) else None)
+    if not kind:
+        return None
+    return f"{kind} problem" + (f", {str(method).upper()}" if method else "")
 
 
 def animate(plan_or_dir: Any, path: str | os.PathLike[str] | None = None, fps: float = 20,
@@ -435,18 +428,11 @@ def animate(plan_or_dir: Any, path: str | os.PathLike[str] | None = None, fps: f
     if path is None:
         folder = Path(plan_or_dir) if isinstance(plan_or_dir, (str, os.PathLike)) else Path(".")
         path = folder / ("plan_fastest.gif" if fastest else "plan.gif")
-    motion, plan = _motion(plan_or_dir, fastest=fastest)
+    motion, plan = motion_of(plan_or_dir, fastest=fastest)
     motions = [motion]
     if straight is True:
         motions.insert(0, straight_motion(plan_or_dir))
     elif straight is not None and straight is not False:
-        other, _ = _motion(straight, label="straight path")
+        other, _ = motion_of(straight, label="straight path")
         motions.insert(0, other)
-    title = None
-    kind = getattr(getattr(plan, "problem", None), "kind", None)
-    if kind is None and isinstance(plan, dict):
-        kind = plan.get("problem")
-    method = getattr(plan, "method", None) or (plan.get("method") if isinstance(plan, dict) else None)
-    if kind:
-        title = f"{kind} problem" + (f", {str(method).upper()}" if method else "")
-    return render(motions, path, fps=fps, duration=duration, title=title)
+    return render(motions, path, fps=fps, duration=duration, title=title_of(plan))
