@@ -272,6 +272,9 @@ pub struct Output {
     /// Also retime the plan's path to its minimum-time law and save that motion beside it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fastest: Option<Flag>,
+    /// Also write the plan's HTML report (report.html).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub report: Option<Flag>,
 }
 
 /// A planning config (the tables of the file).
@@ -506,6 +509,7 @@ mod tests {
         assert_eq!(loc_of("[optimizer]\nseed = 1.5"), "optimizer.seed");
         assert_eq!(loc_of("[output]\nplots = \"yes\""), "output.plots");
         assert_eq!(loc_of("[output]\nfastest = 1"), "output.fastest");
+        assert_eq!(loc_of("[output]\nreport = \"yes\""), "output.report");
         assert_eq!(loc_of("[optimizer]\nrefine = 1"), "optimizer.refine");
         assert_eq!(loc_of("[optimizer]\npopsize = 1"), "optimizer.popsize");
         assert_eq!(loc_of("[optimizer]\nmethod = \"ga\""), "optimizer.method");

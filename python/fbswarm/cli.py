@@ -39,6 +39,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (--help for usage)\n")
 
 
+def _plotly_or_exit() -> None:
+    """A one-line user error, before any work, when plotly (the report's) is not installed."""
+    try:
+        import plotly  # noqa: F401
+    except ImportError:
+        raise UserError('the report needs plotly: pip install "fbswarm[report]"') from None
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from fbswarm import config, planning
     from fbswarm.output import prepare_folder
@@ -46,6 +54,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.validate:
         _mujoco_or_exit()
     cfg = config.load(args.config) if args.config else config.default()
+    report = bool(args.report or cfg.report)
+    if report:
+        _plotly_or_exit()
     # The output place, with every name to be written there, is checked before the search, and
     # the plan saved before anything is printed: a bad --out or a closed pipe never costs a
     # finished plan.
@@ -53,7 +64,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     names = [*planning.PLAN_FILES, *(planning.PLOT_FILES if cfg.plots else ()),
              *([planning.FASTEST_CSV] if fastest else []),
              *(["plan.gif"] + (["plan_fastest.gif"] if fastest else []) if args.animate else []),
-             *(["validate.json"] if args.validate else [])]
+             *(["validate.json"] if args.validate else []),
+             *(["report.html"] + (["report_fastest.html"] if fastest else []) if report else [])]
     out = prepare_folder(args.out or cfg.out_dir, names)
     res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
                         refine=False if args.no_refine else None)
@@ -77,6 +89,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"wrote {animate(res, Path(out) / 'plan.gif')}")
         if fast is not None:
             print(f"wrote {animate(fast, Path(out) / 'plan_fastest.gif')}")
+    if report:
+        from fbswarm.report import report as write_report
+
+        print(f"wrote {write_report(res, Path(out) / 'report.html')}")
+        if fast is not None:
+            print(f"wrote {write_report(fast, Path(out) / 'report_fastest.html')}")
     if args.validate:
         from fbswarm.validate import validate
 
@@ -103,6 +121,18 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         raise UserError(f"{folder}: no such folder")
     path = Path(args.out) if args.out else folder / ("plan_fastest.gif" if args.fastest else "plan.gif")
     print(f"wrote {animate(folder, path, fps=args.fps, duration=args.duration, straight=args.straight or None, fastest=args.fastest)}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from fbswarm.report import FASTEST_REPORT_FILE, REPORT_FILE, report
+
+    folder = Path(args.out_dir)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: no such folder")
+    _plotly_or_exit()
+    path = Path(args.out) if args.out else folder / (FASTEST_REPORT_FILE if args.fastest else REPORT_FILE)
+    print(f"wrote {report(folder, path, fastest=args.fastest, frames=args.frames, point=args.tf)}")
     return 0
 
 
@@ -236,6 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (overrides the config; default out/run)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--animate", action="store_true", help="also write OUT/plan.gif, an animation of the plan")
+    run.add_argument("--report", action="store_true",
+                     help="also write OUT/report.html, the plan in one offline HTML page (needs fbswarm[report])")
     run.add_argument("--validate", action="store_true",
                      help="also replay the plan in MuJoCo and compare (exit code 1 if they disagree; "
                           "needs fbswarm[verify])")
@@ -277,6 +309,25 @@ def build_parser() -> argparse.ArgumentParser:
                      help="draw the retimed motion (trajectory_fastest.csv of run --fastest; default "
                           "OUT_DIR/plan_fastest.gif)")
     ani.set_defaults(func=_cmd_animate)
+
+    rpt = sub.add_parser(
+        "report", parents=[common],
+        help="one offline HTML page of a plan saved by run (or of a front): turn it in 3-D, scrub its time",
+        description="Write OUT_DIR/report.html: the robot in the inertial frame in 3-D, the base rotation "
+                    "and each joint's angle, rate and acceleration with its limits, one time slider for "
+                    "all, the summary and the config. Every script is inside the file. For a folder "
+                    'written by front, the front and one of its points. Needs pip install "fbswarm[report]".',
+    )
+    rpt.add_argument("out_dir", metavar="OUT_DIR",
+                     help="a folder written by run (result.json, trajectory.csv) or by front (front.json)")
+    rpt.add_argument("--out", help="the HTML file (default OUT_DIR/report.html)")
+    rpt.add_argument("--fastest", action="store_true",
+                     help="the retimed motion (trajectory_fastest.csv of run --fastest; default "
+                          "OUT_DIR/report_fastest.html)")
+    rpt.add_argument("--tf", type=_positive, metavar="T",
+                     help="for a front: the point at t_f nearest T s (default: the shortest feasible one)")
+    rpt.add_argument("--frames", type=int, default=80, help="steps of the time slider (default 80)")
+    rpt.set_defaults(func=_cmd_report)
 
     cmp = sub.add_parser(
         "compare", parents=[common],

@@ -11,7 +11,8 @@ A config has four tables, all optional::
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
     [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
                             #   options = {...}
-    [output]                # dir, plots, fastest (also save the retimed, fastest motion)
+    [output]                # dir, plots, fastest (also save the retimed, fastest motion),
+                            #   report (also write report.html)
 
 Every error is a :class:`ConfigError`, an ``FbswarmError`` whose ``loc`` locates the field
 and ``file`` names the file: ``plan.toml: scenario.theta0[2]: ...``.
@@ -63,7 +64,7 @@ _SCHEMA = {
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
                   "options"},
-    "output": {"dir", "plots", "fastest"},
+    "output": {"dir", "plots", "fastest", "report"},
 }
 
 
@@ -102,6 +103,7 @@ class Config:
     out_dir: str = "out/run"
     plots: bool = True
     fastest: bool = False  # also retime the plan (``run --fastest``)
+    report: bool = False  # also write report.html (``run --report``)
     source: str = ""  # the file the config came from, for messages
     #: What the config left to a default that changes the physics (a URDF's light root link
     #: taken for the base, joints without rate limits), located (``robot.base: ...``); each
@@ -212,6 +214,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
         cfg.plots = out["plots"]
     if "fastest" in out:
         cfg.fastest = out["fastest"]
+    if "report" in out:
+        cfg.report = out["report"]
     return cfg
 
 
@@ -273,7 +277,8 @@ def to_dict(cfg: Config) -> dict[str, Any]:
         optimizer["options"] = dict(cfg.options)
     out: dict[str, Any] = {"scenario": scenario, "optimizer": optimizer,
                            "output": {"dir": cfg.out_dir, "plots": cfg.plots,
-                                      **({"fastest": True} if cfg.fastest else {})}}
+                                      **({"fastest": True} if cfg.fastest else {}),
+                                      **({"report": True} if cfg.report else {})}}
     if cfg.robot is not None:
         out["robot"] = copy.deepcopy(cfg.robot)
     return out

@@ -202,9 +202,22 @@ def motion_of(plan_or_dir: Any, label: str = "plan", fastest: bool = False) -> t
                      f"{type(plan_or_dir).__name__}")
 
 
+def straight_of(prob: Any, final: np.ndarray, steps: int = 200) -> Motion:
+    """The straight path of the problem ``prob``: no shaping, from θ0 to the final angles
+    ``final`` (for ``joint`` the problem's own ``straight()``), over the same duration."""
+    if prob.kind == "joint":
+        traj = prob.trajectory(prob.straight())
+    else:
+        traj = _core.JointTrajectory(prob.robot, prob.theta0, np.asarray(final, dtype=float), tf=prob.tf)
+    roll = _core.rollout(prob.robot, traj, steps=max(prob.steps, steps))
+    target = prob.target
+    return Motion.from_rollout("straight path", prob.robot, roll,
+                               None if target is None else np.asarray(target[0]))
+
+
 def straight_motion(plan_or_dir: Any, steps: int = 200) -> Motion:
-    """The straight path of a plan's problem: no shaping, from θ0 to the plan's final angles
-    (for ``joint`` the problem's own ``straight()``), over the same duration."""
+    """The straight path of a plan's problem (``straight_of``) to the plan's final angles: a
+    ``PlanResult`` or a result folder whose result.json records the config."""
     from fbswarm.planning import PlanningProblem, PlanResult
 
     if isinstance(plan_or_dir, PlanResult):
@@ -215,15 +228,8 @@ def straight_motion(plan_or_dir: Any, steps: int = 200) -> Motion:
         if cfg is None:
             raise FbswarmError((), file=str(plan_or_dir), msg="result.json has no config to rebuild the problem from")
         prob, final = PlanningProblem.from_config(cfg), motion.theta[-1]
-    if prob.kind == "joint":
-        traj = prob.trajectory(prob.straight())
-    else:
-        traj = _core.JointTrajectory(prob.robot, prob.theta0, final, tf=prob.tf)
-    roll = _core.rollout(prob.robot, traj, steps=max(prob.steps, steps))
-    target = prob.target
-    return Motion.from_rollout("straight path", prob.robot, roll,
-                               None if target is None else np.asarray(target[0]))
+    return straight_of(prob, final, steps)
 
 
 __all__ = ["BASE_SIDE", "Frames", "Motion", "base_box", "frame_times", "frames", "load_dir", "motion_of",
-           "quat_matrix", "rotation_angle_deg", "straight_motion", "triad_length"]
+           "quat_matrix", "rotation_angle_deg", "straight_motion", "straight_of", "triad_length"]
