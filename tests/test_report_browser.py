@@ -78,19 +78,19 @@ def chromium(tmp_path: Path):
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     service = Service(driver_path, popen_kw={"start_new_session": True},
                       log_output=str(tmp_path / "chromedriver.log"))
-    group: list[int] = []
 
-    def watchdog() -> None:
-        _kill_group(group[0] if group else (service.process.pid if getattr(service, "process", None) else None))
+    def group() -> int | None:
+        """chromedriver's process group (its own session), the browser's processes in it."""
+        process = getattr(service, "process", None)
+        return None if process is None else process.pid
 
-    timer = threading.Timer(DEADLINE, watchdog)
+    timer = threading.Timer(DEADLINE, lambda: _kill_group(group()))
     timer.daemon = True
     timer.start()
     driver = None
     try:
-        service.start()
-        group.append(service.process.pid)  # its own session: chromedriver and the browser under it
         driver = webdriver.Chrome(service=service, options=opts)
+        driver.process_group = group()
         yield driver
     finally:
         timer.cancel()
@@ -98,7 +98,18 @@ def chromium(tmp_path: Path):
             quitter = threading.Thread(target=driver.quit, daemon=True)
             quitter.start()
             quitter.join(30)
-        _kill_group(group[0] if group else None)
+        _kill_group(group())
+        if getattr(service, "process", None) is not None:
+            with contextlib.suppress(Exception):
+                service.process.wait(timeout=30)
+
+
+def _group_gone(pid: int) -> bool:
+    try:
+        os.killpg(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
 
 
 READY = """
@@ -118,7 +129,7 @@ def _scene_pixels(driver) -> np.ndarray:
     from PIL import Image
     from selenium.webdriver.common.by import By
 
-    element = driver.find_element(By.CSS_SELECTOR, "#plan .gl-container")
+    element = driver.find_element(By.CSS_SELECTOR, "#plan #scene")  # the 3-D scene's own box
     with Image.open(io.BytesIO(element.screenshot_as_png)) as im:
         return np.asarray(im.convert("RGB")).astype(int)
 
@@ -135,7 +146,7 @@ def _until(predicate, what: str, timeout: float = WAIT):
     end = time.monotonic() + timeout
     while True:
         value = predicate()
-        if value:
+        if value is not None and value is not False:
             return value
         if time.monotonic() > end:
             raise AssertionError(f"{what}: not within {timeout:g} s")
@@ -199,6 +210,10 @@ def test_the_report_opens_offline_in_chromium_and_its_slider_moves_the_arm(plan,
         assert _drawn_share(last) > 0.01
 
         SHOT.parent.mkdir(parents=True, exist_ok=True)
+        driver.execute_script("window.scrollTo(0, 0)")
         driver.save_screenshot(str(SHOT))
         errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
         assert not errors, errors
+        group = driver.process_group
+    # No process of the browser's is left.
+    _until(lambda: _group_gone(group), "the browser's processes end", timeout=30)

@@ -401,7 +401,7 @@ def figure(what: Shown, count: int = FRAMES) -> dict[str, Any]:
              "hovertemplate": f"{label}: {value:.3g}°<extra></extra>"})
     # Zero is in view, and the peak's label above the curve.
     view, _ = _view(np.concatenate(lines_y + [np.zeros(1)]), [b for _, b, _ in bounds])
-    view[1] += 0.08 * (view[1] - view[0])
+    view[1] += 0.15 * (view[1] - view[0])
     ranges.append(view)
     # Joints: one colour per joint in all three plots, its own limits dashed.
     series = [m.theta, m.dtheta, m.ddtheta]
