@@ -59,7 +59,7 @@ nav:
       - Planning: api/planning.md
       - Robot, kinematics, rollouts: api/physics.md
       - Optimizers: api/optimize.md
-      - Sweeps, fronts, validation, animation: api/experiments.md
+      - Sweeps, fronts, validation, animation, reports: api/experiments.md
       - Errors: api/errors.md
 
 markdown_extensions:
