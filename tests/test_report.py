@@ -145,7 +145,8 @@ def test_a_damaged_folder_gives_the_line_animate_gives(run_dir, tmp_path, capsys
     damage(folder)
     lines = []
     for command in ("animate", "report"):
-        assert cli.main([command, str(folder), "--out", str(tmp_path / f"x.{'gif' if command == 'animate' else 'html'}")]) == 2
+        out = tmp_path / ("x.gif" if command == "animate" else "x.html")
+        assert cli.main([command, str(folder), "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert err.startswith("error: ") and err.count("\n") == 1, err
         lines.append(err)
