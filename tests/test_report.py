@@ -178,3 +178,13 @@ def test_the_report_of_a_front_shows_its_points_and_one_plan(tmp_path, small_con
         angle = np.degrees(fb.rollout(what.motion.robot, fb.PlanningProblem.from_config(
             what.summary["config"]).trajectory(what.summary["x"]), steps=200, tol=1e-10).peak_rotation)
         assert angle == pytest.approx(row["peak_rotation_deg"], rel=1e-9)
+
+
+def test_the_straight_path_drawn_is_the_one_the_summary_reads_against(run_dir):
+    from fbswarm.frames import rotation_angle_deg
+
+    what = rp.shown(run_dir)
+    straight = what.summary["straight"]
+    angle = rotation_angle_deg(what.straight.base_quat)
+    assert np.max(angle) == pytest.approx(np.degrees(straight["peak_rotation_rad"]), rel=1e-9)
+    assert angle[-1] == pytest.approx(np.degrees(straight["final_rotation_rad"]), rel=1e-9)

@@ -98,13 +98,17 @@ def _problem(summary: dict[str, Any], where: str) -> Any:
         raise FbswarmError((), f"its config does not rebuild the problem ({exc})", file=where) from None
 
 
-def _straight(prob: Any, final: np.ndarray) -> Motion | None:
-    """The straight path of ``prob`` to the final angles ``final`` (``frames.straight_of``)."""
+def _straight(prob: Any) -> Motion | None:
+    """The straight path of ``prob`` (``prob.straight()``, for a ``cartesian`` problem the
+    straight joint path to the goal reached with the base held fixed), rolled out as the
+    summary's ``straight`` figures are (``planning.straight_baseline``)."""
     if prob is None:
         return None
-    from fbswarm.frames import straight_of
+    from fbswarm.planning import RECORD_STEPS, RECORD_TOL
 
-    return straight_of(prob, final)
+    roll = _core.rollout(prob.robot, prob.trajectory(prob.straight()), steps=max(prob.steps, RECORD_STEPS),
+                         tol=RECORD_TOL)
+    return Motion.from_rollout("straight path", prob.robot, roll)
 
 
 def _target_quat(prob: Any, summary: dict[str, Any]) -> np.ndarray | None:
@@ -131,7 +135,7 @@ def shown(plan_or_dir: Any, *, fastest: bool = False, point: float | None = None
         motion, _ = motion_of(plan_or_dir)
         prob = plan.problem
         return Shown(motion, summary, _title(summary, plan is not plan_or_dir),
-                     _straight(prob, np.asarray(plan.rollout.theta[-1])), _target_quat(prob, summary),
+                     _straight(prob), _target_quat(prob, summary),
                      fastest=plan is not plan_or_dir)
     if not isinstance(plan_or_dir, (str, os.PathLike)):
         raise FbswarmError("plan_or_dir", f"expected a PlanResult, a RetimedPlan or a result folder, got "
@@ -141,7 +145,7 @@ def shown(plan_or_dir: Any, *, fastest: bool = False, point: float | None = None
         return _front_point(folder, point)
     motion, summary = load_dir(folder, fastest=fastest)
     prob = _problem(summary, str(folder / "result.json"))
-    return Shown(motion, summary, _title(summary, fastest), _straight(prob, motion.theta[-1]),
+    return Shown(motion, summary, _title(summary, fastest), _straight(prob),
                  _target_quat(prob, summary), fastest=fastest)
 
 
@@ -186,7 +190,7 @@ def _front_point(folder: Path, point: float | None) -> Shown:
     target = prob.target
     motion = Motion.from_rollout("plan", prob.robot, roll, None if target is None else np.asarray(target[0]))
     title = _title(record, False) + f", the front's point at t_f = {float(row['tf_s']):g} s"
-    return Shown(motion, record, title, _straight(prob, motion.theta[-1]), _target_quat(prob, record),
+    return Shown(motion, record, title, _straight(prob), _target_quat(prob, record),
                  front={"rows": rows, "config": data.get("config"), "shown": row})
 
 
