@@ -501,7 +501,7 @@ def figure(what: Shown, count: int = FRAMES) -> dict[str, Any]:
                                     **({"title": {"text": "time t (s)"}} if p == len(panels) - 1 else {})}
     step = {"mode": "immediate", "frame": {"duration": 0, "redraw": True}, "transition": {"duration": 0}}
     layout["sliders"] = [{"active": 0, "x": 0.1, "len": 0.9, "y": 0.0, "yanchor": "top", "pad": {"t": 30},
-                          "currentvalue": {"prefix": "t = ", "suffix": " s", "xanchor": "left"},
+                          "currentvalue": {"prefix": "t = ", "suffix": " s", "xanchor": "right"},
                           "steps": [{"method": "animate", "label": f"{fr.times[j]:.2f}", "args": [[str(j)], step]}
                                     for j in range(count)]}]
     layout["updatemenus"] = [{
