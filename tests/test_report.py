@@ -188,3 +188,15 @@ def test_the_straight_path_drawn_is_the_one_the_summary_reads_against(run_dir):
     angle = rotation_angle_deg(what.straight.base_quat)
     assert np.max(angle) == pytest.approx(np.degrees(straight["peak_rotation_rad"]), rel=1e-9)
     assert angle[-1] == pytest.approx(np.degrees(straight["final_rotation_rad"]), rel=1e-9)
+
+
+def test_run_report_writes_the_page_of_the_plan_it_saved(tmp_path, small_config, capsys):
+    cfg, out = small_config(tmp_path, problem="joint", tf=10.0)
+    assert cli.main(["run", str(cfg), "--quiet", "--report"]) in (0, 3)
+    assert f"wrote {out / 'report.html'}" in capsys.readouterr().out
+    summary = json.loads((out / "result.json").read_text())
+    fig = rp.figure(rp.shown(out), count=3)
+    final = fig["frames"][-1]
+    trace = final["data"][final["traces"].index(arm_trace(fig))]
+    assert np.asarray(trace["x"]).shape == (len(summary["final_theta"]) + 3,)
+    assert "report = true" not in (out / "report.html").read_text()  # the flag, not the config
