@@ -200,3 +200,16 @@ def test_run_report_writes_the_page_of_the_plan_it_saved(tmp_path, small_config,
     trace = final["data"][final["traces"].index(arm_trace(fig))]
     assert np.asarray(trace["x"]).shape == (len(summary["final_theta"]) + 3,)
     assert "report = true" not in (out / "report.html").read_text()  # the flag, not the config
+
+
+def test_without_plotly_the_report_says_what_to_install_before_any_work(run_dir, tmp_path, small_config,
+                                                                        monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "plotly", None)  # import plotly raises ImportError
+    cfg, out = small_config(tmp_path, problem="joint")
+    for argv in (["report", str(run_dir)], ["run", str(cfg), "--quiet", "--report"]):
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err
+        assert err == 'error: the report needs plotly: pip install "fbswarm[report]"\n', err
+    assert not out.exists()  # run stopped before planning
