@@ -703,9 +703,9 @@ def _front_html(what: Shown) -> str:
     rows = sorted(front["rows"], key=lambda r: float(r["tf_s"]))
     shown_key = front["shown"].get("key")
 
-    def num(r: dict[str, Any], k: str) -> float:
+    def num(r: dict[str, Any], k: str) -> float | None:
         v = r.get(k)
-        return float("nan") if v is None else float(v)
+        return None if v is None else float(v)  # a gap in the curve
 
     tf = [float(r["tf_s"]) for r in rows]
     fig = {"data": [
