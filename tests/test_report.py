@@ -41,6 +41,7 @@ def test_the_config_key_writes_one_file_with_every_script_inside(run_dir):
         # No script, style or image is fetched: every script is inline.
         assert not re.search(r"<(script|link|img)[^>]+(src|href)=", text), name
         assert "Plotly.newPlot" in text and 'id="summary"' in text
+        assert f"Written by fbswarm {fb.__version__}." in text
     summary = json.loads((run_dir / "result.json").read_text())
     assert summary["config"]["output"]["report"] is True
 

@@ -690,6 +690,7 @@ joint has the same one, else in the joint's colour.</p>
 </tbody></table></div>
 <div><h2>Config</h2>{config_html}</div>
 </div>
+<p class="note" id="made-by">Written by fbswarm {html.escape(_core.__version__)}.</p>
 </body>
 </html>
 """
