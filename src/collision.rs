@@ -17,7 +17,7 @@
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::math::{Matrix, Pose, Rotation, Vector};
 use parry3d_f64::query;
-use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Shape as _};
+use parry3d_f64::shape::{Ball, Capsule, ConvexPolyhedron, Cuboid, Cylinder, Segment, Shape as _};
 
 use crate::kinematics::for_each_link;
 use crate::robot::{Frame, Robot, RobotSpec, Shape};
@@ -263,6 +263,49 @@ fn from_vec(v: Vector) -> Vector3<f64> {
 /// Farthest apart that a query reports witness points for (m).
 const PREDICTION: f64 = 1e7;
 
+/// A capsule's segment and radius: GJK converges exactly on the segment, which is
+/// polyhedral, and only to its tolerance on the curved capsule.
+fn core(solid: &Solid) -> Option<(Segment, f64)> {
+    match solid {
+        Solid::Capsule(c) => Some((c.segment, c.radius)),
+        _ => None,
+    }
+}
+
+/// The distance of two parts of which one or both are capsules, from their segments: the
+/// segments' distance less the radii, along the same normal; None when neither is a capsule
+/// or the segments meet (deep overlap: the shapes themselves answer).
+fn cored_distance(
+    pa: &Pose,
+    a: &Part,
+    pb: &Pose,
+    b: &Part,
+) -> Option<(f64, [Vector3<f64>; 2], Vector3<f64>)> {
+    let (ca, cb) = (core(&a.solid), core(&b.solid));
+    if ca.is_none() && cb.is_none() {
+        return None;
+    }
+    let ga: &dyn parry3d_f64::shape::Shape = match &ca {
+        Some((seg, _)) => seg,
+        None => a.solid.shape(),
+    };
+    let gb: &dyn parry3d_f64::shape::Shape = match &cb {
+        Some((seg, _)) => seg,
+        None => b.solid.shape(),
+    };
+    let c = query::contact(pa, ga, pb, gb, PREDICTION).ok()??;
+    if c.dist <= 0.0 {
+        return None;
+    }
+    let (ra, rb) = (ca.map_or(0.0, |c| c.1), cb.map_or(0.0, |c| c.1));
+    let n = from_vec(c.normal1);
+    Some((
+        c.dist - ra - rb,
+        [from_vec(c.point1) + n * ra, from_vec(c.point2) - n * rb],
+        n,
+    ))
+}
+
 /// The signed distance between two placed parts.
 fn part_distance(
     pa: &Pose,
@@ -270,6 +313,9 @@ fn part_distance(
     pb: &Pose,
     b: &Part,
 ) -> Option<(f64, [Vector3<f64>; 2], Vector3<f64>)> {
+    if let Some(found) = cored_distance(pa, a, pb, b) {
+        return Some(found);
+    }
     let c = query::contact(pa, a.solid.shape(), pb, b.solid.shape(), PREDICTION).ok()??;
     Some((
         c.dist,

@@ -14,6 +14,7 @@ pub mod functions;
 pub mod ik;
 pub mod kinematics;
 pub mod local;
+pub mod mesh;
 pub mod momentum;
 pub mod motion;
 pub mod nlp;

@@ -43,6 +43,33 @@ pub struct UrdfOptions {
     /// Angle limits by joint name (rad), required for `continuous` joints and for joints
     /// whose `<limit>` is missing or not finite, optional for others.
     pub limits: BTreeMap<String, [f64; 2]>,
+    /// Where relative mesh paths of `<collision>` elements start (the URDF file's folder);
+    /// the working directory when `None`.
+    pub mesh_dir: Option<std::path::PathBuf>,
+    /// What a mesh file that cannot be found does: an error naming it (the default), or the
+    /// mesh is left out with a [`Warning`] naming the links left without a shape.
+    pub missing_meshes: MissingMeshes,
+}
+
+/// See [`UrdfOptions::missing_meshes`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MissingMeshes {
+    #[default]
+    Error,
+    Skip,
+}
+
+impl MissingMeshes {
+    pub fn parse(name: &str) -> Result<MissingMeshes> {
+        match name {
+            "error" => Ok(MissingMeshes::Error),
+            "skip" => Ok(MissingMeshes::Skip),
+            other => Err(Error::invalid(
+                "missing_meshes",
+                format!("unknown choice {other:?}; use \"error\" or \"skip\""),
+            )),
+        }
+    }
 }
 
 /// A default of the import that changes the physics, which the user should know of: `loc`
@@ -287,6 +314,146 @@ impl<'a> Tree<'a> {
     }
 }
 
+/// A `<collision>` element placed in a body's frame, and the link it came from.
+struct Placed<'a> {
+    at: Frame,
+    collision: &'a urdf_rs::Collision,
+    link: &'a str,
+}
+
+impl<'a> Tree<'a> {
+    /// The collision elements of the subtree at `link` (frozen at zero joint positions), each
+    /// placed in `link`'s frame, leaving out the branch that starts with joint `skip`.
+    fn rigid_shapes(&self, link: &'a str, skip: Option<&str>) -> Vec<Placed<'a>> {
+        let mut out = Vec::new();
+        let mut stack: Vec<(&'a str, Frame)> = vec![(link, Frame::identity())];
+        while let Some((at, frame)) = stack.pop() {
+            for c in &self.links[at].collision {
+                out.push(Placed {
+                    at: frame.compose(&pose(&c.origin)),
+                    collision: c,
+                    link: at,
+                });
+            }
+            for j in self.children(at) {
+                if at == link && Some(j.name.as_str()) == skip {
+                    continue;
+                }
+                stack.push((j.child.link.as_str(), frame.compose(&pose(&j.origin))));
+            }
+        }
+        out
+    }
+}
+
+/// Where a mesh file named in a URDF is: `package://pkg/rest` in an ancestor folder of
+/// `dir` named `pkg` or under a folder of `ROS_PACKAGE_PATH`; `file://` and plain paths
+/// relative to `dir`.
+fn mesh_path(filename: &str, dir: &std::path::Path) -> Option<std::path::PathBuf> {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        let (pkg, tail) = rest.split_once('/')?;
+        let mut roots: Vec<std::path::PathBuf> = dir.ancestors().map(|a| a.to_path_buf()).collect();
+        if let Ok(paths) = std::env::var("ROS_PACKAGE_PATH") {
+            roots.extend(std::env::split_paths(&paths));
+        }
+        return roots.into_iter().find_map(|root| {
+            let named = if root.file_name().is_some_and(|n| n == pkg) {
+                root.join(tail)
+            } else {
+                root.join(pkg).join(tail)
+            };
+            named.is_file().then_some(named)
+        });
+    }
+    let plain = filename.strip_prefix("file://").unwrap_or(filename);
+    let path = dir.join(plain);
+    path.is_file().then_some(path)
+}
+
+/// A `<collision>` geometry as a description's shape at `at` (a mesh by the convex hull of
+/// its vertices); None for a mesh that is not found when `missing_meshes` skips it.
+fn shape_of(
+    placed: &Placed,
+    at: &Frame,
+    options: &UrdfOptions,
+) -> Result<Option<crate::robot::Shape>> {
+    use crate::robot::Shape;
+    let origin = at.to_placement();
+    Ok(Some(match &placed.collision.geometry {
+        urdf_rs::Geometry::Box { size } => Shape::Box {
+            size: size.0,
+            origin,
+        },
+        urdf_rs::Geometry::Cylinder { radius, length } => Shape::Cylinder {
+            radius: *radius,
+            length: *length,
+            origin,
+        },
+        urdf_rs::Geometry::Capsule { radius, length } => Shape::Capsule {
+            radius: *radius,
+            length: *length,
+            origin,
+        },
+        urdf_rs::Geometry::Sphere { radius } => Shape::Sphere {
+            radius: *radius,
+            origin,
+        },
+        urdf_rs::Geometry::Mesh { filename, scale } => {
+            let dir = options
+                .mesh_dir
+                .clone()
+                .unwrap_or_else(|| std::path::PathBuf::from("."));
+            let Some(path) = mesh_path(filename, &dir) else {
+                if options.missing_meshes == MissingMeshes::Skip {
+                    return Ok(None);
+                }
+                return Err(in_file(
+                    format!("link '{}'", placed.link),
+                    format!(
+                        "has a collision mesh '{filename}' that is not found (looked in {}{}); \
+                         give the mesh files, or missing_meshes = \"skip\" to import without them",
+                        dir.display(),
+                        if filename.starts_with("package://") {
+                            " and its ancestors, and ROS_PACKAGE_PATH"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            };
+            let points = crate::mesh::vertices(&path, scale.map_or([1.0; 3], |s| s.0))?;
+            let Some(hull) = crate::collision::hull(&points) else {
+                return Err(in_file(
+                    format!("link '{}'", placed.link),
+                    format!("has a collision mesh '{filename}' whose vertices span no solid"),
+                ));
+            };
+            Shape::Convex {
+                points: hull.points().iter().map(|p| [p.x, p.y, p.z]).collect(),
+                origin,
+            }
+        }
+    }))
+}
+
+/// The shapes of a body's collision elements placed at `frame` · their placement; the links
+/// of meshes left out are added to `skipped`.
+fn shapes_of(
+    placed: &[Placed],
+    frame: &Frame,
+    options: &UrdfOptions,
+    skipped: &mut Vec<String>,
+) -> Result<Vec<crate::robot::Shape>> {
+    let mut out = Vec::new();
+    for p in placed {
+        match shape_of(p, &frame.compose(&p.at), options)? {
+            Some(s) => out.push(s),
+            None => skipped.push(p.link.to_string()),
+        }
+    }
+    Ok(out)
+}
+
 fn quoted(names: &[&str]) -> String {
     names
         .iter()
@@ -301,6 +468,8 @@ struct Moving<'a> {
     /// Its origin in the frame of the body before it (through any fixed joints).
     origin: Frame,
     mass: Mass,
+    /// The collision elements of the body it moves, in that body's frame.
+    shapes: Vec<Placed<'a>>,
 }
 
 fn rate_limits(name: &str, given: &Option<Vec<f64>>, n: usize) -> Result<Option<Vec<f64>>> {
@@ -389,10 +558,25 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
     let mut link_in_body = Frame::identity();
     let mut link = base_link;
     let mut body_mass = Mass::zero();
+    let mut base_shapes: Vec<Placed> = Vec::new();
+    let mut body_shapes: Vec<Placed> = Vec::new();
+    fn placed_in<'b>(shapes: Vec<Placed<'b>>, f: &Frame) -> Vec<Placed<'b>> {
+        shapes
+            .into_iter()
+            .map(|p| Placed {
+                at: f.compose(&p.at),
+                ..p
+            })
+            .collect()
+    }
     for j in &path {
         // The mass of `link` and its branches other than the chain's joint j.
         let m = tree.rigid_mass(link, Some(&j.name))?;
         body_mass.add(&m, &link_in_body);
+        body_shapes.extend(placed_in(
+            tree.rigid_shapes(link, Some(&j.name)),
+            &link_in_body,
+        ));
         let origin = link_in_body.compose(&pose(&j.origin));
         match j.joint_type {
             urdf_rs::JointType::Fixed => {
@@ -400,14 +584,16 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
             }
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
                 let done = std::mem::replace(&mut body_mass, Mass::zero());
+                let shapes = std::mem::take(&mut body_shapes);
                 match moving.last_mut() {
-                    Some(prev) => prev.mass = done,
-                    None => base_mass = done,
+                    Some(prev) => (prev.mass, prev.shapes) = (done, shapes),
+                    None => (base_mass, base_shapes) = (done, shapes),
                 }
                 moving.push(Moving {
                     joint: j,
                     origin,
                     mass: Mass::zero(),
+                    shapes: Vec::new(),
                 });
                 link_in_body = Frame::identity();
             }
@@ -426,9 +612,10 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
     // The tip link and everything below it ride on the last body.
     let m = tree.rigid_mass(link, None)?;
     body_mass.add(&m, &link_in_body);
+    body_shapes.extend(placed_in(tree.rigid_shapes(link, None), &link_in_body));
     let tool = link_in_body;
     match moving.last_mut() {
-        Some(last) => last.mass = body_mass,
+        Some(last) => (last.mass, last.shapes) = (body_mass, body_shapes),
         None => {
             return Err(Error::invalid(
                 "urdf",
@@ -505,6 +692,8 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
         }
     }
     let mut joints = Vec::with_capacity(n);
+    // Links whose meshes were skipped, for the warning.
+    let mut skipped: Vec<String> = Vec::new();
     for (k, mv) in moving.iter().enumerate() {
         let j = mv.joint;
         let limits = match options.limits.get(&j.name) {
@@ -541,12 +730,30 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
                 mv.origin.to_placement(),
                 j.axis.xyz.0,
                 limits,
-                Link::new(
-                    mv.mass.m,
-                    [mv.mass.com.x, mv.mass.com.y, mv.mass.com.z],
-                    inertia_of(&mv.mass.inertia),
-                ),
+                Link {
+                    name: j.child.link.clone(),
+                    shapes: shapes_of(&mv.shapes, &Frame::identity(), options, &mut skipped)?,
+                    ..Link::new(
+                        mv.mass.m,
+                        [mv.mass.com.x, mv.mass.com.y, mv.mass.com.z],
+                        inertia_of(&mv.mass.inertia),
+                    )
+                },
             )
+        });
+    }
+    let base_shape = shapes_of(&base_shapes, &mount, options, &mut skipped)?;
+    if !skipped.is_empty() {
+        skipped.dedup();
+        warnings.push(Warning {
+            loc: Loc::parse("missing_meshes"),
+            message: format!(
+                "collision meshes not found were left out (missing_meshes = \"skip\"): {} \
+                 {} no collision shape, so the plan keeps no clearance from {}",
+                quoted(&skipped.iter().map(String::as_str).collect::<Vec<_>>()),
+                if skipped.len() == 1 { "has" } else { "have" },
+                if skipped.len() == 1 { "it" } else { "them" },
+            ),
         });
     }
     // Unlimited rates: the plan may move the arm at any speed (and retiming has no limit).
@@ -607,7 +814,7 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
             mount: mount.to_placement(),
             joints,
             tool: tool.to_placement(),
-            base_shape: Vec::new(),
+            base_shape,
             allowed_pairs: Vec::new(),
         },
         warnings,
@@ -793,5 +1000,12 @@ pub fn import_urdf(path: impl AsRef<std::path::Path>, options: &UrdfOptions) -> 
         .in_file(&name));
     }
     let text = std::fs::read_to_string(file).map_err(|e| Error::io(&name, e))?;
-    import_urdf_str(&text, options).map_err(|e| e.in_file(&name))
+    let options = UrdfOptions {
+        mesh_dir: options
+            .mesh_dir
+            .clone()
+            .or_else(|| file.parent().map(|d| d.to_path_buf())),
+        ..options.clone()
+    };
+    import_urdf_str(&text, &options).map_err(|e| e.in_file(&name))
 }

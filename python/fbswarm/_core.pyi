@@ -79,6 +79,7 @@ class Robot:
         max_velocity: float | Sequence[float] | None = None,
         max_acceleration: float | Sequence[float] | None = None,
         limits: dict[str, Sequence[float]] | None = None,
+        missing_meshes: str = "error",
     ) -> Robot: ...
     def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]: ...
     @property

@@ -4,7 +4,8 @@ A config has four tables, all optional::
 
     [robot]                 # an inline robot (the robot schema), or path = "robot.toml", or
                             #   urdf = "arm.urdf" with base_link, tip_link, base,
-                            #   max_velocity, max_acceleration, limits (Robot.from_urdf)
+                            #   max_velocity, max_acceleration, limits, missing_meshes
+                            #   (Robot.from_urdf)
     [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
                             #   objective, final_rotation, max_rotation (degrees),
                             #   clearance (m; default 0.05 with collision geometry),
@@ -151,7 +152,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
 
             options = dict(robot)
             path = Path(options.pop("urdf"))
-            allowed = ("base_link", "tip_link", "base", "max_velocity", "max_acceleration", "limits")
+            allowed = ("base_link", "tip_link", "base", "max_velocity", "max_acceleration", "limits",
+                       "missing_meshes")
             for key in options:
                 if key not in allowed:
                     raise _fail(source, f"robot.{key}",

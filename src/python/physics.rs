@@ -192,13 +192,16 @@ impl PyRobot {
     /// properties; ``max_velocity`` and ``max_acceleration`` are one value or one per moving
     /// joint (default: the file's ``<limit velocity>`` and ``<limit acceleration>``, URDF 1.2,
     /// else none); ``limits`` maps joint names to [min, max] (rad) and is required for
-    /// continuous joints and joints without a ``<limit>``.
+    /// continuous joints and joints without a ``<limit>``. ``<collision>`` elements become
+    /// the links' shapes (a ``<mesh>`` by its convex hull); ``missing_meshes="skip"`` imports
+    /// without the mesh files that are not found (a warning names the links left without a
+    /// shape), where the default ``"error"`` refuses the file.
     ///
     /// Defaults that change the physics are ``fbswarm.FbswarmWarning`` warnings: a base body
     /// lighter than the arm (``base`` not given), joints without a velocity or an
     /// acceleration limit.
     #[staticmethod]
-    #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None))]
+    #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None, missing_meshes=super::Arg::of("error".to_string())))]
     #[allow(clippy::too_many_arguments)]
     fn from_urdf(
         py: Python<'_>,
@@ -209,8 +212,12 @@ impl PyRobot {
         max_velocity: Option<&Bound<'_, PyAny>>,
         max_acceleration: Option<&Bound<'_, PyAny>>,
         limits: Option<&Bound<'_, PyAny>>,
+        missing_meshes: super::Arg<String>,
     ) -> PyResult<Self> {
         let path = path.get("path")?;
+        let missing_meshes =
+            crate::urdf::MissingMeshes::parse(&missing_meshes.get("missing_meshes")?)
+                .map_err(to_py_err)?;
         let options = crate::urdf::UrdfOptions {
             base_link: base_link.map(|b| b.get("base_link")).transpose()?,
             tip_link: tip_link.map(|t| t.get("tip_link")).transpose()?,
@@ -223,6 +230,8 @@ impl PyRobot {
                 .map(|l| from_py("limits", l))
                 .transpose()?
                 .unwrap_or_default(),
+            mesh_dir: None,
+            missing_meshes,
         };
         let imported = crate::urdf::import_urdf(&path, &options).map_err(to_py_err)?;
         let file = path.display().to_string();
