@@ -41,8 +41,12 @@ def test_swarm_alone_reduces_base_rotation_on_the_tight_joint_scenario():
 
 
 def test_swarm_alone_nearly_cancels_base_rotation_when_the_motion_may_be_slow():
-    # examples/joint_slow.toml: t_f = 30 s, K = 2. Measured 19.47° -> 0.003° (factor ~6000).
-    problem = fb.PlanningProblem.from_config(EXAMPLES / "joint_slow.toml")
+    # examples/joint_slow.toml: t_f = 30 s, K = 2, without its clearance (the paper's
+    # setting: the swarm's cancellation folds the arm through the base). Measured 19.47° ->
+    # 0.003° (factor ~6000).
+    cfg = config.load(EXAMPLES / "joint_slow.toml")
+    cfg.clearance = 0.0
+    problem = fb.PlanningProblem.from_config(cfg)
     factors = _attitude_factor(problem, seeds=[1, 2, 3], maxiter=200, refine=False)
     assert np.median(factors) > 100, factors
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import json
 import time
@@ -62,9 +63,13 @@ def _fmt(v: float | None) -> str:
 def compare(cfg: _config.Config, runs: int, progress: bool = True,
             methods: tuple[str, ...] = METHODS) -> dict[str, Any]:
     """The methods on one scenario, ``runs`` seeds each (seeds cfg.seed, cfg.seed + 1, …):
-    the four swarms alone (the paper's method), hybrid planning and a multi-start local solve."""
+    the four swarms alone (the paper's method), hybrid planning and a multi-start local solve.
+    A config that does not state its ``clearance`` is compared in the paper's setting,
+    without one (the paper's robot has no body)."""
     from tqdm import tqdm
 
+    if cfg.clearance is None:
+        cfg = dataclasses.replace(cfg, clearance=0.0)
     base_seed = 0 if cfg.seed is None else cfg.seed
     problem = planning.PlanningProblem.from_config(cfg)
     out: dict[str, Any] = {"problem": problem, "config": cfg, "runs": runs, "methods": {}}

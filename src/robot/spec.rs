@@ -394,16 +394,14 @@ impl RobotSpec {
             shape.validate(&format!("base_shape[{i}]"))?;
         }
         let names = self.body_names();
-        for (k, name) in names.iter().enumerate().skip(1) {
-            if names[..k].contains(name) {
-                return Err(Error::invalid(
-                    format!("joints[{}].link.name", k - 1),
-                    format!("{name:?} names another body too; body names must differ"),
-                ));
-            }
-        }
         for (i, pair) in self.allowed_pairs.iter().enumerate() {
             for (j, name) in pair.iter().enumerate() {
+                if names.iter().filter(|n| *n == name).count() > 1 {
+                    return Err(Error::invalid(
+                        format!("allowed_pairs[{i}][{j}]"),
+                        format!("{name:?} names several bodies; give the links distinct names"),
+                    ));
+                }
                 if !names.contains(name) {
                     return Err(Error::invalid(
                         format!("allowed_pairs[{i}][{j}]"),

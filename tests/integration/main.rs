@@ -4,6 +4,7 @@
 
 mod common;
 
+mod collision;
 mod derivatives;
 mod disturbance;
 mod ik;
