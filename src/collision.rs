@@ -66,6 +66,39 @@ pub struct Part {
     pub solid: Solid,
     /// The description's shape, for reporting and drawing.
     pub shape: Shape,
+    /// For a capsule, a convex polyhedron around it (see [`rounded_hull`]) that stands for it
+    /// when its axis meets the other shape.
+    pub deep: Option<ConvexPolyhedron>,
+}
+
+/// Points per ring of [`rounded_hull`].
+const RING: usize = 24;
+
+/// A convex polyhedron through points of a capsule's surface (rings of [`RING`] points at
+/// latitudes 0°, 30° and 60° of both caps, and the poles), inside it by at most
+/// r (1 − cos 15°) ≈ 3.4% of the radius. parry's contact of capsules whose axes meet reports no overlap
+/// (measured: 1e-17 m for two capsules of radius 0.08 m crossing at their ends); the
+/// polyhedron's EPA gives the depth there.
+fn rounded_hull(c: &Capsule) -> Option<ConvexPolyhedron> {
+    let (a, b, r) = (c.segment.a, c.segment.b, c.radius);
+    let axis = (b - a).normalize_or(Vector::Z);
+    let u = axis.any_orthonormal_vector();
+    let v = axis.cross(u);
+    let mut pts = vec![a - axis * r, b + axis * r];
+    for (centre, side) in [(a, -1.0), (b, 1.0)] {
+        for lat in [
+            0.0,
+            std::f64::consts::FRAC_PI_6,
+            std::f64::consts::FRAC_PI_3,
+        ] {
+            for k in 0..RING {
+                let phi = 2.0 * std::f64::consts::PI * k as f64 / RING as f64;
+                let ring = (u * phi.cos() + v * phi.sin()) * (r * f64::cos(lat));
+                pts.push(centre + ring + axis * (side * r * f64::sin(lat)));
+            }
+        }
+    }
+    ConvexPolyhedron::from_convex_hull(&pts)
 }
 
 /// A robot's collision geometry: its parts and the body pairs that are checked.
@@ -116,11 +149,16 @@ impl Geometry {
                     Solid::Convex(hull(points).expect("validated shapes span a solid")),
                 ),
             };
+            let deep = match &solid {
+                Solid::Capsule(c) => rounded_hull(c),
+                _ => None,
+            };
             parts.push(Part {
                 body,
                 pose,
                 solid,
                 shape: s.clone(),
+                deep,
             });
         };
         for s in &spec.base_shape {
@@ -293,10 +331,35 @@ fn cored_distance(
         Some((seg, _)) => seg,
         None => b.solid.shape(),
     };
-    let c = query::contact(pa, ga, pb, gb, PREDICTION).ok()??;
-    if c.dist <= 0.0 {
-        return None;
+    let cores = support_contact(pa, ga, pb, gb);
+    if let (Some((sa, ra)), Some((sb, rb)), true) = (&ca, &cb, cores.is_none_or(|c| c.dist <= 0.0))
+    {
+        // Axes that meet: two segments are apart after any small move along the normal to
+        // both, so the capsules overlap by exactly the sum of their radii.
+        let (a0, a1) = (pa.transform_point(sa.a), pa.transform_point(sa.b));
+        let (b0, b1) = (pb.transform_point(sb.a), pb.transform_point(sb.b));
+        let n = (a1 - a0).cross(b1 - b0).normalize_or(Vector::Z);
+        let p = cores.map_or((a0 + a1) * 0.5, |c| c.point1);
+        return Some((-(ra + rb), [from_vec(p), from_vec(p)], from_vec(n)));
     }
+    if cores.is_none_or(|c| c.dist <= 0.0) {
+        // Meeting cores: EPA on the polyhedra around the capsules.
+        let ga: &dyn parry3d_f64::shape::Shape = match &a.deep {
+            Some(h) => h,
+            None => a.solid.shape(),
+        };
+        let gb: &dyn parry3d_f64::shape::Shape = match &b.deep {
+            Some(h) => h,
+            None => b.solid.shape(),
+        };
+        let c = support_contact(pa, ga, pb, gb)?;
+        return Some((
+            c.dist,
+            [from_vec(c.point1), from_vec(c.point2)],
+            from_vec(c.normal1),
+        ));
+    }
+    let c = cores?;
     let (ra, rb) = (ca.map_or(0.0, |c| c.1), cb.map_or(0.0, |c| c.1));
     let n = from_vec(c.normal1);
     Some((
@@ -304,6 +367,21 @@ fn cored_distance(
         [from_vec(c.point1) + n * ra, from_vec(c.point2) - n * rb],
         n,
     ))
+}
+
+/// GJK (EPA when they overlap) between two convex shapes, placed: parry's general path for
+/// support-mapped shapes, in the base frame.
+fn support_contact(
+    pa: &Pose,
+    a: &dyn parry3d_f64::shape::Shape,
+    pb: &Pose,
+    b: &dyn parry3d_f64::shape::Shape,
+) -> Option<query::Contact> {
+    let (sa, sb) = (a.as_support_map()?, b.as_support_map()?);
+    let mut c =
+        query::contact::contact_support_map_support_map(&pa.inv_mul(pb), sa, sb, PREDICTION)?;
+    c.transform_by_mut(pa, pb);
+    Some(c)
 }
 
 /// The signed distance between two placed parts.

@@ -103,9 +103,11 @@ def test_a_config_keeps_its_objective_and_limits():
 
 @pytest.mark.slow
 def test_the_peak_objective_lowers_the_peak_and_holds_the_final_rotation():
-    peak = fb.plan(fb.PlanningProblem("cartesian", objective="peak", shape_terms=2), method="local",
-                   seed=1, starts=6)
-    final = fb.plan(fb.PlanningProblem("cartesian", shape_terms=2), method="local", seed=1, starts=6)
+    # Without a clearance: what the objective alone does.
+    peak = fb.plan(fb.PlanningProblem("cartesian", objective="peak", shape_terms=2, clearance=0),
+                   method="local", seed=1, starts=6)
+    final = fb.plan(fb.PlanningProblem("cartesian", shape_terms=2, clearance=0), method="local", seed=1,
+                    starts=6)
     assert peak.feasible and final.feasible and peak.objective_case == "held"
     assert np.degrees(peak.final_rotation) <= 1e-4
     # Measured: 20.9° against 40.7° for the final objective (the straight path, which misses

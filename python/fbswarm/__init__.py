@@ -45,6 +45,7 @@ from fbswarm._core import (  # noqa: E402
     distances,
     generalized_jacobian,
     kinematics,
+    path_clearance,
     rollout,
 )
 from fbswarm import functions  # noqa: E402
@@ -84,6 +85,7 @@ __all__ = [
     "lambda_schedule",
     "minimize",
     "minimize_runs",
+    "path_clearance",
     "plan",
     "retime",
     "rollout",

@@ -266,6 +266,17 @@ impl PyProblem {
         self.inner.clearance.as_ref().map(|c| c.margin)
     }
 
+    /// The path points τ ∈ (0, 1] of the NLP's clearance rows (one row each, after the other
+    /// inequalities), in order; empty without a clearance held.
+    #[getter]
+    fn clearance_taus<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner
+            .clearance
+            .as_ref()
+            .map_or_else(Vec::new, |c| c.taus())
+            .into_pyarray(py)
+    }
+
     /// The objective: ``"final"``, ``"peak"`` or ``"integral"``.
     #[getter]
     fn base_objective(&self) -> &'static str {
