@@ -201,7 +201,8 @@ impl PyRobot {
     /// lighter than the arm (``base`` not given), joints without a velocity or an
     /// acceleration limit.
     #[staticmethod]
-    #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None, missing_meshes=super::Arg::of("error".to_string())))]
+    #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None, missing_meshes=super::Arg::of("error".to_string())),
+        text_signature = "(path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None, missing_meshes='error')")]
     #[allow(clippy::too_many_arguments)]
     fn from_urdf(
         py: Python<'_>,
