@@ -200,6 +200,28 @@ pub struct Report {
     pub stretch: f64,
     /// Points of the check (its parts + 1).
     pub check_samples: usize,
+    /// The law taken: TOPP-RA's, or the uniform law at t_f,min when that one is faster.
+    pub kind: Law,
+}
+
+/// Which time law a retiming took.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Law {
+    /// TOPP-RA's law on the grid (module docs).
+    ToppRa,
+    /// The uniform law s = t / t_f,min: the plan's own timing at its shortest duration,
+    /// taken when the grid's TOPP-RA law is not faster (a coarse grid).
+    Uniform,
+}
+
+impl Law {
+    /// The name Python shows: "topp-ra" or "uniform".
+    pub fn name(self) -> &'static str {
+        match self {
+            Law::ToppRa => "topp-ra",
+            Law::Uniform => "uniform",
+        }
+    }
 }
 
 /// A path under its minimum-time law: the [`Motion`] a rollout of the retimed plan runs.
@@ -700,11 +722,72 @@ pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<
     // At least CHECK_PARTS parts of the check in all.
     let m = CHECK_PARTS.div_ceil(intervals).max(1);
     let grid = PathSamples::new(path, &s, m);
+    // The uniform law at the path's t_f,min is itself a law within the limits: the fastest law
+    // is never slower. On a coarse grid (or where the path rests inside, so that no limit
+    // bounds ṡ there) the discretised TOPP-RA law can be; then the uniform law is taken.
+    let uniform_tf = path.tf_min(&limits.velocity, &limits.acceleration);
+    if !(uniform_tf.is_finite() && uniform_tf > 0.0) {
+        return Err(Error::invalid(
+            "trajectory",
+            "the path does not move (θ' = 0 for every joint throughout): it has no motion to \
+             retime, and zero duration is not meaningful",
+        ));
+    }
+    let uniform = {
+        let x = vec![1.0 / (uniform_tf * uniform_tf); points];
+        let chk = check(limits, &grid, &s, &x);
+        stretched(&s, x, chk, 0, Law::Uniform)
+    };
+    let pick = match topp_ra(limits, &grid, &s, intervals) {
+        Ok(fast)
+            if fast.law.duration()
+                <= uniform.as_ref().map_or(f64::INFINITY, |u| u.law.duration()) =>
+        {
+            Ok(fast)
+        }
+        Ok(fast) => uniform.or(Ok(fast)),
+        Err(e) => uniform.map_err(|_| e),
+    }?;
+    let max_ratio = (0..n)
+        .map(|k| {
+            (pick.chk.peak_v[k] / limits.velocity[k])
+                .max(pick.chk.peak_a[k] / limits.acceleration[k])
+        })
+        .fold(0.0, f64::max);
+    Ok(Retimed {
+        path: path.clone(),
+        law: pick.law,
+        limits: limits.clone(),
+        report: Report {
+            max_excess: (max_ratio - 1.0).max(0.0),
+            max_ratio,
+            peak_velocity: pick.chk.peak_v,
+            peak_acceleration: pick.chk.peak_a,
+            repairs: pick.repairs,
+            stretch: pick.stretch,
+            check_samples: intervals * m + 1,
+            kind: pick.kind,
+        },
+    })
+}
+
+/// A time law on the grid with its check, before it is chosen.
+struct Candidate {
+    law: TimeLaw,
+    chk: Check,
+    repairs: usize,
+    stretch: f64,
+    kind: Law,
+}
+
+/// TOPP-RA's law on the grid: the passes, the local tightening where the check finds the
+/// limits exceeded between grid points, and the stretch of what is left.
+fn topp_ra(limits: &Limits, grid: &PathSamples, s: &[f64], intervals: usize) -> Result<Candidate> {
     let mut sigma = vec![1.0; intervals];
     let mut stages = vec![Stage::default(); intervals];
-    build_stages(&mut stages, limits, &grid, &s, &sigma, None);
-    let mut x = passes(&stages, &s)?;
-    let mut chk = check(limits, &grid, &s, &x);
+    build_stages(&mut stages, limits, grid, s, &sigma, None);
+    let mut x = passes(&stages, s)?;
+    let mut chk = check(limits, grid, s, &x);
     let mut repairs = 0;
     while repairs < MAX_REPAIRS {
         let mut changed = vec![false; intervals];
@@ -720,11 +803,22 @@ pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<
             break;
         }
         repairs += 1;
-        build_stages(&mut stages, limits, &grid, &s, &sigma, Some(&changed));
-        x = passes(&stages, &s)?;
-        chk = check(limits, &grid, &s, &x);
+        build_stages(&mut stages, limits, grid, s, &sigma, Some(&changed));
+        x = passes(&stages, s)?;
+        chk = check(limits, grid, s, &x);
     }
-    // What is left: stretch the law in time by c (x/c²: velocities /c, accelerations /c²).
+    stretched(s, x, chk, repairs, Law::ToppRa)
+}
+
+/// What is left over the limits on the check taken out by stretching the law in time by c
+/// (x/c²: velocities /c, accelerations /c²).
+fn stretched(
+    s: &[f64],
+    mut x: Vec<f64>,
+    mut chk: Check,
+    repairs: usize,
+    kind: Law,
+) -> Result<Candidate> {
     let rv = chk.ratio_v.iter().copied().fold(0.0, f64::max);
     let ra = chk.ratio_a.iter().copied().fold(0.0, f64::max);
     let c = rv.max(ra.sqrt()).max(1.0);
@@ -739,23 +833,12 @@ pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<
             *v /= c * c;
         }
     }
-    let max_ratio = (0..n)
-        .map(|k| (chk.peak_v[k] / limits.velocity[k]).max(chk.peak_a[k] / limits.acceleration[k]))
-        .fold(0.0, f64::max);
-    let law = TimeLaw::new(s, x)?;
-    Ok(Retimed {
-        path: path.clone(),
-        law,
-        limits: limits.clone(),
-        report: Report {
-            max_excess: (max_ratio - 1.0).max(0.0),
-            max_ratio,
-            peak_velocity: chk.peak_v,
-            peak_acceleration: chk.peak_a,
-            repairs,
-            stretch: if c > 1.0 + RATIO_SLACK { c } else { 1.0 },
-            check_samples: intervals * m + 1,
-        },
+    Ok(Candidate {
+        law: TimeLaw::new(s.to_vec(), x)?,
+        chk,
+        repairs,
+        stretch: if c > 1.0 + RATIO_SLACK { c } else { 1.0 },
+        kind,
     })
 }
 

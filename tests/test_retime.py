@@ -211,3 +211,76 @@ def test_run_fastest_saves_the_retimed_motion_beside_the_plan(tmp_path):
     np.testing.assert_allclose(table[-1, 1:8], res["final_theta"], atol=1e-12)
     v = np.max(np.abs(table[:, 8:15]), axis=0)
     assert np.all(v <= 0.2 * (1 + 1e-9))
+
+
+# The uniform law at t_f,min is a law within the limits: the fastest one is never longer.
+
+PLAN_X = np.array([-0.49045078, -0.37265736, -0.55841748, 1.07323554, -0.51325517, 0.45506693,
+                   -0.54955135])
+
+
+@pytest.fixture(scope="module")
+def small_plan():
+    return fb.PlanningProblem("joint", shape_terms=1)
+
+
+@pytest.mark.parametrize("grid", [3, 4, 5, 6, 8, 20, 1000])
+def test_the_retimed_motion_is_never_longer_than_the_uniform_law(small_plan, grid):
+    # The joint plan that gave 47.1, 47.3, 95.0, 44.1 and 31.8 s at grids 3..8 against a
+    # uniform t_f,min of 30 s.
+    path = small_plan.trajectory(PLAN_X)
+    rt = fb.retime(path, grid=grid)
+    assert rt.duration <= rt.tf_min * (1 + 1e-12), (grid, rt.duration, rt.tf_min)
+    assert rt.law in ("topp-ra", "uniform") and rt.max_excess <= 1e-9
+    rv, ra = rates_on(rt, rate=2000.0)
+    assert rv <= 1 + 1e-9 and ra <= 1 + 1e-9
+    if grid <= 8:
+        assert rt.law == "uniform" and rt.duration == pytest.approx(rt.tf_min, rel=1e-12)
+    if grid == 1000:
+        assert rt.law == "topp-ra" and rt.duration < 0.9 * rt.tf_min
+    back = pickle.loads(pickle.dumps(rt))
+    assert back.law == rt.law and back.duration == rt.duration
+
+
+def test_a_coarse_grid_on_the_default_plan_takes_the_uniform_law():
+    # The default scenario's straight path (its plan is alike): grid 3 gave 56.1 s, grid 20
+    # 30.9 s against t_f,min = 30 s.
+    prob = fb.PlanningProblem.from_config(fb.config.default())
+    path = prob.trajectory(prob.straight())
+    for grid in (3, 20):
+        rt = fb.retime(path, grid=grid)
+        assert rt.duration <= rt.tf_min * (1 + 1e-12), (grid, rt.duration, rt.tf_min)
+
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(grid=st.integers(3, 400), seed=st.integers(0, 2**32 - 1), k=st.integers(0, 2))
+def test_any_grid_gives_a_law_no_longer_than_the_uniform_one(grid, seed, k):
+    robot = fb.Robot.default()
+    rng = np.random.default_rng(seed)
+    thetaf = THETA0 + rng.uniform(-0.8, 0.8, 7)
+    coeffs = rng.uniform(-0.4, 0.4, (7, k)) if k else None
+    path = fb.JointTrajectory(robot, THETA0, thetaf, coeffs, tf=30.0)
+    rt = fb.retime(path, grid=grid)
+    assert rt.duration <= rt.tf_min * (1 + 1e-12), (grid, rt.duration, rt.tf_min, rt.law)
+    assert rt.max_excess <= 1e-9
+
+
+@pytest.mark.parametrize("bad", [None, "path", 5, fb.Robot.default()])
+def test_retime_of_no_trajectory_is_an_fbswarm_error_at_traj(bad):
+    with pytest.raises(FbswarmError) as e:
+        fb._core.retime(bad)
+    assert e.value.loc == ("traj",)
+    # A RetimedTrajectory's pickle whose path was tampered with rebuilds through the same check.
+    f, args = fb.retime(fb.JointTrajectory(fb.Robot.default(), THETA0, THETAF), grid=50).__reduce__()
+
+    class Tampered:
+        def __reduce__(self):
+            return f, (bad, *args[1:])
+
+    with pytest.raises(FbswarmError) as e:
+        pickle.loads(pickle.dumps(Tampered()))
+    assert e.value.loc == ("traj",)

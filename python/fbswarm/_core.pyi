@@ -28,6 +28,8 @@ __all__ = [
     "RATE_TOLERANCE",
     "RETIME_CHECK_PARTS",
     "RETIME_GRID",
+    "RETIME_MAX_GRID",
+    "RETIME_MIN_GRID",
     "ROTATION_TOLERANCE",
     "RetimedTrajectory",
     "Robot",
@@ -231,6 +233,8 @@ class RetimedTrajectory:
     @property
     def max_ratio(self) -> float: ...
     @property
+    def law(self) -> str: ...
+    @property
     def repairs(self) -> int: ...
     @property
     def stretch(self) -> float: ...
@@ -248,6 +252,8 @@ def rollout(
 
 RATE_TOLERANCE: float
 RETIME_GRID: int
+RETIME_MIN_GRID: int
+RETIME_MAX_GRID: int
 RETIME_CHECK_PARTS: int
 ROTATION_TOLERANCE: float
 DEFAULT_SHAPE_TERMS: int

@@ -149,6 +149,13 @@ impl PyRetimedTrajectory {
         self.retimed.report.max_ratio
     }
 
+    /// The law taken: ``"topp-ra"`` (the reachability analysis on the grid), or ``"uniform"``
+    /// (the plan's own timing at ``tf_min``) when the grid's TOPP-RA law is not faster.
+    #[getter]
+    fn law(&self) -> &'static str {
+        self.retimed.report.kind.name()
+    }
+
     /// Passes of local tightening that kept the limits between grid points.
     #[getter]
     fn repairs(&self) -> usize {
@@ -214,11 +221,12 @@ impl PyRetimedTrajectory {
 
     fn __repr__(&self) -> String {
         format!(
-            "RetimedTrajectory(n={}, duration={:.6} s, tf_min={:.6} s, grid={}, max_excess={:.1e})",
+            "RetimedTrajectory(n={}, duration={:.6} s, tf_min={:.6} s, grid={}, law={}, max_excess={:.1e})",
             self.retimed.dof(),
             self.retimed.duration(),
             self.tf_min(),
             self.retimed.law.grid().len(),
+            self.retimed.report.kind.name(),
             self.retimed.report.max_excess
         )
     }
@@ -232,9 +240,19 @@ impl PyRetimedTrajectory {
 #[pyo3(signature = (traj, grid=None))]
 fn retime(
     py: Python<'_>,
-    traj: &Bound<'_, PyTrajectory>,
+    traj: &Bound<'_, PyAny>,
     grid: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyRetimedTrajectory> {
+    // An FbswarmError at traj, not pyo3's TypeError (also for a pickle whose path was
+    // tampered with: it rebuilds through here).
+    let traj = traj.cast::<PyTrajectory>().map_err(|_| {
+        let got = traj
+            .get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "?".into());
+        super::invalid("traj", format!("expected a Trajectory, got {got}"))
+    })?;
     let points = match grid {
         None => DEFAULT_POINTS,
         Some(g) => super::usize_arg("grid", g, MIN_POINTS, MAX_POINTS)?,
@@ -254,6 +272,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRetimedTrajectory>()?;
     m.add_function(wrap_pyfunction!(retime, m)?)?;
     m.add("RETIME_GRID", DEFAULT_POINTS)?;
+    m.add("RETIME_MIN_GRID", MIN_POINTS)?;
+    m.add("RETIME_MAX_GRID", MAX_POINTS)?;
     m.add("RETIME_CHECK_PARTS", core_retime::CHECK_PARTS)?;
     Ok(())
 }
