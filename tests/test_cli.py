@@ -214,3 +214,79 @@ def test_cli_run_interrupted_saves_the_best_so_far(tmp_path):
     result = json.loads((out / "result.json").read_text())
     assert "interrupted" in result["message"] and 0 < result["nit"] < 1000000
     assert np.isfinite(result["fitness"])
+
+
+# Every mode of run saves its plan (a small joint problem: seconds each).
+
+TINY = """\
+[scenario]
+problem = "joint"
+shape_terms = 1
+
+[optimizer]
+popsize = 6
+maxiter = 4
+starts = 2
+
+[output]
+plots = false
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.mark.parametrize("mode", [["--method", "pso"], ["--method", "qpso"], ["--method", "iqpso"],
+                                  ["--method", "sapso"], ["--method", "local"], ["--no-refine"],
+                                  ["--fastest"], ["--method", "local", "--fastest"], ["--animate"],
+                                  ["--validate"]])
+def test_every_run_mode_saves_its_plan(tiny, tmp_path, mode, capsys):
+    from fbswarm import cli
+
+    if "--validate" in mode:
+        pytest.importorskip("mujoco")
+    out = tmp_path / "o"
+    code = cli.main(["run", str(tiny), "--quiet", "--out", str(out), *mode])
+    err = capsys.readouterr().err
+    assert code in (0, 3), (code, err)
+    assert "Traceback" not in err and "error" not in err, err
+    result = json.loads((out / "result.json").read_text())
+    assert result["method"] == (mode[1] if mode[0] == "--method" else "iqpso")
+    assert (out / "trajectory.csv").exists()
+    if "--fastest" in mode:
+        assert result["fastest"]["law"] in ("topp-ra", "uniform")
+        assert result["fastest"]["duration_s"] <= result["tf_min_s"] * (1 + 1e-9)
+    if "--animate" in mode:
+        assert (out / "plan.gif").exists()
+
+
+def test_run_method_local_ends_with_its_reason(tiny, tmp_path):
+    import fbswarm as fb
+
+    res = fb.plan(str(tiny), method="local")
+    assert res.result.reason == "local" and res.result.success
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(EXAMPLES / "joint.toml"), "--method",
+                           "local", "--quiet", "--out", str(tmp_path / "l")], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode in (0, 3), proc.stderr
+    assert json.loads((tmp_path / "l" / "result.json").read_text())["method"] == "local"
+
+
+def test_compare_checks_its_output_place_before_the_runs(tmp_path, capsys):
+    import time
+
+    from fbswarm import cli
+
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text("[optimizer]\nmaxiter = 1000000\n")
+    where = tmp_path / "a_file"
+    where.write_text("")
+    t0 = time.perf_counter()
+    assert cli.main(["compare", str(cfg), "--runs", "1", "--out", str(where)]) == 2
+    assert time.perf_counter() - t0 < 20
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(where) in err[0], err

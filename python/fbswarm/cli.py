@@ -39,8 +39,50 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message} (--help for usage)\n")
 
 
+#: Exit code of ``run`` when the plan is saved but a later step (the retimed motion, the PNGs,
+#: the animation, the validation) could not be done: one line on stderr names what was not
+#: written.
+LATER_STEP_FAILED = 5
+
+
+def _later_step_failed(what: str, exc: BaseException) -> None:
+    """The one line of a step after the save that failed: what was not written, and why."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    print(f"error: {what} not written: {text}", file=sys.stderr)
+
+
+class _Version(argparse.Action):
+    """``--version``: the version on stdout, and an error when it cannot be written (a full
+    device: one line, exit code 2; a closed pipe: exit code 141, as for any command)."""
+
+    def __init__(self, option_strings: list[str], version: str, dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str = "show the version and exit") -> None:
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+        self.version = version
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: object,
+                 option_string: str | None = None) -> NoReturn:
+        if sys.stdout is None:
+            parser.exit(141)
+        try:
+            sys.stdout.write(self.version + "\n")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            parser.exit(141)
+        except OSError as exc:
+            # What could not be flushed goes: the flush at exit would fail again.
+            with contextlib.suppress(OSError):
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())
+            parser.exit(2, f"error: cannot write the version to stdout: {exc.strerror or exc}\n")
+        parser.exit(0)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from fbswarm import config, planning
+    from fbswarm import config, output, planning
+    from fbswarm.errors import FbswarmError
     from fbswarm.output import prepare_folder
 
     if args.validate:
@@ -48,46 +90,75 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = config.load(args.config) if args.config else config.default()
     # The output place, with every name to be written there, is checked before the search, and
     # the plan saved before anything is printed: a bad --out or a closed pipe never costs a
-    # finished plan.
+    # finished plan. So is what the retiming needs of the robot (finite rate limits).
     fastest = bool(args.fastest or cfg.fastest)
+    if fastest:
+        planning.check_retimable(cfg)
     names = [*planning.PLAN_FILES, *(planning.PLOT_FILES if cfg.plots else ()),
              *([planning.FASTEST_CSV] if fastest else []),
              *(["plan.gif"] + (["plan_fastest.gif"] if fastest else []) if args.animate else []),
-             *(["validate.json"] if args.validate else [])]
+             *(["validate.json"] + (["validate_fastest.json"] if fastest else []) if args.validate else [])]
     out = prepare_folder(args.out or cfg.out_dir, names)
-    res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
-                        refine=False if args.no_refine else None)
-    interrupted = res.result.reason == "interrupted"
-    # The same path under its minimum-time law, saved beside the plan.
-    fast = res.retimed() if fastest and not interrupted else None
-    # A Ctrl-C during the save raises output.SaveInterrupted once the plan is in place (main
-    # prints it: which PNGs are missing), exit code 130.
-    res.save(out, plots=cfg.plots, fastest=fast)
+    # From the moment the search ends, Ctrl-C is held until the plan is in place: the retiming
+    # and the save's start (its summary) run before it is, and a Ctrl-C there must not lose it.
+    hold = output.Hold()
+    failed = False
+    try:
+        res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
+                            refine=False if args.no_refine else None, hold=hold)
+        interrupted = res.result.get("reason") == "interrupted" or bool(hold.held)
+        # The same path under its minimum-time law, saved beside the plan.
+        fast = None
+        if fastest and not interrupted:
+            try:
+                fast = res.retimed()
+            except (FbswarmError, ValueError, RuntimeError) as exc:
+                _later_step_failed(planning.FASTEST_CSV, exc)
+                failed = True
+        # A Ctrl-C during the save raises output.SaveInterrupted once the plan is in place (main
+        # prints it: which files are missing), exit code 130.
+        try:
+            res.save(out, plots=cfg.plots, fastest=fast, hold=hold)
+        except output.PartlySaved as exc:
+            _later_step_failed(", ".join(exc.missing), exc.cause)
+            failed = True
+    finally:
+        hold.deliver()
     print(res.text())
     if fast is not None:
         print(fast.text())
     print(f"wrote {out}/result.json, trajectory.csv" + (f", {planning.FASTEST_CSV}" if fast else "")
-          + (" and PNGs" if cfg.plots else ""))
+          + (" and PNGs" if cfg.plots and not failed else ""))
     if interrupted:
         print(f"interrupted: the best plan found so far is saved in {out}", file=sys.stderr)
         return 130
+    disagree = False
     if args.animate:
         from fbswarm.animate import animate
 
-        print(f"wrote {animate(res, Path(out) / 'plan.gif')}")
-        if fast is not None:
-            print(f"wrote {animate(fast, Path(out) / 'plan_fastest.gif')}")
+        for plan, name in [(res, "plan.gif")] + ([(fast, "plan_fastest.gif")] if fast is not None else []):
+            try:
+                print(f"wrote {animate(plan, Path(out) / name)}")
+            except (FbswarmError, ValueError, OSError, RuntimeError) as exc:
+                _later_step_failed(name, exc)
+                failed = True
     if args.validate:
         from fbswarm.validate import validate
 
-        checks = [(validate(res, save=out), "validate.json")]
-        if fast is not None:
-            checks.append((validate(fast, save=out), "validate_fastest.json"))
-        for check, name in checks:
+        for plan, name in [(res, "validate.json")] + ([(fast, "validate_fastest.json")] if fast is not None else []):
+            try:
+                check = validate(plan, save=out)
+            except (FbswarmError, ValueError, OSError, RuntimeError) as exc:
+                _later_step_failed(name, exc)
+                failed = True
+                continue
             print(check.table())
             print(f"wrote {out}/{name}")
-        if not all(check.passed() for check, _ in checks):
-            return 1
+            disagree = disagree or not check.passed()
+    if failed:
+        return LATER_STEP_FAILED
+    if disagree:
+        return 1
     if not res.feasible:
         print(f"no feasible plan: the best path needs t_f >= {res.tf_min:.4g} s "
               f"(t_f = {res.problem.tf:g} s)", file=sys.stderr)
@@ -181,6 +252,12 @@ def _cmd_front(args: argparse.Namespace) -> int:
               f"{fmt(r['final_rotation_deg'], '11.3g')} {fmt(r['tf_min_s'], '11.4g')} "
               f"{fmt(r['retimed_duration_s'], '11.4g')}")
     print("wrote " + ", ".join(str(p) for p in res.files))
+    if res.failed:
+        from fbswarm.planning import count
+
+        print(f"{res.failed} of {count(len(res.rows), 'point')} failed: "
+              f"{'its row holds' if res.failed == 1 else 'their rows hold'} the error", file=sys.stderr)
+        return 4
     return 0
 
 
@@ -214,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help=debug_help)
     from fbswarm._core import __version__
 
-    parser.add_argument("--version", action="version", version=f"fbswarm {__version__}")
+    parser.add_argument("--version", action=_Version, version=f"fbswarm {__version__}")
     # --debug after the command too (``run x.toml --debug``): each command takes it, leaving
     # the value the top-level flag set when it is not given there.
     common = _Parser(add_help=False)
@@ -415,6 +492,10 @@ def _main(argv: list[str] | None) -> int:
     try:
         with _warnings_as_lines():
             code = int(args.func(args) or 0)
+        if sys.stdout is None:
+            # Started with stdout closed (``>&-``): what was to be saved is saved, and nothing
+            # could be printed, as with a closed pipe.
+            return 141
         sys.stdout.flush()  # a closed pipe shows here, not in the flush at exit
         return code
     except BrokenPipeError:

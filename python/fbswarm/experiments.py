@@ -193,8 +193,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     cfg = _config.load(args.config) if args.config else _config.Config()
     if args.runs < 1:
         raise ValueError(f"--runs: must be at least 1, got {args.runs}")
+    # The output place is checked before the runs, which may take long, not after them.
+    out = output.prepare_folder(args.out or (cfg.out_dir + "_compare"),
+                                ["compare.csv", "compare.md", "compare.json", "compare_attitude.png",
+                                 "compare_position.png", "compare_convergence.png",
+                                 *(["compare.gif"] if getattr(args, "animate", False) else [])])
     cmp = compare(cfg, args.runs)
-    out = Path(args.out or (cfg.out_dir + "_compare"))
     md, pngs = write_compare(cmp, out)
     print(md)
     print(f"\nwrote {out}/compare.csv, compare.md, compare.json and {len(pngs)} PNGs")

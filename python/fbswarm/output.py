@@ -147,6 +147,41 @@ def interrupts_held() -> Iterator[list[int]]:
         signal.signal(signal.SIGINT, old)
 
 
+class Hold:
+    """Ctrl-C held back from ``start()`` until ``release()``, across calls: from the moment a
+    search ends until its plan is in place (``planning.plan(..., hold=...)``, then
+    ``PlanResult.save(..., hold=...)``). ``held`` lists the Ctrl-C that came. ``release()``
+    puts the handler back and returns what was held, once; ``deliver()`` releases and then
+    delivers a held Ctrl-C as the handler now in place would have. Only the main thread has
+    Python signal handlers: elsewhere nothing is held."""
+
+    def __init__(self) -> None:
+        self.held: list[int] = []
+        self._old: Any = None
+        self._active = False
+
+    @property
+    def active(self) -> bool:
+        return self._active
+
+    def start(self) -> Hold:
+        if self._active or threading.current_thread() is not threading.main_thread():
+            return self
+        self._old = signal.signal(signal.SIGINT, lambda signum, frame: self.held.append(signum))
+        self._active = True
+        return self
+
+    def release(self) -> list[int]:
+        if self._active:
+            self._active = False
+            signal.signal(signal.SIGINT, self._old)
+        held, self.held = self.held, []
+        return held
+
+    def deliver(self) -> None:
+        _deliver(self.release())
+
+
 def _deliver(held: list[int]) -> None:
     """Delivers a held Ctrl-C as the handler now in place would have."""
     if not held:
@@ -227,6 +262,17 @@ class SaveInterrupted(KeyboardInterrupt):
                          + (f"; not written: {', '.join(self.missing)}" if self.missing else ""))
 
 
+class PartlySaved(Exception):
+    """An error in a later part of a save once its first part was in place: ``saved`` names
+    the files that are in ``folder``, ``missing`` those not written, ``cause`` the error."""
+
+    def __init__(self, folder: Path, saved: Sequence[str], missing: Sequence[str], cause: BaseException) -> None:
+        self.folder, self.saved, self.missing, self.cause = Path(folder), list(saved), list(missing), cause
+        first = str(cause).splitlines()[0] if str(cause) else type(cause).__name__
+        super().__init__(f"{', '.join(self.missing) or 'nothing more'} not written ({first}); "
+                         f"{', '.join(self.saved)} saved in {self.folder}")
+
+
 @contextlib.contextmanager
 def output_set(folder: str | os.PathLike[str], remove: Iterable[str] = (),
                unless_changed: tuple[str, os.stat_result] | None = None) -> Iterator[Path]:
@@ -237,7 +283,10 @@ def output_set(folder: str | os.PathLike[str], remove: Iterable[str] = (),
     ``unless_changed = (name, stat)``, the set is dropped when ``folder/name`` is no longer
     the file of that ``os.stat`` (another save replaced it meanwhile)."""
     out = prepare_folder(folder)
-    stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
+    with _folder_lock(out):
+        _clean_stale(out)
+        stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
+        owner = _lock_stage(stage)
     try:
         yield stage
         with _no_interrupt(), _folder_lock(out):
@@ -252,7 +301,55 @@ def output_set(folder: str | os.PathLike[str], remove: Iterable[str] = (),
             _move_into(out, sorted(stage.iterdir()), remove)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+        if owner is not None:
+            os.close(owner)
 
 
-__all__ = ["SaveInterrupted", "atomic_write", "check_names", "csv_text", "current_umask",
+def _lock_stage(stage: Path) -> int | None:
+    """A lock on a staging folder for as long as its save works in it (flock on its
+    descriptor, released when the process ends however it ends): ``_clean_stale`` leaves a
+    locked one alone."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        return None
+    fd = os.open(stage, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    return fd
+
+
+def _clean_stale(out: Path) -> None:
+    """Removes what a save killed outright (kill -9, a power cut) left in ``out``: its staging
+    folders, which no process holds a lock on, and the backups of a move (``.previous-*``;
+    called under the folder's lock, so no move is under way). A save at work keeps its own."""
+    try:
+        import fcntl
+    except ImportError:
+        return
+    try:
+        entries = list(os.scandir(out))
+    except OSError:
+        return
+    for entry in entries:
+        if not entry.is_dir(follow_symlinks=False):
+            continue
+        if entry.name.startswith(".previous-"):
+            shutil.rmtree(entry.path, ignore_errors=True)
+        elif entry.name.startswith(".staging-"):
+            try:
+                fd = os.open(entry.path, os.O_RDONLY)
+            except OSError:
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:  # a save at work holds it
+                os.close(fd)
+                continue
+            try:
+                shutil.rmtree(entry.path, ignore_errors=True)
+            finally:
+                os.close(fd)
+
+
+__all__ = ["Hold", "PartlySaved", "SaveInterrupted", "atomic_write", "check_names", "csv_text", "current_umask",
            "interrupts_held", "json_text", "output_set", "prepare_folder", "write_csv", "write_json"]

@@ -93,6 +93,8 @@ class PlanningProblem:
         objective: str = _config.OBJECTIVE,
         final_rotation: float | None = None,
         max_rotation: float | None = None,
+        *,
+        _where: tuple[tuple[Any, ...], str | None] = ((), None),
     ) -> None:
         # The constructor's arguments, which pickling rebuilds the problem from.
         self._args = {"problem": problem, "robot": robot, "theta0": theta0, "thetaf": thetaf,
@@ -101,6 +103,18 @@ class PlanningProblem:
                       "final_rotation": final_rotation, "max_rotation": max_rotation}
         if not isinstance(objective, str):
             raise FbswarmError("objective", f"expected a string, got {objective!r}")
+        #: What the problem was given that it does not use, located (``final_rotation: ...``);
+        #: each is issued as an FbswarmWarning, and a plan's summary repeats them.
+        self.notes: list[str] = []
+        self._where = _where  # where a config's notes are located: (("scenario",), file)
+        if target is not None and problem != "cartesian":
+            # Not dropped without a word: only the cartesian problem reaches a pose.
+            raise FbswarmError("target", f"only the cartesian problem takes a target; the {problem} problem "
+                                         f"ends at thetaf (give problem = \"cartesian\", or no target)")
+        if final_rotation is not None and objective == "final":
+            self._note("final_rotation", "applies to the path objectives (peak, integral) only, which hold "
+                       "the final rotation within it; the final objective minimises the final rotation "
+                       "itself and does not use it")
         if robot is None:
             robot = _core.Robot.default()
         elif isinstance(robot, dict):
@@ -145,6 +159,14 @@ class PlanningProblem:
         )
         self._last: tuple[bytes, dict[str, np.ndarray]] | None = None
 
+    def _note(self, loc: str, msg: str) -> None:
+        from fbswarm.errors import FbswarmWarning, warn
+
+        where, file = self._where
+        warning = FbswarmWarning(where + (loc,), msg, file=file)
+        self.notes.append(f"{warning.field}: {msg}")
+        warn(warning)
+
     @classmethod
     def from_config(cls, cfg: _config.Config | dict[str, Any] | str | os.PathLike[str]) -> PlanningProblem:
         """A problem from a ``Config``, a config dict or a TOML file."""
@@ -168,10 +190,13 @@ class PlanningProblem:
                 objective=cfg.objective,
                 final_rotation=cfg.final_rotation,
                 max_rotation=cfg.max_rotation,
+                _where=(("scenario",), cfg.source or None),
             )
         except _config.ConfigError:
             raise
         except FbswarmError as exc:
+            if not exc.loc or exc.loc[0] not in _PROBLEM_ARGS:
+                raise  # not a field of the scenario (RAYON_NUM_THREADS)
             raise _config.ConfigError(("scenario",) + exc.loc, exc.msg, file=cfg.source or None) from None
 
     # Thin views of the Rust problem.
@@ -278,8 +303,29 @@ class PlanningProblem:
         return f"PlanningProblem({self.core!r})"
 
 
-def _rebuild_problem(args: dict[str, Any]) -> PlanningProblem:
-    return PlanningProblem(**args)
+#: The arguments of a PlanningProblem, the fields of a config's [scenario] they come from.
+_PROBLEM_ARGS = ("problem", "robot", "theta0", "thetaf", "target", "tf", "shape_terms", "weights",
+                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation")
+
+
+def _rebuild_problem(args: Any) -> PlanningProblem:
+    """A pickled problem from its arguments; a damaged pickle is an FbswarmError."""
+    import warnings
+
+    from fbswarm.errors import FbswarmWarning
+
+    if not isinstance(args, dict) or not set(args) <= set(_PROBLEM_ARGS):
+        extra = sorted(map(str, set(args) - set(_PROBLEM_ARGS))) if isinstance(args, dict) else None
+        raise FbswarmError("pickle", "not a pickled PlanningProblem: " + (
+            f"unknown arguments {', '.join(extra)}" if extra else f"expected its arguments, got {type(args).__name__}"))
+    try:
+        with warnings.catch_warnings():  # issued when it was first built
+            warnings.simplefilter("ignore", FbswarmWarning)
+            return PlanningProblem(**args)
+    except FbswarmError as exc:
+        raise FbswarmError(("pickle",) + exc.loc, exc.msg) from None
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+        raise FbswarmError("pickle", f"not a pickled PlanningProblem ({type(exc).__name__}: {exc})") from None
 
 
 def _as_config(cfg: Any) -> _config.Config:
@@ -332,10 +378,29 @@ class PlanResult:
         state["_rollout_args"] = (roll.steps, roll.method)
         return state
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        steps, method = state.pop("_rollout_args")
+    def __setstate__(self, state: Any) -> None:
+        # A damaged pickle is an FbswarmError at "pickle", not a KeyError.
+        need = {"problem": PlanningProblem, "trajectory": _core.Trajectory, "result": dict,
+                "terms": dict, "feasibility": dict, "local": list}
+        if not isinstance(state, dict) or "_rollout_args" not in state:
+            raise FbswarmError("pickle", "not a pickled PlanResult (no recorded rollout)")
+        for name, kind in need.items():
+            if not isinstance(state.get(name), kind):
+                raise FbswarmError(("pickle", name), f"expected a {kind.__name__}, got "
+                                   f"{type(state.get(name)).__name__}")
+        state = dict(state)
+        args = state.pop("_rollout_args")
+        if not isinstance(args, tuple) or len(args) != 2:
+            raise FbswarmError(("pickle", "_rollout_args"), f"expected (steps, method), got {args!r}")
+        steps, method = args
+        try:
+            roll = _core.rollout(state["problem"].robot, state["trajectory"], steps=steps, method=method)
+        except FbswarmError as exc:
+            raise FbswarmError(("pickle",) + exc.loc, exc.msg) from None
         self.__dict__.update(state)
-        self.rollout = _core.rollout(self.problem.robot, self.trajectory, steps=steps, method=method)
+        if not isinstance(self.result, OptimizeResult):
+            self.result = OptimizeResult(self.result)
+        self.rollout = roll
 
     @property
     def x(self) -> np.ndarray:
@@ -571,6 +636,7 @@ class PlanResult:
 
     def _warnings(self) -> list[str]:
         lines: list[str] = [f"warning: {w}" for w in (self.config.warnings if self.config is not None else ())]
+        lines += [f"warning: {w}" for w in getattr(self.problem, "notes", ())]
         if self.problem.objective == "peak" and self.between_nodes > 1e-9:
             lines.append(f"note: between the {count(self.problem.steps, 'rollout node')} the objective bounds, "
                          f"the base turns {np.degrees(self.between_nodes):.2g} deg further "
@@ -606,7 +672,7 @@ class PlanResult:
         return [n for n in PLOT_FILES if n != "convergence.png" or "best" in self.result.history]
 
     def save(self, out_dir: str | os.PathLike[str], plots: bool = True,
-             fastest: RetimedPlan | None = None) -> Path:
+             fastest: RetimedPlan | None = None, *, hold: output.Hold | None = None) -> Path:
         """Writes result.json and trajectory.csv, then (with ``plots``) the PNGs, into ``out_dir``;
         with ``fastest`` (``self.retimed()``) the plan also holds its motion as
         trajectory_fastest.csv, and its summary under ``"fastest"`` in result.json.
@@ -616,16 +682,26 @@ class PlanResult:
         removing its PNGs (``fbswarm.output.output_set``, all or nothing). The PNGs follow as a
         second set. An error before the plan is in place leaves the folder as it was; a Ctrl-C
         then, or during the PNGs, keeps the plan and raises ``fbswarm.output.SaveInterrupted``
-        (a ``KeyboardInterrupt``) naming the PNGs not written. Two saves into one folder do not
-        mix their files.
+        (a ``KeyboardInterrupt``) naming the PNGs not written; an error while the PNGs are drawn
+        keeps the plan and raises ``fbswarm.output.PartlySaved`` naming them. Two saves into one
+        folder do not mix their files. ``hold`` (the ``fbswarm.output.Hold`` given to ``plan``)
+        is released once the plan is in place, its Ctrl-C counted as one during the save.
         """
+        if fastest is not None and not isinstance(fastest, RetimedPlan):
+            raise FbswarmError("fastest", f"expected this plan's retimed motion (plan.retimed()) or None, "
+                                          f"got {type(fastest).__name__}")
+        if fastest is not None and not fastest.of(self):
+            raise FbswarmError("fastest", "is the retimed motion of another plan; give this plan's, "
+                                          "plan.retimed()")
+        if hold is not None and not isinstance(hold, output.Hold):
+            raise FbswarmError("hold", f"expected an fbswarm.output.Hold, got {type(hold).__name__}")
         out = Path(out_dir)
         names = self.plot_names() if plots else []
-        summary = self.summary()
-        if fastest is not None:
-            summary["fastest"] = fastest.summary()
         files = PLAN_FILES + ((FASTEST_CSV,) if fastest is not None else ())
         with output.interrupts_held() as held:
+            summary = self.summary()
+            if fastest is not None:
+                summary["fastest"] = fastest.summary()
             # A previous plan's PNGs and retimed motion go with it.
             with output.output_set(out, remove=PLOT_FILES + (() if fastest is not None else (FASTEST_CSV,))) as stage:
                 output.write_json(stage / "result.json", summary, durable=True)
@@ -633,6 +709,8 @@ class PlanResult:
                 if fastest is not None:
                     atomic_write(stage / FASTEST_CSV, trajectory_csv(fastest.rollout), durable=True)
             plan_file = os.stat(out / "result.json")
+        if hold is not None:
+            held += hold.release()
         if held:
             raise output.SaveInterrupted(out, files, names)
         if not names:
@@ -644,6 +722,8 @@ class PlanResult:
                 plotting.plan_figures(self, stage)
         except KeyboardInterrupt:
             raise output.SaveInterrupted(out, files, [n for n in names if not (out / n).exists()]) from None
+        except Exception as exc:
+            raise output.PartlySaved(out, files, [n for n in names if not (out / n).exists()], exc) from exc
         return out
 
 
@@ -668,6 +748,14 @@ class RetimedPlan:
     def problem(self) -> PlanningProblem:
         return self.plan.problem
 
+    def of(self, plan: PlanResult) -> bool:
+        """Whether this is ``plan``'s path retimed (the same path: problem, robot and x)."""
+        if plan is self.plan:
+            return True
+        mine = self.plan
+        return (mine.problem.kind == plan.problem.kind and mine.problem.tf == plan.problem.tf
+                and mine.problem.robot == plan.problem.robot and np.array_equal(mine.x, plan.x))
+
     @property
     def duration(self) -> float:
         return float(self.trajectory.duration)
@@ -681,6 +769,7 @@ class RetimedPlan:
             "tf_s": self.plan.problem.tf,
             "tf_min_s": float(tr.tf_min),
             "grid": len(tr.grid),
+            "law": str(tr.law),
             "max_excess": float(tr.max_excess),
             "repairs": int(tr.repairs),
             "stretch": float(tr.stretch),
@@ -697,9 +786,14 @@ class RetimedPlan:
     def text(self) -> str:
         """Two lines for the summary printed by ``run --fastest``."""
         tf, tmin = self.plan.problem.tf, float(self.trajectory.tf_min)
+        if self.trajectory.law == "uniform":
+            head = (f"{self.duration:.4g} s against t_f = {tf:g} s: the uniform law at t_f,min (no "
+                    f"faster law on the grid of {len(self.trajectory.grid)} points)")
+        else:
+            head = (f"{self.duration:.4g} s against t_f = {tf:g} s and the uniform "
+                    f"t_f,min = {tmin:.4g} s ({100 * (1 - self.duration / tmin):.1f}% shorter)")
         return "\n".join([
-            f"  fastest (retimed)      {self.duration:.4g} s against t_f = {tf:g} s and the uniform "
-            f"t_f,min = {tmin:.4g} s ({100 * (1 - self.duration / tmin):.1f}% shorter)",
+            f"  fastest (retimed)      {head}",
             f"                         same path: base final {np.degrees(self.rollout.attitude_change):.3g} deg, "
             f"peak {np.degrees(self.rollout.peak_rotation):.4g} deg (rollout refined to "
             f"~{self.rollout.error_estimate:.1e} rad); largest rate excess {self.trajectory.max_excess:.1e}",
@@ -748,6 +842,7 @@ def plan(
     record_steps: int | None = None,
     refine: bool | None = None,
     starts: int | None = None,
+    hold: output.Hold | None = None,
 ) -> PlanResult:
     """Plans a motion and returns the best feasible plan found.
 
@@ -769,7 +864,12 @@ def plan(
 
     ``progress`` shows a progress bar; ``record_steps`` sets the steps of the recorded rollout
     (default: 200, or the problem's if more). ``result.swarm_fun`` keeps the swarm's own best.
+    ``hold`` (an ``fbswarm.output.Hold``) is started once the search ends and left holding
+    Ctrl-C back, for the caller to release once the plan is saved
+    (``PlanResult.save(..., hold=hold)``): a Ctrl-C in between cannot lose the plan.
     """
+    if hold is not None and not isinstance(hold, output.Hold):
+        raise FbswarmError("hold", f"expected an fbswarm.output.Hold, got {type(hold).__name__}")
     recorded: _config.Config | None = None  # the config result.json records, if there was one
     if isinstance(problem, PlanningProblem):
         prob = problem
@@ -820,10 +920,10 @@ def plan(
         res = OptimizeResult(
             x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local) + spent,
             success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
-            message=f"multi-start local solve, {count(len(local), 'start')}",
+            message=f"multi-start local solve, {count(len(local), 'start')}", reason="local",
         )
         res["swarm_fun"] = float(res.fun)
-        return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
+        return _recorded(prob, method, res, hold, local, record_steps, recorded, least, relaxed)
 
     bar = None
     hook = callback
@@ -873,7 +973,7 @@ def plan(
                              "finals": finals, "uniform": max(draws - 1 - finals, 0)}
             res["message"] = f"{res.message}; refined by SQP from {starts_text(res['starts'])}"
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
-    return _recorded(prob, method, res, local, record_steps, recorded, least, relaxed)
+    return _recorded(prob, method, res, hold, local, record_steps, recorded, least, relaxed)
 
 
 def starts_text(starts: Mapping[str, int]) -> str:
@@ -896,13 +996,19 @@ def starts_text(starts: Mapping[str, int]) -> str:
     return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
-def _recorded(prob: PlanningProblem, method: str, res: OptimizeResult, *args: Any) -> PlanResult:
+def _recorded(prob: PlanningProblem, method: str, res: OptimizeResult, hold: output.Hold | None,
+              *args: Any) -> PlanResult:
     """``_result`` once the search is done: a Ctrl-C while the result is recorded must not
     lose it. It ends the run as one in the search does (reason "interrupted"), with the
-    complete plan."""
-    with output.interrupts_held() as held:
+    complete plan. With ``hold``, Ctrl-C stays held after the return (the caller releases it)."""
+    if hold is not None:
+        hold.start()
         out = _result(prob, method, res, *args)
-    if held and out.result.reason != "interrupted":
+        held = hold.held
+    else:
+        with output.interrupts_held() as held:
+            out = _result(prob, method, res, *args)
+    if held and out.result.get("reason") != "interrupted":
         out.result["reason"] = "interrupted"
         out.result["message"] = f"{out.result.message}; Ctrl-C after the search (the plan is complete)"
     return out
@@ -941,7 +1047,8 @@ def _plan_point(prob: PlanningProblem, local: list[dict[str, Any]],
 RELAX_REL, RELAX_ABS = 1e-3, 1e-7
 
 
-def _relaxed(prob: PlanningProblem, doing: list[dict[str, Any]]) -> tuple[np.ndarray, None, int, float]:
+def _relaxed(prob: PlanningProblem,
+             doing: list[dict[str, Any]]) -> tuple[np.ndarray, dict[str, Any] | None, int, float | None]:
     """The lexicographic fallback of a path objective when no path found keeps the final
     rotation: first the least final rotation (``final`` objective, from the paths that do the
     task), then the least path measure that keeps the final rotation within that value
@@ -954,6 +1061,11 @@ def _relaxed(prob: PlanningProblem, doing: list[dict[str, Any]]) -> tuple[np.nda
         least = min(doing, key=lambda r: r["attitude_error"])
     phi = float(np.degrees(2.0 * np.arcsin(min(1.0, float(least["attitude_error"])))))
     bound = phi * (1.0 + RELAX_REL) + RELAX_ABS
+    if prob.max_rotation is not None and bound > prob.max_rotation:
+        # The least final rotation found already exceeds the bound on the rotation over the
+        # whole motion: no path found keeps max_rotation, and none is relaxed to. The plan is
+        # the least final rotation found, reported infeasible (its violation says which bound).
+        return np.asarray(least["x"]), prob.feasibility(least["x"]), spent, None
     relaxed = prob.core.with_objective(final_rotation=bound)
     second, b2 = relaxed.refine([least["x"]])
     spent += sum(int(r["evaluations"]) for r in second)
@@ -992,6 +1104,26 @@ def retime(plan: PlanResult | _core.Trajectory, *, grid: int | None = None) -> _
     if not isinstance(plan, _core.Trajectory):
         raise FbswarmError("plan", f"expected a PlanResult or a Trajectory, got {type(plan).__name__}")
     return _core.retime(plan, grid=grid)
+
+
+def check_retimable(cfg: _config.Config | _core.Robot) -> None:
+    """Raises ``FbswarmError`` (a ``ConfigError`` for a config, located in it) when the robot
+    of ``cfg`` has a joint without a finite positive velocity or acceleration limit: its path
+    has no minimum-time law (``retime``). What ``run --fastest`` checks before the search."""
+    if isinstance(cfg, _core.Robot):
+        robot, where, source = cfg, (), None
+    else:
+        robot = _core.Robot.default() if cfg.robot is None else _core.Robot.from_dict(cfg.robot)
+        where, source = ("robot",), cfg.source or None
+    for name, values in (("max_velocity", robot.max_velocity), ("max_acceleration", robot.max_acceleration)):
+        for j, v in enumerate(np.asarray(values, dtype=float)):
+            if not (np.isfinite(v) and v > 0):
+                msg = (f"the retimed motion (--fastest) needs a finite positive limit on every joint, "
+                       f"got {v:g}; without one the shortest duration is 0")
+                loc = where + ("joints", j, name)
+                if source is not None or where:
+                    raise _config.ConfigError(loc, msg, file=source)
+                raise FbswarmError(loc, msg)
 
 
 def straight_baseline(prob: PlanningProblem, steps: int, tol: float | None) -> dict[str, float]:
