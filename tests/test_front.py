@@ -42,3 +42,76 @@ def test_bad_front_arguments_name_their_key(kwargs, loc, tmp_path):
     with pytest.raises(fb.FbswarmError) as err:
         fb.front(SMALL, out=tmp_path, workers=0, progress=False, **kwargs)
     assert err.value.loc == loc
+
+
+@pytest.mark.parametrize("args", [["--tf", "1e-9..1e-8"], ["--tf", "1e10..1e11"]])
+def test_durations_the_schema_refuses_are_refused_before_any_point(tmp_path, capsys, args):
+    from fbswarm import cli
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[scenario]\nproblem = "joint"\nshape_terms = 1\n[optimizer]\npopsize = 6\nmaxiter = 4\n')
+    out = tmp_path / "f"
+    assert cli.main(["front", str(cfg), *args, "--workers", "0", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: tf: "), err
+    assert not (out / "front.csv").exists() and not (out / "items").exists()
+
+
+def test_an_objective_the_problem_refuses_is_refused_before_any_point(tmp_path):
+    from pathlib import Path
+
+    paper = Path(__file__).resolve().parent.parent / "examples" / "paper.toml"
+    with pytest.raises(fb.FbswarmError) as err:
+        fb.front(paper, objective="peak", points=2, workers=0, out=tmp_path, progress=False)
+    assert err.value.loc == ("objective",)
+    assert not (tmp_path / "items").exists()
+
+
+def test_failed_points_exit_4(tmp_path, capsys, monkeypatch):
+    from fbswarm import cli, planning
+
+    real = planning.plan
+
+    def fail_long(cfg, *a, **k):  # the 30 s point fails in its plan
+        if cfg.tf > 20:
+            raise RuntimeError("the solver broke")
+        return real(cfg, *a, **k)
+
+    monkeypatch.setattr(planning, "plan", fail_long)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[scenario]\nproblem = "joint"\nshape_terms = 1\n[optimizer]\npopsize = 4\nmaxiter = 1\n'
+                   'refine = false\n')
+    code = cli.main(["front", str(cfg), "--tf", "10..30", "--points", "2", "--workers", "0", "--quiet",
+                     "--out", str(tmp_path / "f")])
+    captured = capsys.readouterr()
+    assert code == 4, captured.err
+    assert "1 of 2 points failed" in captured.err
+    rows = json.loads((tmp_path / "f" / "front.json").read_text())["rows"]
+    assert [r["error"] is None for r in rows] == [True, False]
+
+
+def test_the_front_files_are_written_as_one_set(tmp_path, monkeypatch):
+    import os
+    import signal
+    import time
+
+    from fbswarm import plotting
+
+    args = dict(tf=(10.0, 12.0), points=2, workers=0, out=tmp_path, progress=False)
+    cfg = {"scenario": {"problem": "joint", "shape_terms": 1},
+           "optimizer": {"popsize": 4, "maxiter": 1, "refine": False}}
+    fb.front(cfg, **args)
+    before = {n: (tmp_path / n).read_bytes() for n in ("front.csv", "front.json", "front.png")}
+    real = plotting.front_figure
+
+    def interrupted(*a, **k):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        return real(*a, **k)
+
+    monkeypatch.setattr(plotting, "front_figure", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        fb.front(cfg, **{**args, "tf": (10.0, 14.0), "points": 3})
+    # The previous set, whole: no front.csv of three points beside the old plot.
+    assert {n: (tmp_path / n).read_bytes() for n in before} == before
+    assert not list(tmp_path.glob(".staging-*"))

@@ -349,3 +349,156 @@ def test_a_seed_beyond_int64_does_not_fail_the_table(tmp_path):
     rows = [{"optimizer.seed": 2**64 - 1, "key": "a"}, {"optimizer.seed": 1, "key": "b"}]
     files = sweep.write_table(None, rows, tmp_path)
     assert [r["optimizer.seed"] for r in sweep.read_table(files[-1])] == [str(2**64 - 1), "1"]
+
+
+# Damaged item records: planned again, never a traceback nor a row the sweep did not plan.
+
+def _two_items(tmp_path):
+    spec = sweep.load(write_sweep(tmp_path, '"scenario.tf" = [10.0, 12.0]\n'))
+    first = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert first.ran == 2 and first.failed == 0
+    return spec, first
+
+
+@pytest.mark.parametrize("damage", [
+    "[]", "5", '"text"', "{not json", "", '{"key": "x"}',
+    '{"key": "%(key)s", "params": {"scenario.tf": 999.0}, "error": null, "feasible": true}',
+    '{"key": "%(key)s", "params": {"scenario.tf": 10.0}, "error": null}',
+    '{"key": "%(key)s", "params": {"scenario.tf": 10.0}, "error": 5}',
+])
+def test_a_damaged_item_record_is_planned_again(tmp_path, damage):
+    spec, first = _two_items(tmp_path)
+    key = spec.items[0].key
+    path = tmp_path / "out" / "items" / f"{key}.json"
+    path.write_text(damage % {"key": key} if "%(key)s" in damage else damage)
+    with pytest.warns(fb.FbswarmWarning, match="planned again") as caught:
+        again = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert caught[0].message.file == str(path)
+    assert (again.ran, again.skipped, again.failed) == (1, 1, 0)
+    assert comparable(again.table) == comparable(first.table)
+    sweep.read_record(path, spec.items[0])  # sound again
+
+
+def test_a_record_cannot_add_a_row_nor_change_an_axis(tmp_path):
+    spec, first = _two_items(tmp_path)
+    path = tmp_path / "out" / "items" / f"{spec.items[0].key}.json"
+    rec = json.loads(path.read_text())
+    rec["scenario.tf"] = 999.0  # an edited record: the axis value is the item's
+    path.write_text(json.dumps(rec))
+    again = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert again.ran == 0 and [r["scenario.tf"] for r in again.table] == [10.0, 12.0]
+    # A record damaged after the check is a failed row naming its file.
+    path.write_text("[]")
+    rows = sweep.collect(spec, tmp_path / "out")
+    assert rows[0]["error"].startswith("damaged record: ") and str(path) in rows[0]["error"]
+    assert rows[0]["scenario.tf"] == 10.0
+
+
+def test_the_cli_resumes_over_a_damaged_record_and_rewrites_the_table(tmp_path, capsys):
+    path = write_sweep(tmp_path, '"scenario.tf" = [10.0, 12.0]\n')
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(out), "--quiet"]) == 0
+    item = sorted((out / "items").iterdir())[0]
+    item.write_text("[]")
+    (out / "sweep.csv").unlink()
+    assert cli.main(["sweep", str(path), "--workers", "0", "--out", str(out), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "1 run now, 1 done before" in captured.out
+    assert str(item) in captured.err and "Traceback" not in captured.err
+    assert len(sweep.read_table(out / "sweep.csv")) == 2
+
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=5),
+                     lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+                     max_leaves=8)
+
+
+@pytest.fixture(scope="module")
+def planned_twice(tmp_path_factory):
+    """A sweep of two items, planned once: each example damages a copy of its folder."""
+    tmp_path = tmp_path_factory.mktemp("planned")
+    spec, _ = _two_items(tmp_path)
+    return tmp_path
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_random_damage_to_item_records_never_breaks_a_resume(tmp_path_factory, planned_twice, data):
+    import shutil
+
+    tmp_path = tmp_path_factory.mktemp("damage")
+    shutil.copytree(planned_twice, tmp_path, dirs_exist_ok=True)
+    spec = sweep.load(tmp_path / "sweep.toml")
+    key = spec.items[1].key
+    path = tmp_path / "out" / "items" / f"{key}.json"
+    rec = json.loads(path.read_text())
+    how = data.draw(st.sampled_from(["replace", "field", "drop", "bytes"]))
+    if how == "replace":
+        path.write_text(json.dumps(data.draw(_JSON)))
+    elif how == "field":
+        rec[data.draw(st.sampled_from(sorted(rec)))] = data.draw(_JSON)
+        path.write_text(json.dumps(rec))
+    elif how == "drop":
+        rec.pop(data.draw(st.sampled_from(sorted(rec))))
+        path.write_text(json.dumps(rec))
+    else:
+        raw = path.read_bytes()
+        cut = data.draw(st.integers(0, len(raw)))
+        path.write_bytes(raw[:cut] + data.draw(st.binary(max_size=8)))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fb.FbswarmWarning)
+        again = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert [r["scenario.tf"] for r in again.table] == [10.0, 12.0]
+    assert again.ran in (0, 1) and again.failed == 0
+    for it in spec.items:
+        sweep.read_record(tmp_path / "out" / "items" / f"{it.key}.json", it)
+
+
+def test_equal_numbers_on_an_axis_are_one_value(tmp_path):
+    for values in ("[10, 10.0]", "[10.0, 12.0, 10]"):
+        with pytest.raises(sweep.SweepError, match=r"given twice"):
+            sweep.load(write_sweep(tmp_path, f'"scenario.tf" = {values}\n'))
+    with pytest.raises(sweep.SweepError, match=r"given twice"):
+        sweep.load(write_sweep(tmp_path, '"scenario.theta0" = [[0, 0.5, 0, 1, 0, 0.5, 0], '
+                                          '[0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0]]\n'))
+    assert len(sweep.load(write_sweep(tmp_path, '"optimizer.refine" = [true, false]\n')).items) == 2
+
+
+@pytest.mark.parametrize("axis, words", [
+    ('"robot.joints.99.link.mass"', "7 entries"),
+    ('"robot.joints.x.link.mass"', "index"),
+    ('"robot.base.colour"', "unknown robot field"),
+    ('"robot.base.mass.value"', "is a value"),
+])
+def test_a_robot_axis_that_names_no_field_is_refused_before_any_item(tmp_path, axis, words):
+    with pytest.raises(sweep.SweepError, match=words) as info:
+        sweep.load(write_sweep(tmp_path, f"{axis} = [1.0, 2.0]\n"))
+    assert info.value.loc[0] == "axes"
+    assert len(sweep.load(write_sweep(tmp_path, '"robot.joints.6.link.mass" = [1.0, 2.0]\n')).items) == 2
+
+
+@pytest.mark.slow
+def test_the_items_keep_the_warnings_of_a_urdf_base(tmp_path):
+    urdf = Path(__file__).parent / "data" / "panda.urdf"
+    (tmp_path / "base.toml").write_text(
+        f'[robot]\nurdf = "{urdf}"\ntip_link = "panda_hand_tcp"\nmax_velocity = 0.5\n'
+        '[scenario]\nproblem = "joint"\ntheta0 = [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.5]\n'
+        'thetaf = [1.0, 0.3, -0.8, -1.2, 0.9, 2.4, -0.6]\nshape_terms = 1\n'
+        '[optimizer]\npopsize = 4\nmaxiter = 1\nrefine = false\n')
+    (tmp_path / "sweep.toml").write_text('base = "base.toml"\n[axes]\n"scenario.tf" = [20.0, 30.0]\n')
+    with pytest.warns(fb.FbswarmWarning):
+        spec = sweep.load(tmp_path / "sweep.toml")
+    assert spec.warnings
+    res = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    for r in res.table:
+        assert "max_acceleration" in r["warnings"], r["warnings"]
+    with pytest.warns(fb.FbswarmWarning):
+        front = fb.front(tmp_path / "base.toml", tf=(20.0, 30.0), points=2, workers=0, out=tmp_path / "f",
+                         progress=False)
+    rec = json.loads((tmp_path / "f" / "items" / f"{front.rows[0]['key']}.json").read_text())
+    assert any("max_acceleration" in w for w in rec["warnings"])

@@ -11,6 +11,7 @@ marked: the curve a mission engineer reads to choose a duration.
 
 from __future__ import annotations
 
+import copy
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,11 @@ class FrontResult:
     rows: list[dict[str, Any]]
     out: Path
     files: list[Path]
+
+    @property
+    def failed(self) -> int:
+        """Points whose plan failed (their row holds the error)."""
+        return sum(1 for r in self.rows if r["error"])
 
 
 def durations(tf: tuple[float, float], points: int) -> list[float]:
@@ -67,36 +73,62 @@ def front(
     ``front.png`` into ``out`` (the plans themselves under ``out/items``). ``objective``
     overrides the config's. ``workers``/``scheduler`` as for ``sweep`` (``workers=0``: here,
     one after another)."""
+    from fbswarm.planning import PlanningProblem
     from fbswarm.sweep import from_dict, sweep
 
     if cfg is None:
         cfg = _config.default()
     elif isinstance(cfg, dict):
         cfg = _config.from_dict(cfg)
-    elif not isinstance(cfg, _config.Config):
+    elif isinstance(cfg, (str, os.PathLike)):
         cfg = _config.load(cfg)
+    elif not isinstance(cfg, _config.Config):
+        raise FbswarmError("cfg", f"expected a Config, a config dict, a TOML path or None, "
+                                  f"got {type(cfg).__name__}")
+    if not isinstance(out, (str, os.PathLike)):
+        raise FbswarmError("out", f"expected a folder name, got {type(out).__name__}")
     base = _config.to_dict(cfg)
     if objective is not None:
         if objective not in _config.OBJECTIVES:
             raise FbswarmError("objective", f"must be one of {', '.join(_config.OBJECTIVES)}; got {objective!r}")
         base["scenario"]["objective"] = objective
+        if objective == "final":  # final_rotation is a path objective's bound
+            base["scenario"].pop("final_rotation", None)
     values = durations(tf, points)
+    # What the schema and the problem refuse is refused here, before any point is planned:
+    # a duration out of range, an objective the problem does not take.
+    for end_tf in sorted({values[0], values[-1]}):
+        point = copy.deepcopy(base)
+        point["scenario"]["tf"] = end_tf
+        try:
+            PlanningProblem.from_config(_config.from_dict(point, source=cfg.source))
+        except FbswarmError as exc:
+            if exc.loc[:2] == ("scenario", "tf"):
+                raise FbswarmError("tf", exc.msg) from None
+            if objective is not None and exc.loc[:2] == ("scenario", "objective"):
+                raise FbswarmError("objective", exc.msg) from None
+            raise
     spec = from_dict({"base": base, "axes": {"scenario.tf": values}})
+    spec.warnings = list(cfg.warnings)
     folder = Path(out)
     res = sweep(spec, workers=workers, scheduler=scheduler, out=folder, progress=progress,
                        plots=False)
     rows = [_row(r) for r in res.table]
     rows.sort(key=lambda r: r["tf_s"])
-    files = [folder / "front.csv", folder / "front.json"]
-    output.atomic_write(files[0], output.csv_text(list(COLUMNS), ([_cell(r[c]) for c in COLUMNS] for r in rows)))
-    output.write_json(files[1], {"config": base, "rows": rows})
-    if rows:
-        from fbswarm import plotting
+    names = ["front.csv", "front.json"] + (["front.png"] if rows else [])
+    # The three files as one set, as run writes its plan: a Ctrl-C or an error while they are
+    # written leaves the previous set (fbswarm.output.output_set).
+    with output.output_set(folder, remove=() if rows else ("front.png",)) as stage:
+        output.atomic_write(stage / "front.csv",
+                            output.csv_text(list(COLUMNS), ([_cell(r[c]) for c in COLUMNS] for r in rows)))
+        output.write_json(stage / "front.json", {"config": base, "rows": rows})
+        if rows:
+            from fbswarm import plotting
 
-        files.append(plotting.front_figure(rows, folder / "front.png",
-                                           title=f"{base['scenario']['problem']} problem, objective "
-                                                 f"{base['scenario'].get('objective', 'final')}"))
-    return FrontResult(rows=rows, out=folder, files=files)
+            plotting.front_figure(rows, stage / "front.png",
+                                  title=f"{base['scenario']['problem']} problem, objective "
+                                        f"{base['scenario'].get('objective', 'final')}")
+    return FrontResult(rows=rows, out=folder, files=[folder / n for n in names])
 
 
 def _row(rec: dict[str, Any]) -> dict[str, Any]:

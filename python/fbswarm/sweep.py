@@ -71,6 +71,9 @@ class Sweep:
     out: str = "out/sweep"
     items: list[Item] = field(default_factory=list)
     source: str = ""
+    #: The base config's warnings (``Config.warnings``: what it left to a default that changes
+    #: the physics, e.g. a URDF's), which every item's record keeps.
+    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -101,9 +104,11 @@ def load(path: str | os.PathLike[str]) -> Sweep:
     """Reads and validates a sweep file."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise SweepError((), str(exc.strerror or exc), file=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise SweepError((), f"not UTF-8 text (byte {exc.start}), so not a TOML sweep file", file=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepError((), str(exc), file=str(path)) from None
     except RecursionError:
@@ -153,6 +158,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
             from fbswarm._core import Robot
 
             base_dict["robot"] = Robot.default().to_dict()
+        if name.startswith("robot."):
+            _check_robot_path(source, where, name, base_dict["robot"])
         axes[name] = _values(source, where, value)
     if mode == "zip":
         lengths = {n: len(v) for n, v in axes.items()}
@@ -169,7 +176,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
     _check_values(source, base_dict, axes)
     base_digest = _digest(base_dict)
     items = [_item(dict(zip(axes, row)), base_digest) for row in rows]
-    return Sweep(base=base_dict, axes=axes, mode=mode, out=out, items=items, source=source)
+    return Sweep(base=base_dict, axes=axes, mode=mode, out=out, items=items, source=source,
+                 warnings=list(cfg.warnings))
 
 
 def _check_values(source: str, base: dict[str, Any], axes: dict[str, list[Any]]) -> None:
@@ -246,6 +254,31 @@ def _check_path(source: str, where: str, name: str) -> None:
         raise _fail(source, where, f"unknown config field; {head}.{parts[1]} has no sub-fields")
 
 
+def _check_robot_path(source: str, where: str, name: str, robot: dict[str, Any]) -> None:
+    """A robot axis names a field the base robot has (``robot.joints.3.link.mass``: a joint
+    index within the arm), so that a wrong path is an error of the sweep file, not a failed
+    row per item."""
+    node: Any = robot
+    done = "robot"
+    for part in name.split(".")[1:]:
+        if isinstance(node, list):
+            if not (part.isdigit() and part.isascii()):
+                raise _fail(source, where, f"{done} is a list: expected an index from 0 to {len(node) - 1}, "
+                            f"got {part!r}")
+            if int(part) >= len(node):
+                raise _fail(source, where, f"{done} has {len(node)} entries (0 to {len(node) - 1}), "
+                            f"no {part}")
+            node = node[int(part)]
+        elif isinstance(node, dict):
+            if part not in node:
+                raise _fail(source, where, f"unknown robot field {part!r} in {done}; it has "
+                            f"{', '.join(sorted(map(str, node)))}")
+            node = node[part]
+        else:
+            raise _fail(source, where, f"{done} is a value, with no field {part!r}")
+        done = f"{done}.{part}"
+
+
 def _values(source: str, where: str, value: Any) -> list[Any]:
     if isinstance(value, str):
         m = _RANGE.match(value)
@@ -264,12 +297,30 @@ def _values(source: str, where: str, value: Any) -> list[Any]:
         raise _fail(source, where, f"{len(value)} values; a sweep has at most {MAX_ITEMS} items")
     seen: dict[str, int] = {}
     for i, v in enumerate(value):
-        # A value twice would be one item twice (one key): planned and counted once or twice.
-        canon = json.dumps(v, sort_keys=True)
+        # A value twice would be one item twice: planned and counted once or twice. Equal
+        # numbers are one value (10 and 10.0).
+        canon = _canonical(v)
         if canon in seen:
             raise _fail(source, f"{where}[{i}]", f"{v!r} is given twice (also at [{seen[canon]}])")
         seen[canon] = i
     return list(value)
+
+
+def _canonical(v: Any) -> str:
+    """A value's canonical JSON, equal numbers alike (10 and 10.0; true is not 1)."""
+    def norm(x: Any) -> Any:
+        if isinstance(x, bool) or x is None or isinstance(x, str):
+            return x
+        if isinstance(x, (int, float)):
+            f = float(x) if abs(x) < 2**53 or isinstance(x, float) else None
+            return ["n", f if f is not None and f == x else repr(x)]
+        if isinstance(x, dict):
+            return {str(k): norm(val) for k, val in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [norm(val) for val in x]
+        return repr(x)
+
+    return json.dumps(norm(v), sort_keys=True)
 
 
 def _sample_targets(source: str, where: str, spec: Any, base: dict[str, Any]) -> list[Any]:
@@ -339,13 +390,16 @@ def item_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
-def run_item(base: dict[str, Any], item: Item, out: str | None = None) -> dict[str, Any]:
+def run_item(base: dict[str, Any], item: Item, out: str | None = None,
+             warnings: Iterable[str] = ()) -> dict[str, Any]:
     """Plans one item and returns its record (the result summary with ``key`` and
-    ``params``, or ``error``), written to ``out/items/<key>.json`` when ``out`` is given."""
+    ``params``, or ``error``), written to ``out/items/<key>.json`` when ``out`` is given.
+    ``warnings``: the base config's (``Sweep.warnings``), which the record keeps."""
     from fbswarm import planning
 
     try:
         cfg = _config.from_dict(item_config(base, item.params), source=f"item {item.key}")
+        cfg.warnings = [*warnings, *cfg.warnings]
         res = planning.plan(cfg)
         if res.result.reason == "interrupted":  # Ctrl-C reached the swarm: not a result
             raise KeyboardInterrupt
@@ -359,9 +413,10 @@ def run_item(base: dict[str, Any], item: Item, out: str | None = None) -> dict[s
     return record
 
 
-def run_batch(base: dict[str, Any], items: list[Item], out: str | None = None) -> list[dict[str, Any]]:
+def run_batch(base: dict[str, Any], items: list[Item], out: str | None = None,
+              warnings: Iterable[str] = ()) -> list[dict[str, Any]]:
     """One task: the items planned one after another."""
-    return [run_item(base, it, out) for it in items]
+    return [run_item(base, it, out, warnings) for it in items]
 
 
 def _write_record(out: Path, record: dict[str, Any]) -> None:
@@ -406,7 +461,7 @@ def sweep(
         raise FbswarmError("workers", f"must be an integer from 0 (run here) to {MAX_WORKERS}, got {workers!r}")
     folder = Path(out if out is not None else sw.out)
     (folder / "items").mkdir(parents=True, exist_ok=True)
-    todo = [it for it in sw.items if not (folder / "items" / f"{it.key}.json").exists()]
+    todo = [it for it in sw.items if not _done(folder / "items" / f"{it.key}.json", it)]
     ran = 0
     try:
         if not todo:
@@ -435,7 +490,7 @@ def _run_here(sw: Sweep, todo: list[Item], folder: Path, progress: bool) -> int:
     ran = 0
     with _bar(len(todo), progress) as bar:
         for it in todo:
-            run_item(sw.base, it, str(folder))
+            run_item(sw.base, it, str(folder), sw.warnings)
             ran += 1
             bar.update(1)
     return ran
@@ -476,17 +531,18 @@ def _run_dask(sw: Sweep, todo: list[Item], folder: Path, client: Any, scheduler:
             client = Client(cluster)
     futures = []
     ran = 0
+    items = {it.key: it for it in todo}
     try:
         base = client.scatter(sw.base, broadcast=True)
         dest = str(folder.resolve())
         for i in range(0, len(todo), batch):
             chunk = todo[i:i + batch]
-            futures.append(client.submit(run_batch, base, chunk, dest, pure=False))
+            futures.append(client.submit(run_batch, base, chunk, dest, list(sw.warnings), pure=False))
         with _bar(len(todo), progress) as bar:
             for fut in as_completed(futures):
                 records = fut.result()
                 for rec in records:  # the workers may not share this file system
-                    if not (folder / "items" / f"{rec['key']}.json").exists():
+                    if not _sound(folder / "items" / f"{rec['key']}.json", items[rec["key"]]):
                         _write_record(folder, rec)
                 ran += len(records)
                 bar.update(len(records))
@@ -507,16 +563,102 @@ def _run_dask(sw: Sweep, todo: list[Item], folder: Path, client: Any, scheduler:
 _LEAD = ("key", "feasible", "tf_min_s", "error")
 
 
+#: The fields of an item's record and their types, when the item planned (no error): what
+#: the table and the front read of it.
+_RECORD_NUMBERS = ("tf_min_s", "fitness", "elapsed_s", "base_peak_rotation_rad", "base_peak_time_s",
+                   "base_final_rotation_rad")
+_RECORD_OPTIONAL = {"retimed_duration_s": (int, float), "objective_case": (str,)}
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def read_record(path: Path, item: Item) -> dict[str, Any]:
+    """The record of ``item`` in ``path`` (``OUT/items/<key>.json``), checked: a JSON object
+    written for this item (its key and axis values), holding either its error or the
+    summary fields the table reads, of their types. Raises ``FbswarmError`` naming the file
+    and the field."""
+    where = str(path)
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError) as exc:
+        text = getattr(exc, "strerror", None) or (str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+        raise FbswarmError((), f"not a readable item record ({text})", file=where) from None
+    if not isinstance(rec, dict):
+        raise FbswarmError((), f"expected a JSON object (an item record), got {type(rec).__name__}", file=where)
+    if rec.get("key") != item.key:
+        raise FbswarmError(("key",), f"expected {item.key!r} (the file's name), got {rec.get('key')!r}", file=where)
+    if _canonical(rec.get("params")) != _canonical(item.params):
+        raise FbswarmError(("params",), "not this item's axis values", file=where)
+    error = rec.get("error", ...)
+    if error is ...:
+        raise FbswarmError(("error",), "missing", file=where)
+    if error is not None:
+        if not isinstance(error, str) or not error:
+            raise FbswarmError(("error",), f"expected the error's text or null, got {error!r}", file=where)
+        return rec
+    if not isinstance(rec.get("feasible"), bool):
+        raise FbswarmError(("feasible",), f"expected true or false, got {rec.get('feasible')!r}", file=where)
+    for name in _RECORD_NUMBERS:
+        if not _number(rec.get(name)):
+            raise FbswarmError((name,), f"expected a number, got {rec.get(name)!r}", file=where)
+    for name, types in _RECORD_OPTIONAL.items():
+        v = rec.get(name)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, types)):
+            raise FbswarmError((name,), f"expected {'a number' if int in types else 'a string'} or null, "
+                               f"got {v!r}", file=where)
+    warns = rec.get("warnings", [])
+    if not isinstance(warns, list) or not all(isinstance(w, str) for w in warns):
+        raise FbswarmError(("warnings",), "expected a list of strings", file=where)
+    return rec
+
+
+def _record_or_error(path: Path, item: Item) -> dict[str, Any] | None:
+    """The item's record; None when it has none (not done); a record with the error when
+    its file is damaged."""
+    if not os.path.lexists(path):
+        return None
+    try:
+        return read_record(path, item)
+    except FbswarmError as exc:
+        return {"key": item.key, "params": item.params, "error": f"damaged record: {exc}"}
+
+
+def _sound(path: Path, item: Item) -> bool:
+    """Whether ``item`` has a sound record in ``path``."""
+    try:
+        return os.path.lexists(path) and bool(read_record(path, item))
+    except FbswarmError:
+        return False
+
+
+def _done(path: Path, item: Item) -> bool:
+    """Whether ``item`` has a sound record in ``path``; a damaged one is planned again (with a
+    warning naming the file)."""
+    if not os.path.lexists(path):
+        return False
+    try:
+        read_record(path, item)
+    except FbswarmError as exc:
+        from fbswarm.errors import FbswarmWarning, warn
+
+        warn(FbswarmWarning(exc.loc, f"{exc.msg}; the item is planned again", file=exc.file))
+        return False
+    return True
+
+
 def collect(sw: Sweep, folder: Path) -> list[dict[str, Any]]:
     """One row per item done, in item order: the axis columns, then key, feasible, tf_min_s,
     error and the summary fields (dicts of numbers flattened as ``violation.velocity``,
-    lists and other dicts as JSON strings)."""
+    lists and other dicts as JSON strings). A damaged record is a row with its error,
+    naming the file; the axis columns are the item's own whatever the file says."""
     rows = []
     for it in sw.items:
         path = folder / "items" / f"{it.key}.json"
-        if not path.exists():
+        rec = _record_or_error(path, it)
+        if rec is None:
             continue
-        rec = json.loads(path.read_text())
         row: dict[str, Any] = {}
         for name, v in it.params.items():
             if name == TARGETS:
@@ -528,7 +670,7 @@ def collect(sw: Sweep, folder: Path) -> list[dict[str, Any]]:
         row.update({k: rec.get(k) for k in _LEAD})
         row["feasible"] = bool(row["feasible"]) if row["feasible"] is not None else None
         for k, v in rec.items():
-            if k in _LEAD or k == "params":
+            if k in _LEAD or k == "params" or k in it.params or k.split(".")[0] in it.params:
                 continue
             if isinstance(v, dict) and v and all(isinstance(x, (int, float)) for x in v.values()):
                 row.update({f"{k}.{kk}": vv for kk, vv in v.items()})
