@@ -239,3 +239,81 @@ def test_the_retimed_plan_and_mujoco_agree(mj, tmp_path, small_config, capsys):
     assert rep["tf"] < tf_min and "retimed" in rep["joint_source"]
     assert cli.main(["validate", str(out), "--fastest"]) == 0
     assert "the retimed trajectory rebuilt from result.json" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def fastest_dir(tmp_path_factory, small_config):
+    """A folder written by ``run --fastest`` (no MuJoCo needed to write it)."""
+    tmp = tmp_path_factory.mktemp("fastest")
+    cfg, out = small_config(tmp, problem="joint", tf=30.0)
+    assert cli.main(["run", str(cfg), "--quiet", "--fastest"]) in (0, 3)
+    return out
+
+
+@pytest.mark.parametrize("block, field", [
+    ([1], "fastest"), ("fast", "fastest"), (5, "fastest"),
+    ({"grid": 500}, "fastest.grid"), ({"grid": 1000000}, "fastest.grid"), ({"grid": True}, "fastest.grid"),
+    ({"grid": "1000"}, "fastest.grid"), ({"grid": 2}, "fastest.grid"), ({}, "fastest.grid"),
+])
+def test_a_damaged_fastest_block_is_one_line_before_any_rebuild(mj, fastest_dir, tmp_path, capsys, block, field):
+    import time
+
+    folder = tmp_path / "d"
+    shutil.copytree(fastest_dir, folder)
+    res = json.loads((folder / "result.json").read_text())
+    res["fastest"] = block
+    (folder / "result.json").write_text(json.dumps(res))
+    t0 = time.perf_counter()
+    assert cli.main(["validate", str(folder), "--fastest"]) == 2
+    assert time.perf_counter() - t0 < 20  # not a rebuild at a wrong grid and a long replay
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"result.json: {field}" in err, err
+
+
+def test_a_fastest_block_that_does_not_rebuild_its_table_is_refused(mj, fastest_dir, tmp_path, capsys):
+    folder = tmp_path / "d"
+    shutil.copytree(fastest_dir, folder)
+    res = json.loads((folder / "result.json").read_text())
+    res["fastest"]["duration_s"] *= 1.5
+    (folder / "result.json").write_text(json.dumps(res))
+    assert cli.main(["validate", str(folder), "--fastest"]) == 2
+    assert "fastest.duration_s" in capsys.readouterr().err
+    res["fastest"]["duration_s"] /= 1.5
+    res["x"][0] += 0.1  # another path: its law lasts otherwise
+    (folder / "result.json").write_text(json.dumps(res))
+    assert cli.main(["validate", str(folder), "--fastest"]) == 2
+    assert "does not rebuild" in capsys.readouterr().err
+
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_VALUES = st.none() | st.booleans() | st.integers(-10, 10**7) | st.floats() | st.text(max_size=4) | st.lists(
+    st.integers(), max_size=2)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_random_damage_to_the_fastest_block_is_an_error_or_a_check(fastest_dir, tmp_path_factory, data):
+    from fbswarm import results
+    from fbswarm.planning import FASTEST_CSV
+
+    folder = tmp_path_factory.mktemp("fz")
+    shutil.copytree(fastest_dir, folder, dirs_exist_ok=True)
+    res = json.loads((folder / "result.json").read_text())
+    block = res["fastest"]
+    if data.draw(st.booleans()):
+        res["fastest"] = data.draw(_VALUES | st.dictionaries(st.sampled_from(sorted(block)), _VALUES, max_size=3))
+    else:
+        key = data.draw(st.sampled_from(["grid", "duration_s"]))
+        block[key] = data.draw(_VALUES)
+    (folder / "result.json").write_text(json.dumps(res))
+    try:
+        saved = results.read(folder, FASTEST_CSV)
+        grid = saved.fastest_grid()
+    except fb.FbswarmError as exc:
+        assert exc.file == str(folder / "result.json") and exc.loc[0] == "fastest", exc
+        return
+    # What passes the check is the table's own grid and duration.
+    table = np.loadtxt(folder / FASTEST_CSV, delimiter=",", skiprows=1)
+    assert 3 <= grid and (len(table) - 1) % (grid - 1) == 0

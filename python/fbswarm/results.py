@@ -9,6 +9,7 @@ sensible size, whose times do not increase, or that lacks a column.
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +29,7 @@ BASE_COLUMNS = ("t", "base_qw", "base_qx", "base_qy", "base_qz", "base_x", "base
 
 #: The type each field of result.json has when it is there.
 _FIELDS: dict[str, tuple[type, ...]] = {"config": (dict,), "robot": (dict,), "target": (dict,),
-                                         "x": (list,), "message": (str,)}
+                                         "x": (list,), "message": (str,), "fastest": (dict,)}
 
 
 @dataclass
@@ -64,6 +65,36 @@ class SavedPlan:
     def joints(self, prefix: str = "theta") -> np.ndarray:
         return self.cols(*[f"{prefix}{i + 1}" for i in range(self.n)])
 
+    def fastest_grid(self) -> int:
+        """The grid of the retimed motion recorded in result.json's ``fastest`` block, checked
+        against the table read (trajectory_fastest.csv) before anything is rebuilt from it: an
+        integer grid whose intervals divide the table's (the recorded rollout takes a whole
+        number of steps per grid interval), and the block's duration the table's. Raises
+        ``FbswarmError`` at result.json's field."""
+        from fbswarm import _core
+
+        block = self.summary.get("fastest")
+        res = str(self.result_file)
+        if block is None:
+            raise FbswarmError(("fastest",), "missing: the folder has no retimed motion recorded "
+                               "(written by run --fastest?)", file=res)
+        grid = block.get("grid")
+        if isinstance(grid, bool) or not isinstance(grid, int):
+            raise FbswarmError(("fastest", "grid"), f"expected an integer, got {grid!r}", file=res)
+        intervals = len(self.data) - 1
+        if not 3 <= grid <= _core.RETIME_MAX_GRID or intervals % (grid - 1):
+            raise FbswarmError(("fastest", "grid"), f"{grid} does not fit {self.trajectory_name}, whose "
+                               f"{intervals} intervals are a whole number per grid interval", file=res)
+        duration = block.get("duration_s")
+        if duration is not None:
+            if isinstance(duration, bool) or not isinstance(duration, (int, float)):
+                raise FbswarmError(("fastest", "duration_s"), f"expected a number, got {duration!r}", file=res)
+            end = float(self.t[-1])
+            if not abs(float(duration) - end) <= 1e-9 * max(1.0, abs(end)):
+                raise FbswarmError(("fastest", "duration_s"), f"{duration!r} s, but {self.trajectory_name} "
+                                   f"ends at {end!r} s", file=res)
+        return grid
+
     def problem(self) -> Any:
         """The planning problem rebuilt from the config recorded in result.json, or None
         when it records none. Raises ``FbswarmError`` at result.json when it does not
@@ -97,6 +128,11 @@ def read(folder: str | Path, trajectory: str = "trajectory.csv") -> SavedPlan:
     """Reads and checks a result folder: result.json and the table ``trajectory`` (the
     uniform plan's trajectory.csv, or the retimed motion's). Raises ``FbswarmError`` naming
     the file at fault."""
+    if not isinstance(folder, (str, os.PathLike)):
+        raise FbswarmError(("folder",), f"expected a folder name, got {type(folder).__name__}")
+    if not isinstance(trajectory, str) or not trajectory or Path(trajectory).name != trajectory:
+        raise FbswarmError(("trajectory",), f"expected the name of a table in the folder "
+                           f"(trajectory.csv or trajectory_fastest.csv), got {trajectory!r}")
     folder = Path(folder)
     if not folder.is_dir():
         raise FbswarmError((), "no such folder", file=str(folder))

@@ -440,14 +440,19 @@ def _from_dir(folder: Path, fastest: bool = False) -> _Record:
     prob = saved.problem()
     robot = saved.robot(prob)
     traj = None
+    # Checked against the table before the retimed motion is rebuilt: a grid that cannot be
+    # the table's would cost a long rebuild and a replay of the wrong motion.
+    grid = saved.fastest_grid() if fastest else None
     if prob is not None and "x" in saved.summary:
         try:
             traj = prob.trajectory(np.asarray(saved.summary["x"], dtype=float))
             if fastest:
-                grid = (saved.summary.get("fastest") or {}).get("grid")
                 traj = _core.retime(traj, grid=grid)
         except (ValueError, TypeError) as exc:
             raise FbswarmError((), f"does not rebuild the robot and plan ({exc})", file=str(res)) from None
+        if fastest and not abs(traj.duration - t[-1]) <= 1e-9 * max(1.0, abs(t[-1])):
+            raise FbswarmError(("fastest",), f"does not rebuild the motion of {csv.name}: the rebuilt one "
+                               f"lasts {traj.duration!r} s, the table {t[-1]!r} s", file=str(res))
     if robot.n != n:
         raise FbswarmError((), f"{n} joints, but the robot in {res} has {robot.n}", file=str(csv))
     if traj is not None:
