@@ -624,3 +624,369 @@ def test_a_json_robot_file_may_start_with_a_byte_order_mark(tmp_path):
     _R.save(toml_path)
     toml_path.write_bytes(b"\xef\xbb\xbf" + toml_path.read_bytes())
     assert fb.Robot.load(toml_path) == _R
+
+
+# From the moment the search ends, the plan is saved, whatever fails or is interrupted later.
+
+TINY = """\
+[scenario]
+problem = "joint"
+shape_terms = 1
+{extra}
+[optimizer]
+popsize = 6
+maxiter = {maxiter}
+starts = 2
+{robot}
+[output]
+plots = {plots}
+"""
+
+
+def _tiny(tmp_path, extra="", maxiter=4, robot="", plots="false"):
+    path = tmp_path / "tiny.toml"
+    path.write_text(TINY.format(extra=extra, maxiter=maxiter, robot=robot, plots=plots))
+    return path
+
+
+def test_fastest_without_finite_limits_is_refused_before_the_search(tmp_path, capsys, monkeypatch):
+    from fbswarm import cli
+
+    urdf = Path(__file__).parent / "data" / "panda.urdf"
+    cfg = tmp_path / "panda.toml"
+    # No acceleration limit in the URDF and none given; a search that would take minutes.
+    cfg.write_text(f'[robot]\nurdf = "{urdf}"\ntip_link = "panda_hand_tcp"\n[scenario]\nproblem = "joint"\n'
+                   'theta0 = [0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.5]\nthetaf = [1.0, 0.3, -0.8, -1.2, 0.9, 2.4, -0.6]\n'
+                   '[optimizer]\nmaxiter = 1000000\n')
+    out = tmp_path / "o"
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the search started")
+
+    monkeypatch.setattr(fb.planning, "plan", no_search)
+    code = cli.main(["run", str(cfg), "--fastest", "--quiet", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "robot.joints[0].max_acceleration" in err and "panda.toml" in err, err
+    assert not (out / "result.json").exists()
+    d = fb.Robot.default().to_dict()
+    d["joints"][3]["max_velocity"] = float("inf")
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.planning.check_retimable(fb.config.from_dict({"robot": d}))
+    assert info.value.loc == ("robot", "joints", 3, "max_velocity")
+
+
+def test_a_motionless_path_keeps_its_plan_when_it_cannot_be_retimed(tmp_path, capsys):
+    from fbswarm import cli
+
+    cfg = _tiny(tmp_path, extra="thetaf = [0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0]\n")
+    out = tmp_path / "o"
+    code = cli.main(["run", str(cfg), "--fastest", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    result = json.loads((out / "result.json").read_text())
+    if (out / "trajectory_fastest.csv").exists():  # the path moves a little: retimed
+        assert code in (0, 3) and result["fastest"]["duration_s"] <= result["tf_min_s"] * (1 + 1e-9)
+    else:  # it does not move at all: refused in one line, the plan saved
+        assert code == cli.LATER_STEP_FAILED, err
+        assert len(err) == 1 and err[0].startswith("error: trajectory_fastest.csv not written: "), err
+        assert "does not move" in err[0]
+    assert (out / "trajectory.csv").exists()
+
+
+def test_a_still_path_is_refused_by_retime_in_words():
+    r = fb.Robot.default()
+    path = fb.JointTrajectory(r, _TH, _TH, tf=10.0)
+    with pytest.raises(fb.FbswarmError, match="does not move") as info:
+        fb.retime(path)
+    assert info.value.loc == ("trajectory",)
+
+
+def _sigint_then(real):
+    def wrapper(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # the handler runs at the next bytecode
+        return real(*args, **kwargs)
+
+    return wrapper
+
+
+@pytest.mark.parametrize("where, fastest", [("retimed", True), ("summary", True), ("summary", False),
+                                            ("retimed_duration", False)])
+def test_ctrl_c_right_after_the_search_keeps_the_plan(tmp_path, monkeypatch, capsys, where, fastest):
+    from fbswarm import cli, planning
+
+    cfg = _tiny(tmp_path)
+    out = tmp_path / "o"
+    real = getattr(planning.PlanResult, where)
+    if isinstance(real, property):
+        monkeypatch.setattr(planning.PlanResult, where, property(_sigint_then(real.fget)))
+    else:
+        monkeypatch.setattr(planning.PlanResult, where, _sigint_then(real))
+    code = cli.main(["run", str(cfg), "--quiet", "--out", str(out), *(["--fastest"] if fastest else [])])
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert "saved in" in err and "Traceback" not in err, err
+    result = json.loads((out / "result.json").read_text())
+    assert np.isfinite(result["fitness"])
+    assert (out / "trajectory.csv").exists()
+    if fastest and where == "retimed":  # the retiming came to its end, and is saved with the plan
+        assert (out / "trajectory_fastest.csv").exists() and "fastest" in result
+
+
+def test_later_steps_that_fail_say_what_was_not_written(tmp_path, monkeypatch, capsys):
+    import fbswarm.animate
+    from fbswarm import cli, plotting
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("the drawing failed")
+
+    monkeypatch.setattr(plotting, "plan_figures", boom)
+    monkeypatch.setattr(fbswarm.animate, "animate", lambda *a, **k: (_ for _ in ()).throw(OSError(28, "No space left")))
+    cfg = _tiny(tmp_path, plots="true")
+    out = tmp_path / "o"
+    code = cli.main(["run", str(cfg), "--quiet", "--out", str(out), "--animate"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == cli.LATER_STEP_FAILED, err
+    assert len(err) == 2, err
+    assert err[0].startswith("error: joints.png, ") and "not written: the drawing failed" in err[0], err
+    assert err[1].startswith("error: plan.gif not written: ") and "No space left" in err[1], err
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]
+
+
+def test_a_closed_stdout_loses_nothing(tmp_path):
+    cfg = _tiny(tmp_path)
+    out = tmp_path / "o"
+    proc = subprocess.run([sys.executable, "-m", "fbswarm", "run", str(cfg), "--quiet", "--out", str(out)],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=300,
+                          close_fds=True, preexec_fn=lambda: os.close(1))
+    assert "Traceback" not in proc.stderr and proc.stderr == "", proc.stderr
+    assert proc.returncode == 141
+    assert (out / "result.json").exists()
+
+
+def test_version_to_a_full_device_is_an_error():
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-m", "fbswarm", "--version"], stdout=full,
+                              stderr=subprocess.PIPE, text=True, timeout=120)
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "stdout" in lines[0], proc.stderr
+
+
+# What is given and not used is said, not dropped.
+
+def test_a_target_outside_the_cartesian_problem_is_refused_at_target():
+    pose = ([1.0, 0.0, 1.5], [1.0, 0.0, 0.0, 0.0])
+    for kw in (dict(problem="joint", thetaf=_TH), dict(problem="joint"), dict(problem="paper")):
+        with pytest.raises(fb.FbswarmError) as info:
+            fb.PlanningProblem(target=pose, **kw)
+        assert info.value.loc == ("target",), info.value
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.plan({"scenario": {"problem": "joint", "target": {"position": pose[0], "quat": pose[1]}}},
+                popsize=4, maxiter=1)
+    assert info.value.loc == ("scenario", "target")
+
+
+def test_final_rotation_with_the_final_objective_is_said_to_be_unused(tmp_path):
+    with pytest.warns(fb.FbswarmWarning, match="path objectives") as caught:
+        prob = fb.PlanningProblem("joint", final_rotation=5)
+    assert caught[0].message.loc == ("final_rotation",)
+    assert prob.notes and prob.notes[0].startswith("final_rotation: ")
+    cfg = fb.config.from_dict({"scenario": {"problem": "joint", "final_rotation": 5.0, "shape_terms": 1},
+                               "optimizer": {"popsize": 4, "maxiter": 1, "refine": False}})
+    with pytest.warns(fb.FbswarmWarning) as caught:
+        res = fb.plan(cfg)
+    assert caught[0].message.loc == ("scenario", "final_rotation")
+    assert any("scenario.final_rotation" in w for w in res.summary()["warnings"])
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", fb.FbswarmWarning)
+        fb.PlanningProblem("joint", objective="peak", final_rotation=5)  # used: no word
+
+
+def test_a_peak_bound_below_the_least_final_rotation_is_an_infeasible_plan_not_an_error():
+    # max_rotation 1e-3 deg cannot hold when no path found keeps the final rotation that low;
+    # the fallback's own bound is not the user's error.
+    cfg = {"scenario": {"problem": "joint", "shape_terms": 1, "objective": "peak", "max_rotation": 1e-3},
+           "optimizer": {"popsize": 6, "maxiter": 4, "starts": 2}}
+    res = fb.plan(cfg)
+    assert not res.feasible
+    assert res.summary()["violation"]["max_rotation_rad"] > 0
+
+
+def test_save_takes_only_this_plans_retimed_motion(tmp_path):
+    cfg = {"scenario": {"problem": "joint", "shape_terms": 1},
+           "optimizer": {"popsize": 4, "maxiter": 1, "refine": False}}
+    a = fb.plan(cfg, seed=1)
+    b = fb.plan(cfg, seed=2)
+    for fastest, match in ((b.retimed(), "another plan"), ("yes", "expected"), (5, "expected")):
+        with pytest.raises(fb.FbswarmError, match=match) as info:
+            a.save(tmp_path / "o", plots=False, fastest=fastest)
+        assert info.value.loc == ("fastest",)
+    assert not (tmp_path / "o").exists()
+    a.save(tmp_path / "o", plots=False, fastest=a.retimed())
+    saved = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert saved["fastest"]["tf_min_s"] == pytest.approx(saved["tf_min_s"])
+
+
+@pytest.mark.parametrize("target", [
+    {"position": [1.5, 0.5, 2.0], "quat": [1.0, 0.0, 0.0, 0.0]},
+    {"position": [1.5, 0.5, 2.0], "rotation": np.eye(3).tolist()},
+])
+def test_a_target_mapping_is_a_pose(target):
+    prob = fb.PlanningProblem("cartesian", target=target)
+    np.testing.assert_allclose(prob.target[0], target["position"])
+    fb.inverse_kinematics(_R, target, seeds=1, self_motion=False)
+
+
+@pytest.mark.parametrize("target, loc", [
+    ({"position": [1, 0, 1]}, ("target",)),
+    ({"quat": [1, 0, 0, 0]}, ("target", "position")),
+    ({"position": [1, 0, 1], "quat": [1, 0, 0, 0], "rotation": np.eye(3).tolist()}, ("target",)),
+    ({"position": [1, 0, 1], "quat": [1, 0, 0, 0], "speed": 1}, ("target", "speed")),
+    ({"position": "x", "quat": [1, 0, 0, 0]}, ("target", "position")),
+    ({0: [1, 0, 1], 1: [1, 0, 0, 0]}, ("target", "0")),
+])
+def test_a_bad_target_mapping_is_an_fbswarm_error_at_its_key(target, loc):
+    for make in (lambda: fb.inverse_kinematics(_R, target), lambda: fb.PlanningProblem("cartesian", target=target)):
+        with pytest.raises(fb.FbswarmError) as info:
+            make()
+        assert info.value.loc == loc, info.value
+
+
+def test_arguments_of_the_wrong_type_are_fbswarm_errors(tmp_path):
+    from fbswarm import results
+
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.front(5, workers=0, progress=False, out=tmp_path)
+    assert info.value.loc == ("cfg",)
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.front(None, workers=0, progress=False, out=5)
+    assert info.value.loc == ("out",)
+    for kw, loc in ((dict(trajectory=None), ("trajectory",)), (dict(trajectory="../x.csv"), ("trajectory",))):
+        with pytest.raises(fb.FbswarmError) as info:
+            results.read(tmp_path, **kw)
+        assert info.value.loc == loc
+    with pytest.raises(fb.FbswarmError) as info:
+        results.read(None)
+    assert info.value.loc == ("folder",)
+
+
+def test_tampered_pickles_are_fbswarm_errors():
+    import pickle
+
+    res = fb.plan({"scenario": {"problem": "joint", "shape_terms": 1},
+                   "optimizer": {"popsize": 4, "maxiter": 1, "refine": False}})
+    back = pickle.loads(pickle.dumps(res))
+    assert back.fitness == res.fitness and back.summary()["x"] == res.summary()["x"]
+    state = res.__getstate__()
+    for damage in (lambda s: s.pop("_rollout_args"), lambda s: s.pop("problem"),
+                   lambda s: s.update(trajectory=None), lambda s: s.update(_rollout_args=(0, "rk4")),
+                   lambda s: s.update(_rollout_args="x")):
+        bad = dict(state)
+        damage(bad)
+        blank = fb.PlanResult.__new__(fb.PlanResult)
+        with pytest.raises(fb.FbswarmError) as info:
+            blank.__setstate__(bad)
+        assert info.value.loc[0] == "pickle", info.value
+    from fbswarm.planning import _rebuild_problem
+
+    for args in ({"problem": "joint", "colour": 1}, ["joint"], {"problem": "joint", "tf": "long"}):
+        with pytest.raises(fb.FbswarmError) as info:
+            _rebuild_problem(args)
+        assert info.value.loc[0] == "pickle", info.value
+
+
+# Files that are not what they are named as.
+
+def test_an_undecodable_config_names_its_file(tmp_path, capsys):
+    from fbswarm import cli
+    from fbswarm.sweep import load as load_sweep
+
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b'[scenario]\nproblem = "joint" # caf\xe9\n')
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.config.load(path)
+    assert info.value.file == str(path) and "UTF-8" in info.value.msg
+    with pytest.raises(fb.FbswarmError) as info:
+        load_sweep(path)
+    assert info.value.file == str(path)
+    assert cli.main(["run", str(path), "--quiet"]) == 2
+    assert str(path) in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content, words", [
+    (b'<robot name="x"><link name="a"/></robot>\xff\xfe', "not UTF-8"),
+    (b"<!DOCTYPE html>\n<html><head><title>Panda</title></head><body>robot</body></html>\n", "<html>"),
+    (b"just some text\n", "no XML element"),
+])
+def test_a_file_that_is_not_a_urdf_is_said_so_at_urdf(tmp_path, content, words):
+    path = tmp_path / "arm.urdf"
+    path.write_bytes(content)
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.Robot.from_urdf(path)
+    assert info.value.loc == ("urdf",) and words in info.value.msg and "not a URDF" in info.value.msg
+    assert info.value.file == str(path)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[robot]\nurdf = "{path}"\n')
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.config.load(cfg)
+    assert info.value.loc == ("robot", "urdf") and "not a URDF" in info.value.msg
+
+
+def test_a_non_string_key_is_located_at_the_key():
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.config.from_dict({"scenario": {1: 2}})
+    assert info.value.loc == ("scenario", "1") and "strings" in info.value.msg
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.Robot.from_dict({**_R.to_dict(), (1, 2): 3})
+    assert "?" not in info.value.field and info.value.loc[0] == "(1, 2)"
+
+
+def test_messages_say_what_was_given(tmp_path):
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem("joint", objective="peak", max_rotation=5e-324)
+    assert info.value.loc == ("max_rotation",) and "5e-324" in info.value.msg and "got 0" not in info.value.msg
+    cfg = tmp_path / "nan.toml"
+    cfg.write_text('[scenario]\nproblem = "cartesian"\n[scenario.target]\nposition = [1.0, 0.0, 1.0]\n'
+                   'rotation = [[nan, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]\n')
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.config.load(cfg)
+    assert info.value.loc == ("scenario", "target", "rotation", 0, 0) and "finite" in info.value.msg
+    proc = run_python("""
+        import fbswarm as fb
+        try:
+            fb.plan({"scenario": {"problem": "joint"}, "optimizer": {"popsize": 4, "maxiter": 1}})
+        except fb.FbswarmError as e:
+            print("LOC", e.field)
+        """, env={"RAYON_NUM_THREADS": "abc"})
+    assert "LOC RAYON_NUM_THREADS\n" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_a_killed_save_leaves_nothing_behind_the_next_one(tmp_path):
+    # A run killed outright (kill -9) in its save leaves its staging folder; the next save into
+    # the folder removes it, and leaves alone the staging folder of a save at work.
+    out = tmp_path / "o"
+    proc = run_python(f"""
+        import os, fbswarm as fb
+        from fbswarm import output
+        res = fb.plan({{"scenario": {{"problem": "joint", "shape_terms": 1}},
+                        "optimizer": {{"popsize": 4, "maxiter": 1, "refine": False}}}})
+        with output.output_set({str(out)!r}) as stage:
+            (stage / "result.json").write_text("partial")
+            os.kill(os.getpid(), 9)
+        """, limit=False)
+    assert proc.returncode == -9, proc.stderr
+    assert len(list(out.glob(".staging-*"))) == 1
+    (out / ".previous-abc").mkdir()
+    from fbswarm import output
+
+    with output.output_set(out) as busy:  # a save at work, while another one cleans up
+        res = fb.plan({"scenario": {"problem": "joint", "shape_terms": 1},
+                       "optimizer": {"popsize": 4, "maxiter": 1, "refine": False}})
+        res.save(out, plots=False)
+        assert list(out.glob(".staging-*")) == [busy] and not list(out.glob(".previous-*"))
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "trajectory.csv"]

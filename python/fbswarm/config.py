@@ -20,6 +20,7 @@ and ``file`` names the file: ``plan.toml: scenario.theta0[2]: ...``.
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 import warnings
 from dataclasses import dataclass, field
@@ -131,6 +132,7 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
     types, ranges, each error located); the ``[robot]`` table by ``Robot.from_dict``."""
     if not isinstance(data, dict):
         raise _fail(source, "config", "expected a table")
+    _check_target_rotation(source, data)
     try:
         checked = _core._check_config(data)
     except FbswarmError as exc:
@@ -215,13 +217,36 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
     return cfg
 
 
+def _check_target_rotation(source: str, data: dict[str, Any]) -> None:
+    """``[scenario.target]``'s rotation, a 3×3 matrix of finite numbers: its errors located at
+    the entry (the schema can only say that no form of rotation matched)."""
+    sc = data.get("scenario")
+    target = sc.get("target") if isinstance(sc, dict) else None
+    rot = target.get("rotation") if isinstance(target, dict) else None
+    if rot is None:
+        return
+    where = ("scenario", "target", "rotation")
+    if not isinstance(rot, (list, tuple)) or len(rot) != 3:
+        raise _fail(source, where, f"expected a 3×3 rotation matrix (3 rows of 3 numbers), got {rot!r}")
+    for i, row in enumerate(rot):
+        if not isinstance(row, (list, tuple)) or len(row) != 3:
+            raise _fail(source, where + (i,), f"expected a row of 3 numbers, got {row!r}")
+        for j, v in enumerate(row):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise _fail(source, where + (i, j), f"expected a number, got {v!r}")
+            if not math.isfinite(v):
+                raise _fail(source, where + (i, j), f"must be finite, got {v!r}")
+
+
 def load(path: str | Path) -> Config:
     """Reads and validates a TOML config file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError((), str(exc.strerror or exc), file=str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError((), f"not UTF-8 text (byte {exc.start}), so not a TOML config", file=str(path)) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

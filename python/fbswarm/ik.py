@@ -4,7 +4,7 @@ that reach an end-effector pose, including a redundant arm's self-motion family.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -29,14 +29,32 @@ class IkSolution:
 
 
 def pose(loc: str, target: Any) -> tuple[list[float], list[float]]:
-    """A target pose ``(position, rotation)`` as flat lists for the core: the rotation a unit
+    """A target pose ``(position, rotation)``, or a mapping ``{"position": ..., "quat": ...}``
+    (or ``"rotation"``) as a config gives it, as flat lists for the core: the rotation a unit
     quaternion (4 values, scalar first) or a 3×3 rotation matrix (row-major), or an
     FbswarmError at ``loc``."""
-    if isinstance(target, (str, bytes)) or not hasattr(target, "__len__") or len(target) != 2:
-        raise FbswarmError(loc, "expected a pair (position, rotation): rotation a unit quaternion "
-                                "(scalar first) or a 3×3 rotation matrix")
+    if isinstance(target, Mapping):
+        # As a config's [scenario.target] gives it: position, and quat or rotation.
+        for key in target:
+            if key not in ("position", "quat", "rotation"):
+                raise FbswarmError((loc, str(key)), "unknown key; a target has position, and quat or rotation")
+        if "position" not in target:
+            raise FbswarmError((loc, "position"), "missing")
+        if ("quat" in target) == ("rotation" in target):
+            raise FbswarmError(loc, "give one of quat (a unit quaternion, scalar first) and rotation "
+                                    "(a 3×3 rotation matrix)")
+        pairs = (("position", target["position"]), ("quat", target["quat"]) if "quat" in target
+                 else ("rotation", target["rotation"]))
+    elif isinstance(target, (str, bytes)) or not hasattr(target, "__len__") or len(target) != 2:
+        raise FbswarmError(loc, "expected a pair (position, rotation) or a mapping with position and quat "
+                                "or rotation: rotation a unit quaternion (scalar first) or a 3×3 rotation matrix")
+    else:
+        try:
+            pairs = (("position", target[0]), ("rotation", target[1]))
+        except (KeyError, IndexError, TypeError):
+            raise FbswarmError(loc, "expected a pair (position, rotation)") from None
     out = []
-    for name, value, shapes in (("position", target[0], [(3,)]), ("rotation", target[1], [(4,), (3, 3)])):
+    for (name, value), shapes in zip(pairs, ([(3,)], [(4,), (3, 3)])):
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):

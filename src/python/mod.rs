@@ -476,6 +476,19 @@ pub(crate) fn plain_data<'py>(
     if let Ok(d) = v.cast::<PyDict>() {
         let out = PyDict::new(py);
         for (k, item) in d.iter() {
+            if !k.is_instance_of::<PyString>() {
+                // Located at the key itself, not at "?" (serde's mark for a key it cannot name).
+                let mut at = loc.clone();
+                at.push(Key::Field(k.repr()?.to_string()));
+                return Err(to_py_err(Error::invalid(
+                    Loc(at),
+                    format!(
+                        "keys must be strings, got the {} {}",
+                        k.get_type().name()?,
+                        k.repr()?
+                    ),
+                )));
+            }
             loc.push(Key::Field(k.str()?.to_string()));
             let plain = plain_data(&item, loc, bools)?;
             loc.pop();

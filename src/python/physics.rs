@@ -224,6 +224,7 @@ impl PyRobot {
                 .transpose()?
                 .unwrap_or_default(),
         };
+        check_urdf_text(&path).map_err(to_py_err)?;
         let imported = crate::urdf::import_urdf(&path, &options).map_err(to_py_err)?;
         let file = path.display().to_string();
         for w in &imported.warnings {
@@ -896,6 +897,65 @@ const DEFAULT_TOLERANCE: f64 = 1e-10;
 /// estimated error of the final base attitude is within it; without ``steps``, ``tol``
 /// defaults to 1e-10 rad; with ``steps`` alone, exactly that many. ``method`` is
 /// ``"magnus6"`` (default) or ``"rk4"``. ``Rollout.error_estimate`` gives the estimate.
+/// A file that is not a URDF at all is said to be one at `urdf`, before it is parsed: one
+/// that is not UTF-8 text, or whose root element is not `<robot>` (an HTML page saved under
+/// the name). Files too large or unreadable are left to the import, which says so.
+fn check_urdf_text(path: &std::path::Path) -> Result<(), Error> {
+    let name = path.display().to_string();
+    match std::fs::metadata(path) {
+        Ok(m) if m.len() <= crate::urdf::MAX_URDF_BYTES as u64 => {}
+        _ => return Ok(()),
+    }
+    let Ok(bytes) = std::fs::read(path) else {
+        return Ok(());
+    };
+    let text = match std::str::from_utf8(&bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            return Err(Error::invalid(
+                "urdf",
+                format!(
+                    "not a URDF file: not UTF-8 text (byte {} is not)",
+                    e.valid_up_to()
+                ),
+            )
+            .in_file(&name))
+        }
+    };
+    match root_element(text) {
+        Some(root) if root == "robot" => Ok(()),
+        Some(root) => Err(Error::invalid(
+            "urdf",
+            format!("not a URDF file: its root element is <{root}>, not <robot>"),
+        )
+        .in_file(&name)),
+        None => Err(Error::invalid("urdf", "not a URDF file: no XML element in it").in_file(&name)),
+    }
+}
+
+/// The name of the first element of an XML text, past a byte order mark, the declaration,
+/// comments, processing instructions and a DOCTYPE.
+fn root_element(text: &str) -> Option<&str> {
+    let mut rest = text.trim_start_matches('\u{feff}');
+    loop {
+        rest = rest.trim_start();
+        if let Some(r) = rest.strip_prefix("<!--") {
+            rest = &r[r.find("-->")? + 3..];
+        } else if let Some(r) = rest.strip_prefix("<?") {
+            rest = &r[r.find("?>")? + 2..];
+        } else if rest.starts_with("<!") {
+            rest = &rest[rest.find('>')? + 1..];
+        } else if let Some(r) = rest.strip_prefix('<') {
+            let end = r
+                .find(|c: char| c.is_whitespace() || c == '>' || c == '/')
+                .unwrap_or(r.len());
+            return Some(&r[..end]);
+        } else {
+            return None;
+        }
+    }
+}
+
 #[pyfunction]
 #[pyo3(signature = (robot, traj, steps=None, method=super::Arg::of("magnus6".to_string()), tol=None),
     text_signature = "(robot, traj, steps=None, method='magnus6', tol=None)")]

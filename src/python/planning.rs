@@ -129,7 +129,17 @@ impl PyProblem {
         let w = weights_from(kind, objective, weights)?;
         // Degrees in, radians in the core.
         let degrees = |name: &str, v: Option<super::Real>| -> PyResult<Option<f64>> {
-            v.map(|v| v.get(name).map(f64::to_radians)).transpose()
+            let Some(v) = v else { return Ok(None) };
+            let deg = v.get(name)?;
+            let rad = deg.to_radians();
+            if deg > 0.0 && rad == 0.0 {
+                // Not "got 0": the value given, and why it is refused.
+                return Err(super::invalid(
+                    name,
+                    format!("{deg:e} degrees is too small: it is 0 in radians"),
+                ));
+            }
+            Ok(Some(rad))
         };
         let disturbance = Disturbance {
             objective,
