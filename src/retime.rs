@@ -48,6 +48,14 @@
 //! that, if anything, is taken out by stretching the whole law in time by the factor c that
 //! brings the worst ratio to 1 (x → x/c², velocities scale by 1/c, accelerations by 1/c²).
 //! The largest ratio − 1 on the check is [`Report::max_excess`].
+//!
+//! **Never slower than the uniform law.** The plan's own timing at its shortest uniform
+//! duration t_f,min (x = 1/t_f,min² throughout) keeps the limits too, so it is a candidate: on
+//! a coarse grid the discretised law above can be slower (the bound at both ends of an
+//! interval costs more there), and where the path rests on a whole interval no limit bounds ṡ
+//! and the passes cannot run. [`retime_with`] takes the uniform law, checked the same way, when
+//! it is faster or the passes fail ([`Report::kind`]); a path that does not move at all has
+//! neither, and is an error.
 use crate::error::{Error, Result};
 use crate::motion::Motion;
 use crate::robot::Robot;

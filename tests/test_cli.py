@@ -276,17 +276,17 @@ def test_run_method_local_ends_with_its_reason(tiny, tmp_path):
     assert json.loads((tmp_path / "l" / "result.json").read_text())["method"] == "local"
 
 
-def test_compare_checks_its_output_place_before_the_runs(tmp_path, capsys):
-    import time
+def test_compare_checks_its_output_place_before_the_runs(tmp_path, capsys, monkeypatch):
+    from fbswarm import cli, experiments
 
-    from fbswarm import cli
+    def no_runs(*args, **kwargs):
+        raise AssertionError("the runs started")
 
-    cfg = tmp_path / "slow.toml"
-    cfg.write_text("[optimizer]\nmaxiter = 1000000\n")
+    monkeypatch.setattr(experiments, "compare", no_runs)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[optimizer]\nmaxiter = 2\n")
     where = tmp_path / "a_file"
     where.write_text("")
-    t0 = time.perf_counter()
     assert cli.main(["compare", str(cfg), "--runs", "1", "--out", str(where)]) == 2
-    assert time.perf_counter() - t0 < 20
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(where) in err[0], err

@@ -859,8 +859,9 @@ def plan(
     seed) gets a short solve, and the 3 most
     promising points reached are solved to the end. ``refine=False`` gives the pure swarm, the
     paper's method. ``method="local"`` is the same local stage without the swarm, from the
-    straight path and uniform draws. When no plan is feasible, the plan is the path that does
-    the task in the shortest duration, if one was found (see ``PlanResult.least_violation``).
+    straight path and uniform draws (its ``result.reason`` is ``"local"``). When no plan is
+    feasible, the plan is the path that does the task in the shortest duration, if one was
+    found (see ``PlanResult.least_violation``).
 
     ``progress`` shows a progress bar; ``record_steps`` sets the steps of the recorded rollout
     (default: 200, or the problem's if more). ``result.swarm_fun`` keeps the swarm's own best.
