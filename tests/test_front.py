@@ -115,3 +115,43 @@ def test_the_front_files_are_written_as_one_set(tmp_path, monkeypatch):
     # The previous set, whole: no front.csv of three points beside the old plot.
     assert {n: (tmp_path / n).read_bytes() for n in before} == before
     assert not list(tmp_path.glob(".staging-*"))
+
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_TINY = {"scenario": {"problem": "joint", "shape_terms": 1},
+         "optimizer": {"popsize": 4, "maxiter": 1, "refine": False, "seed": 3}}
+
+
+@pytest.fixture(scope="module")
+def planned_front(tmp_path_factory):
+    out = tmp_path_factory.mktemp("front")
+    res = fb.front(_TINY, tf=(10.0, 12.0), points=2, workers=0, out=out, progress=False)
+    return out, res
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_random_damage_to_front_items_is_planned_again(planned_front, tmp_path_factory, data):
+    import shutil
+    import warnings
+
+    folder, first = planned_front
+    out = tmp_path_factory.mktemp("damaged")
+    shutil.copytree(folder, out, dirs_exist_ok=True)
+    path = out / "items" / f"{first.rows[0]['key']}.json"
+    rec = json.loads(path.read_text())
+    value = data.draw(st.none() | st.booleans() | st.floats() | st.text(max_size=4) | st.lists(st.integers(), max_size=2))
+    if data.draw(st.booleans()):
+        rec[data.draw(st.sampled_from(sorted(rec)))] = value
+        path.write_text(json.dumps(rec))
+    else:
+        raw = path.read_bytes()
+        path.write_bytes(raw[:data.draw(st.integers(0, len(raw)))])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fb.FbswarmWarning)
+        res = fb.front(_TINY, tf=(10.0, 12.0), points=2, workers=0, out=out, progress=False)
+    assert [r["tf_s"] for r in res.rows] == [10.0, 12.0] and res.failed == 0
+    assert [r["peak_rotation_deg"] for r in res.rows] == [r["peak_rotation_deg"] for r in first.rows]
+    assert len((out / "front.csv").read_text().splitlines()) == 3

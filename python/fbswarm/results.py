@@ -83,8 +83,8 @@ class SavedPlan:
             raise FbswarmError(("fastest", "grid"), f"expected an integer, got {grid!r}", file=res)
         intervals = len(self.data) - 1
         if not 3 <= grid <= _core.RETIME_MAX_GRID or intervals % (grid - 1):
-            raise FbswarmError(("fastest", "grid"), f"{grid} does not fit {self.trajectory_name}, whose "
-                               f"{intervals} intervals are a whole number per grid interval", file=res)
+            raise FbswarmError(("fastest", "grid"), f"{grid} does not fit {self.trajectory_name}: its "
+                               f"{intervals} intervals are not a whole number per grid interval", file=res)
         duration = block.get("duration_s")
         if duration is not None:
             if isinstance(duration, bool) or not isinstance(duration, (int, float)):

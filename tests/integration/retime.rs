@@ -3,7 +3,7 @@
 use fbswarm::disturbance::recorded_peak;
 use fbswarm::motion::Motion;
 use fbswarm::quat;
-use fbswarm::retime::{retime, retime_with, Limits};
+use fbswarm::retime::{retime, retime_with, Law, Limits};
 use fbswarm::robot::{Convention, Robot};
 use fbswarm::rollout::{record, Integrator};
 use fbswarm::trajectory::Trajectory;
@@ -209,4 +209,32 @@ fn retimed_steps_never_cross_a_grid_point() {
         let k = i / 4;
         assert!(t >= times[k] * (1.0 - 1e-15) && t + h <= times[k + 1] * (1.0 + 1e-15));
     }
+}
+
+#[test]
+fn a_coarse_grid_is_never_slower_than_the_uniform_law() {
+    // The uniform law at t_f,min keeps the limits, so the retimed motion is never longer: on
+    // 3 to 8 grid points the TOPP-RA law of a shaped path is slower (it was up to 3x), and the
+    // uniform law is taken; on a fine grid TOPP-RA's is.
+    let robot = Robot::default_robot();
+    let limits = Limits::of(&robot).unwrap();
+    let c = [0.2, -0.1, 0.15, 0.05, -0.2, 0.1, 0.0];
+    let path = Trajectory::joint(&robot, &THETA0, &THETAF, &c, 1, 30.0).unwrap();
+    let tf_min = path.tf_min(&limits.velocity, &limits.acceleration);
+    for points in [3, 4, 5, 6, 8, 20, 1000] {
+        let r = retime_with(&path, &limits, points).unwrap();
+        assert!(
+            r.duration() <= tf_min * (1.0 + 1e-12),
+            "{points} points: {} > {tf_min}",
+            r.duration()
+        );
+        let (rv, ra) = sampled_ratios(&r, &limits, 2000.0);
+        assert!(rv <= 1.0 + 1e-9 && ra <= 1.0 + 1e-9, "{points}: {rv} {ra}");
+        if points <= 8 {
+            assert_eq!(r.report.kind, Law::Uniform, "{points} points");
+        }
+    }
+    let fine = retime_with(&path, &limits, 1000).unwrap();
+    assert_eq!(fine.report.kind, Law::ToppRa);
+    assert!(fine.duration() < 0.95 * tf_min);
 }
