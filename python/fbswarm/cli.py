@@ -82,7 +82,6 @@ class _Version(argparse.Action):
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from fbswarm import config, output, planning
-    from fbswarm.errors import FbswarmError
     from fbswarm.output import prepare_folder
 
     if args.validate:
@@ -112,7 +111,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if fastest and not interrupted:
             try:
                 fast = res.retimed()
-            except (FbswarmError, ValueError, RuntimeError) as exc:
+            except Exception as exc:
+                if args.debug:
+                    raise
                 _later_step_failed(planning.FASTEST_CSV, exc)
                 failed = True
         # A Ctrl-C during the save raises output.SaveInterrupted once the plan is in place (main
@@ -120,6 +121,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         try:
             res.save(out, plots=cfg.plots, fastest=fast, hold=hold)
         except output.PartlySaved as exc:
+            if args.debug:
+                raise
             _later_step_failed(", ".join(exc.missing), exc.cause)
             failed = True
     finally:
@@ -139,7 +142,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for plan, name in [(res, "plan.gif")] + ([(fast, "plan_fastest.gif")] if fast is not None else []):
             try:
                 print(f"wrote {animate(plan, Path(out) / name)}")
-            except (FbswarmError, ValueError, OSError, RuntimeError) as exc:
+            except Exception as exc:  # whatever fails after the save: one line, and the next step
+                if args.debug:
+                    raise
                 _later_step_failed(name, exc)
                 failed = True
     if args.validate:
@@ -148,7 +153,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for plan, name in [(res, "validate.json")] + ([(fast, "validate_fastest.json")] if fast is not None else []):
             try:
                 check = validate(plan, save=out)
-            except (FbswarmError, ValueError, OSError, RuntimeError) as exc:
+            except Exception as exc:  # whatever fails after the save: one line, and the next step
+                if args.debug:
+                    raise
                 _later_step_failed(name, exc)
                 failed = True
                 continue
