@@ -30,6 +30,8 @@ __all__ = [
     "RATE_TOLERANCE",
     "RETIME_CHECK_PARTS",
     "RETIME_GRID",
+    "RETIME_MAX_GRID",
+    "RETIME_MIN_GRID",
     "ROTATION_TOLERANCE",
     "RetimedTrajectory",
     "Robot",
@@ -248,6 +250,8 @@ class RetimedTrajectory:
     @property
     def max_ratio(self) -> float: ...
     @property
+    def law(self) -> str: ...
+    @property
     def repairs(self) -> int: ...
     @property
     def stretch(self) -> float: ...
@@ -265,6 +269,8 @@ def rollout(
 
 RATE_TOLERANCE: float
 RETIME_GRID: int
+RETIME_MIN_GRID: int
+RETIME_MAX_GRID: int
 RETIME_CHECK_PARTS: int
 ROTATION_TOLERANCE: float
 DEFAULT_SHAPE_TERMS: int
