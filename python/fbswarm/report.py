@@ -52,12 +52,29 @@ FAR = 100.0
 
 
 def _body_shapes(robot: _core.Robot) -> list[dict[str, Any]]:
-    """The base body's collision shapes, each in the base frame: ``{"type": "box", "size":
-    [x, y, z] (m), "pose": 4 × 4 transform in the base frame}`` (a ``"sphere"`` has a
-    ``"radius"`` instead of ``"size"``). The robot has none yet: the report draws the base
-    frame's axes instead. When the robot carries its collision geometry, return it here and
-    the report draws each shape at the base's pose, frame by frame."""
-    return []
+    """The base body's collision shapes, each in the base frame (``fb.collision_shapes``):
+    ``{"type": "box", "size": [x, y, z] (m), "pose": 4 × 4 transform in the base frame}`` (a
+    ``"sphere"`` has a ``"radius"``); the report draws each at the base's pose, frame by frame.
+    The base's other shapes (cylinders, capsules, hulls) are drawn by their bounding boxes in
+    their own frames. Empty for a robot without base shapes: the report then draws the base
+    frame's axes."""
+    out = []
+    for s in _core.collision_shapes(robot, np.zeros(robot.n)):
+        if s["body"] != "base":
+            continue
+        if s["type"] in ("box", "sphere"):
+            out.append(s)
+        elif s["type"] in ("capsule", "cylinder"):
+            r, length = float(s["radius"]), float(s["length"])
+            extra = 2 * r if s["type"] == "capsule" else 0.0
+            out.append({"type": "box", "size": [2 * r, 2 * r, length + extra], "pose": s["pose"]})
+        else:
+            pts = np.asarray(s["points"], dtype=float)
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            pose = np.asarray(s["pose"], dtype=float).copy()
+            pose[:3, 3] = pose[:3, 3] + pose[:3, :3] @ ((lo + hi) / 2)
+            out.append({"type": "box", "size": (hi - lo).tolist(), "pose": pose})
+    return out
 
 
 # ------------------------------------------------------------------------------------------
@@ -233,12 +250,11 @@ def _view(y: np.ndarray, bounds: list[float]) -> tuple[list[float], list[float]]
 
 
 def _box_lines(corners: np.ndarray) -> np.ndarray:
-    """The 12 edges of a box (8 corners, ``frames.CORNERS`` order) as one polyline with gaps."""
-    edges = [(0, 1), (1, 3), (3, 2), (2, 0), (4, 5), (5, 7), (7, 6), (6, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
-    out = []
-    for a, b in edges:
-        out += [corners[a], corners[b], [np.nan] * 3]
-    return np.asarray(out, dtype=float)
+    """The 12 edges of a box (8 corners, ``frames.CORNERS`` order) as one polyline with gaps:
+    the two end faces' loops joined by one edge, then the other three edges (19 points)."""
+    gap = [np.nan] * 3
+    order = [0, 1, 3, 2, 0, 4, 5, 7, 6, 4, None, 1, 5, None, 3, 7, None, 2, 6]
+    return np.asarray([gap if k is None else corners[k] for k in order], dtype=float)
 
 
 def _shape_points(shape: dict[str, Any], pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
