@@ -170,7 +170,7 @@ def test_a_robot_without_geometry_says_its_clearance_was_not_checked():
     assert not robot.has_geometry and robot.checked_pairs == []
     res = fb.plan(fb.PlanningProblem("joint", robot=robot, shape_terms=1), method="local", starts=2)
     assert res.problem.clearance is None and res.clearance is None
-    assert "clearance              not checked" in res.text()
+    assert "clearance              not checked: the robot has no two bodies" in res.text()
     assert res.summary()["clearance"] is None
 
 

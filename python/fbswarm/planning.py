@@ -314,7 +314,7 @@ class PlanningProblem:
 
 #: The arguments of a PlanningProblem, the fields of a config's [scenario] they come from.
 _PROBLEM_ARGS = ("problem", "robot", "theta0", "thetaf", "target", "tf", "shape_terms", "weights",
-                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation")
+                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation", "clearance")
 
 
 def _rebuild_problem(args: Any) -> PlanningProblem:
@@ -489,7 +489,7 @@ class PlanResult:
         c, margin = self.clearance, self.problem.clearance
         head = "  clearance              "
         if c is None:
-            return head + "not checked: the robot has no collision geometry"
+            return head + "not checked: the robot has no two bodies with collision shapes to check"
         where = f"{c['pair'][0]} and {c['pair'][1]} at t = {c['time']:.3g} s"
         least = f"least {c['distance'] * 1e3:.4g} mm ({where})"
         if margin is None:
