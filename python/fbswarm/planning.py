@@ -698,12 +698,13 @@ class PlanResult:
                          f"the best inverse kinematics solution misses it by {self.problem.reach[0]:.3g} m "
                          f"and {np.degrees(self.problem.reach[1]):.3g} deg.")
         v = self.violation
-        if least["clearance_m"] > _TOLERANCES["clearance_m"] and least.get("clearance_pair"):
-            a, b = least["clearance_pair"]
+        own = self.feasibility
+        if own["clearance_m"] > _TOLERANCES["clearance_m"] and own.get("clearance_pair"):
+            a, b = own["clearance_pair"]
             lines.append(f"warning: the plan does not keep the clearance: {a} and {b} come "
-                         f"{float(least['clearance_m']) * 1e3:.3g} mm inside the {self.problem.clearance * 1e3:.4g} mm "
-                         f"margin at t = {float(least['clearance_time']):.3g} s "
-                         f"({float(least['clearance_distance_m']) * 1e3:.4g} mm apart).")
+                         f"{float(own['clearance_m']) * 1e3:.3g} mm inside the {self.problem.clearance * 1e3:.4g} mm "
+                         f"margin at t = {float(own['clearance_time']):.3g} s "
+                         f"({float(own['clearance_distance_m']) * 1e3:.4g} mm apart).")
         if v["ee_position_m"] <= _TOLERANCES["ee_position_m"] and v["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"]:
             then = (f"This plan does the task and keeps the rate limits from t_f = {self.tf_min:.4g} s "
                     f"on: re-plan with a t_f at least that long.")
@@ -1078,8 +1079,11 @@ def _recorded(prob: PlanningProblem, method: str, res: OptimizeResult, hold: out
 
 
 def _pose_reached(f: dict[str, Any]) -> bool:
+    """Whether a path does the task at some speed: the target reached, and the clearance kept
+    (which, unlike a rate limit, a longer t_f does not restore)."""
     return (f["ee_position_m"] <= _TOLERANCES["ee_position_m"]
-            and f["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"])
+            and f["ee_attitude_rad"] <= _TOLERANCES["ee_attitude_rad"]
+            and f["clearance_m"] <= _TOLERANCES["clearance_m"])
 
 
 def _plan_point(prob: PlanningProblem, local: list[dict[str, Any]],
