@@ -287,3 +287,19 @@ def test_the_default_plan_keeps_its_margin_at_every_node_and_at_10_khz(tmp_path)
             least = min(least, min(model.distances(q).values()))
     assert least >= margin, least
     assert "margin 50 mm kept" in res.text()
+
+
+def test_the_frames_show_the_capsules_and_the_closest_pair():
+    from fbswarm.frames import Motion, base_box, frames
+
+    robot = fb.Robot.default()
+    assert np.allclose(base_box(robot), [1.5, 1.5, 1.5])
+    traj = fb.JointTrajectory(robot, TH0, [0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4], tf=10.0)
+    roll = fb.rollout(robot, traj, steps=40)
+    f = frames(Motion.from_rollout("plan", robot, roll), np.array([0.0, 5.0, 10.0]))
+    # Links 1, 3, 5 and 7: four capsules, their radii, and the start's closest pair 0.52 m apart.
+    assert f.capsules.shape == (3, 4, 2, 3) and np.allclose(f.radii, [0.08, 0.08, 0.08, 0.06])
+    assert f.closest_distance[0] == pytest.approx(0.52)
+    assert np.linalg.norm(f.closest[0, 1] - f.closest[0, 0]) == pytest.approx(0.52)
+    # Link 1's axis starts on the mount, on the cube's top face, at the start.
+    assert np.allclose(f.capsules[0, 0, 0], roll.base_pos[0] + [0, 0, 0.75], atol=1e-9)

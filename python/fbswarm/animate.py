@@ -226,6 +226,14 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
         (arm,) = ax.plot([], [], [], "-o", color="0.15", lw=2.2, ms=3, label="arm", zorder=4)
         (trail,) = ax.plot([], [], [], "-", color="tab:orange", lw=1.4, label="end-effector path",
                            zorder=4)
+        f0 = shown[i]
+        # Capsules as tubes (line width in points, about the radius at this figure's scale)
+        # and the closest checked pair joined by a dashed line.
+        tubes = [ax.plot([], [], [], "-", color="tab:blue", alpha=0.35, solid_capstyle="round",
+                         lw=max(2.0, 60.0 * r), zorder=3, label="link capsules" if c == 0 else None)[0]
+                 for c, r in enumerate(f0.radii if f0.radii is not None else [])]
+        (near,) = ax.plot([], [], [], "--o", color="tab:red", lw=1.2, ms=2.5, zorder=7,
+                          label="closest pair" if f0.closest is not None else None)
         if m.target is not None:
             ax.scatter(*m.target, marker="*", s=90, color="tab:red", label="target", zorder=5)
         handles, labels = ax.get_legend_handles_labels()
@@ -238,8 +246,9 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
         # The panel's title: the motion's name, the time and the base's rotation so far.
         text = ax.text2D(0.5, 1.02, "", transform=ax.transAxes, fontsize=TEXT_PT + 1, ha="center")
         panels.append({"ax": ax, "box": box, "triad": axes3, "arm": arm, "trail": trail, "text": text,
-                       "length": lengths[i]})
-        moving += [(ax, box), (ax, arm), (ax, trail), *((ax, line) for line in axes3), (ax, text)]
+                       "length": lengths[i], "tubes": tubes, "near": near})
+        moving += [(ax, box), *((ax, t) for t in tubes), (ax, arm), (ax, trail),
+                   *((ax, line) for line in axes3), (ax, near), (ax, text)]
     side = fig.add_subplot(grid[0, k])
     for j, (m, a) in enumerate(zip(motions, angles)):
         # Colours the 3D panels do not use (the triad's, the path's, the target's).
@@ -281,12 +290,19 @@ def scene(motions: list[Motion], fps: float = 20, duration: float | None = None,
                 line.set_data_3d([origin[0], tip[0]], [origin[1], tip[1]], [origin[2], tip[2]])
             c = f.chain[j]
             p["arm"].set_data_3d(c[:, 0], c[:, 1], c[:, 2])
+            for k, tube in enumerate(p["tubes"]):
+                e = f.capsules[j, k]
+                tube.set_data_3d(e[:, 0], e[:, 1], e[:, 2])
+            if f.closest is not None:
+                w = f.closest[j]
+                p["near"].set_data_3d(w[:, 0], w[:, 1], w[:, 2])
             rec_t, rec_ee = every[i]
             upto = rec_ee[rec_t <= t + 1e-12]
             upto = np.vstack([upto, f.ee[j]])
             p["trail"].set_data_3d(upto[:, 0], upto[:, 1], upto[:, 2])
             turned = float(f.angle_deg[j])
-            p["text"].set_text(f"{motions[i].label}: t = {t:.2f} s, base turned {turned:.3g}°")
+            gap = "" if f.closest_distance is None else f", closest pair {f.closest_distance[j] * 1e3:.0f} mm"
+            p["text"].set_text(f"{motions[i].label}: t = {t:.2f} s, base turned {turned:.3g}°{gap}")
             dots[i].set_data([min(t, motions[i].t[-1])], [turned])
         cursor.set_xdata([t, t])
 

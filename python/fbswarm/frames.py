@@ -40,8 +40,12 @@ def quat_matrix(q: Any) -> np.ndarray:
 
 
 def base_box(robot: _core.Robot) -> np.ndarray:
-    """Sides (m) of the uniform box with the base's mass and principal inertias
+    """Sides (m) of the base's box: its collision box when it has one centred on its CoM,
+    else the uniform box with the base's mass and principal inertias
     (a² = 6 (I_yy + I_zz − I_xx) / m, …; a cube of side s has I = m s²/6), or 1.5 m."""
+    for s in _core.collision_shapes(robot, np.zeros(robot.n)):
+        if s["body"] == "base" and s["type"] == "box" and np.allclose(s["pose"], np.eye(4)):
+            return np.asarray(s["size"], dtype=float)
     base = robot.to_dict()["base"]
     m = float(base["mass"])
     inertia = np.diag(np.asarray(base["inertia"], dtype=float))
@@ -118,6 +122,13 @@ class Frames:
     box: np.ndarray
     ee: np.ndarray
     angle_deg: np.ndarray
+    #: The links' capsules: their axes' ends (F × C × 2 × 3, inertial) and radii (C, m).
+    capsules: np.ndarray | None = None
+    radii: np.ndarray | None = None
+    #: The closest checked pair's witness points (F × 2 × 3, inertial) and distance (F, m);
+    #: None for a robot without pairs to check.
+    closest: np.ndarray | None = None
+    closest_distance: np.ndarray | None = None
 
 
 def frame_times(tf: float, count: int) -> np.ndarray:
@@ -139,8 +150,27 @@ def frames(motion: Motion, times: np.ndarray) -> Frames:
     box = m.base_pos[:, None, :] + np.einsum("fij,cj->fci", rot, corners)
     # The angle at a frame is the recorded angle interpolated, as the plots of it show.
     angle = np.interp(m.t, motion.t, rotation_angle_deg(motion.base_quat))
+    # The capsules along the links and the closest pair, posed in the inertial frame.
+    caps, radii, closest, gap = [], [], [], []
+    for th, R, p in zip(m.theta, rot, m.base_pos):
+        placed = [s for s in _core.collision_shapes(m.robot, th) if s["type"] == "capsule" and s["body"] != "base"]
+        ends = []
+        for s in placed:
+            pose = np.asarray(s["pose"])
+            half = 0.5 * float(s["length"]) * pose[:3, 2]
+            ends.append([R @ (pose[:3, 3] - half) + p, R @ (pose[:3, 3] + half) + p])
+        caps.append(ends)
+        radii = [float(s["radius"]) for s in placed]
+        c = _core.clearance(m.robot, th)
+        if c is not None:
+            closest.append(np.asarray(c["points"]) @ R.T + p)
+            gap.append(float(c["distance"]))
     return Frames(motion=motion, times=times, chain=np.asarray(chain), base_pos=m.base_pos,
-                  base_rot=rot, box=box, ee=m.ee_pos, angle_deg=angle)
+                  base_rot=rot, box=box, ee=m.ee_pos, angle_deg=angle,
+                  capsules=np.asarray(caps, dtype=float).reshape(len(times), len(radii), 2, 3) if radii else None,
+                  radii=np.asarray(radii) if radii else None,
+                  closest=np.asarray(closest) if closest else None,
+                  closest_distance=np.asarray(gap) if gap else None)
 
 
 # ------------------------------------------------------------------------------------------
