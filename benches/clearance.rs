@@ -16,7 +16,11 @@ fn configurations(robot: &Robot, count: usize) -> Vec<Vec<f64>> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
     let (lo, hi) = (robot.lower_limits(), robot.upper_limits());
     (0..count)
-        .map(|_| (0..robot.dof()).map(|i| rng.random_range(lo[i]..hi[i])).collect())
+        .map(|_| {
+            (0..robot.dof())
+                .map(|i| rng.random_range(lo[i]..hi[i]))
+                .collect()
+        })
         .collect()
 }
 

@@ -576,28 +576,14 @@ impl Problem {
         if let Some(c) = &coarse {
             again.push(self.lift(&c.x, CONTINUE_FROM)?);
         }
-        let mut results: Vec<LocalResult> = first
-            .iter()
-            .map(|r| {
-                let mut j = self.local_result(r.start.clone(), r.x.clone(), r.status)?;
-                j.iterations = r.iterations;
-                j.evaluations = r.evaluations;
-                Ok(j)
-            })
-            .collect::<Result<_>>()?;
+        let mut results = self.rejudged(&first)?;
         let mut second = self.refine_all(&again, options, rates)?;
         let mut extra = second.split_off(order.len());
         if let (Some(r), Some(c)) = (extra.last_mut(), &coarse) {
             r.iterations += c.iterations;
             r.evaluations += c.evaluations;
         }
-        for (i, mut r) in order.into_iter().zip(second) {
-            let before = &results[i];
-            r.start = before.start.clone();
-            r.iterations += before.iterations;
-            r.evaluations += before.evaluations;
-            results[i] = r;
-        }
+        resolved(&mut results, order, second);
         // The straight path's and the continuation's solves stand in for the worst results,
         // so that the plan can be one of them.
         for r in extra {
@@ -640,7 +626,18 @@ impl Problem {
         order.sort_by(|&a, &b| compare(&first[a], &first[b]).then(a.cmp(&b)));
         order.truncate(finalists);
         let again: Vec<Vec<f64>> = order.iter().map(|&i| first[i].x.clone()).collect();
-        let mut results: Vec<LocalResult> = first
+        let mut results = self.rejudged(&first)?;
+        resolved(
+            &mut results,
+            order,
+            self.refine_all(&again, options, rates)?,
+        );
+        Ok(results)
+    }
+
+    /// Results of another problem's solves judged by this one, with their work.
+    fn rejudged(&self, first: &[LocalResult]) -> Result<Vec<LocalResult>> {
+        first
             .iter()
             .map(|r| {
                 let mut j = self.local_result(r.start.clone(), r.x.clone(), r.status)?;
@@ -648,18 +645,7 @@ impl Problem {
                 j.evaluations = r.evaluations;
                 Ok(j)
             })
-            .collect::<Result<_>>()?;
-        for (i, mut r) in order
-            .into_iter()
-            .zip(self.refine_all(&again, options, rates)?)
-        {
-            let before = &results[i];
-            r.start = before.start.clone();
-            r.iterations += before.iterations;
-            r.evaluations += before.evaluations;
-            results[i] = r;
-        }
-        Ok(results)
+            .collect()
     }
 
     /// The race of [`Self::refine_race`] for one objective.
@@ -696,16 +682,11 @@ impl Problem {
         });
         order.truncate(finalists);
         let again: Vec<Vec<f64>> = order.iter().map(|&i| results[i].x.clone()).collect();
-        for (i, mut r) in order
-            .into_iter()
-            .zip(self.refine_all(&again, options, rates)?)
-        {
-            let first = &results[i];
-            r.start = first.start.clone();
-            r.iterations += first.iterations;
-            r.evaluations += first.evaluations;
-            results[i] = r;
-        }
+        resolved(
+            &mut results,
+            order,
+            self.refine_all(&again, options, rates)?,
+        );
         Ok(results)
     }
 
@@ -837,6 +818,18 @@ impl Problem {
         }
         starts.truncate(count);
         starts
+    }
+}
+
+/// Puts the solves `again` from the results at `order` in their places, keeping each place's
+/// start and adding its work.
+fn resolved(results: &mut [LocalResult], order: Vec<usize>, again: Vec<LocalResult>) {
+    for (i, mut r) in order.into_iter().zip(again) {
+        let before = &results[i];
+        r.start = before.start.clone();
+        r.iterations += before.iterations;
+        r.evaluations += before.evaluations;
+        results[i] = r;
     }
 }
 

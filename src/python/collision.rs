@@ -8,6 +8,17 @@ use super::physics::{array2, check_theta, PyRobot};
 use crate::collision::{self, PairDistance, Posture};
 use crate::robot::{Robot, Shape};
 
+/// The robot and joint angles of a call, checked (an `FbswarmError` at the bad one).
+fn robot_and_theta<'py>(
+    robot: super::Arg<PyRef<'py, PyRobot>>,
+    theta: super::Vector,
+) -> PyResult<(PyRef<'py, PyRobot>, Vec<f64>)> {
+    let robot = robot.get("robot")?;
+    let q = theta.get("theta")?;
+    check_theta(&robot.inner, "theta", &q)?;
+    Ok((robot, q))
+}
+
 fn pair_dict<'py>(
     py: Python<'py>,
     robot: &Robot,
@@ -40,9 +51,7 @@ fn clearance<'py>(
     robot: super::Arg<PyRef<'py, PyRobot>>,
     theta: super::Vector,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
-    let robot = robot.get("robot")?;
-    let q = theta.get("theta")?;
-    check_theta(&robot.inner, "theta", &q)?;
+    let (robot, q) = robot_and_theta(robot, theta)?;
     collision::clearance(&robot.inner, &q)
         .map(|(d, g)| pair_dict(py, &robot.inner, &d, Some(g)))
         .transpose()
@@ -57,9 +66,7 @@ fn distances<'py>(
     robot: super::Arg<PyRef<'py, PyRobot>>,
     theta: super::Vector,
 ) -> PyResult<Bound<'py, PyList>> {
-    let robot = robot.get("robot")?;
-    let q = theta.get("theta")?;
-    check_theta(&robot.inner, "theta", &q)?;
+    let (robot, q) = robot_and_theta(robot, theta)?;
     let posture = Posture::new(&robot.inner, &q);
     let out = PyList::empty(py);
     for d in collision::distances(&robot.inner.geometry, &posture) {
@@ -82,9 +89,7 @@ fn collision_shapes<'py>(
     robot: super::Arg<PyRef<'py, PyRobot>>,
     theta: super::Vector,
 ) -> PyResult<Bound<'py, PyList>> {
-    let robot = robot.get("robot")?;
-    let q = theta.get("theta")?;
-    check_theta(&robot.inner, "theta", &q)?;
+    let (robot, q) = robot_and_theta(robot, theta)?;
     let posture = Posture::new(&robot.inner, &q);
     let g = &robot.inner.geometry;
     let out = PyList::empty(py);
