@@ -211,6 +211,31 @@ pub enum Task {
     },
 }
 
+/// A cartesian target resolved for the joint family, the step before its problem is built:
+/// the distinct final configurations that reach `target` with the base held at its start
+/// (inverse kinematics and the self-motion manifold, nearest to θ0 first, `thetaf` among the
+/// seeds when given), the final angles a pose-only target takes (the nearest), and, when none
+/// reaches it, the best attempt's residual (m, rad).
+#[allow(clippy::type_complexity)]
+pub fn resolve_target(
+    robot: &Robot,
+    theta0: &[f64],
+    target: &Frame,
+    thetaf: Option<Vec<f64>>,
+) -> Result<(Option<Vec<f64>>, Vec<Vec<f64>>, Option<(f64, f64)>)> {
+    let extra: Vec<Vec<f64>> = thetaf.iter().cloned().collect();
+    let sols = ik::solutions_with(robot, target, theta0, &extra, &IkOptions::default())?;
+    if !sols[0].reached() {
+        return Ok((
+            thetaf,
+            Vec::new(),
+            Some((sols[0].position_error, sols[0].attitude_error)),
+        ));
+    }
+    let thetaf = thetaf.or_else(|| Some(sols[0].angles.clone()));
+    Ok((thetaf, sols.into_iter().map(|s| s.angles).collect(), None))
+}
+
 /// Final configurations of a cartesian target that become straight-path starts of the local
 /// stage (besides the straight path to its `thetaf`).
 pub const FINAL_STARTS: usize = 4;
@@ -391,25 +416,10 @@ impl Problem {
                     // Validates the final angles (length, finite, within the limits).
                     Trajectory::joint(&robot, &theta0, thf, &[], 0, tf)?;
                 }
-                let (mut thetaf, mut finals, mut reach) = (thetaf, Vec::new(), None);
-                if family == CartesianFamily::Joint {
-                    let extra: Vec<Vec<f64>> = thetaf.iter().cloned().collect();
-                    let sols = ik::solutions_with(
-                        &robot,
-                        &target,
-                        &theta0,
-                        &extra,
-                        &IkOptions::default(),
-                    )?;
-                    if sols[0].reached() {
-                        if thetaf.is_none() {
-                            thetaf = Some(sols[0].angles.clone());
-                        }
-                        finals = sols.into_iter().map(|s| s.angles).collect();
-                    } else {
-                        reach = Some((sols[0].position_error, sols[0].attitude_error));
-                    }
-                }
+                let (thetaf, finals, reach) = match family {
+                    CartesianFamily::Joint => resolve_target(&robot, &theta0, &target, thetaf)?,
+                    CartesianFamily::Paper => (thetaf, Vec::new(), None),
+                };
                 Task::Cartesian {
                     target,
                     k,
@@ -420,6 +430,34 @@ impl Problem {
                 }
             }
         };
+        Problem::from_task(
+            robot,
+            kind,
+            theta0,
+            task,
+            tf,
+            weights,
+            steps,
+            bounds,
+            disturbance,
+        )
+    }
+
+    /// Builds a problem from its task, resolved before ([`Problem::new`] resolves a cartesian
+    /// target with [`resolve_target`]): the steps, the search box and the local box.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_task(
+        robot: Arc<Robot>,
+        kind: Kind,
+        theta0: Vec<f64>,
+        task: Task,
+        tf: f64,
+        weights: Weights,
+        steps: Option<usize>,
+        bounds: Option<(Vec<f64>, Vec<f64>)>,
+        disturbance: Disturbance,
+    ) -> Result<Problem> {
+        let n = robot.dof();
         let steps = steps.unwrap_or(DEFAULT_STEPS);
         if !(1..=MAX_STEPS).contains(&steps) {
             return Err(Error::invalid(
