@@ -691,6 +691,11 @@ def page(what: Shown, count: int = FRAMES) -> str:
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{html.escape(what.title)} — fbswarm report</title>
 <style>{_STYLE}</style>
+<script>
+// plotly rejects an animation's promise, without a reason, when the slider or the play
+// button interrupts it: that is not an error of the page.
+window.addEventListener("unhandledrejection", function (e) {{ if (e.reason === undefined) e.preventDefault(); }});
+</script>
 </head>
 <body>
 <h1>{html.escape(what.title)}</h1>
