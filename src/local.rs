@@ -565,9 +565,7 @@ impl Problem {
             },
         );
         let (first, coarse) = (first?, coarse?);
-        let mut order: Vec<usize> = (0..first.len()).collect();
-        order.sort_by(|&a, &b| compare(&first[a], &first[b]).then(a.cmp(&b)));
-        order.truncate(finalists);
+        let order = best_of(&first, finalists);
         let mut again: Vec<Vec<f64>> = order.iter().map(|&i| first[i].x.clone()).collect();
         // The straight path as it is, too: the path objective's basin need not be one the
         // final objective ends in (measured: from the straight path the peak solve ends lower
@@ -622,9 +620,7 @@ impl Problem {
             ..self.clone()
         };
         let first = free.refine_race(starts, scout_iter, finalists, options, rates)?;
-        let mut order: Vec<usize> = (0..first.len()).collect();
-        order.sort_by(|&a, &b| compare(&first[a], &first[b]).then(a.cmp(&b)));
-        order.truncate(finalists);
+        let order = best_of(&first, finalists);
         let again: Vec<Vec<f64>> = order.iter().map(|&i| first[i].x.clone()).collect();
         let mut results = self.rejudged(&first)?;
         resolved(
@@ -819,6 +815,14 @@ impl Problem {
         starts.truncate(count);
         starts
     }
+}
+
+/// The indices of the `count` best results ([`compare`]; the first of equals first).
+fn best_of(results: &[LocalResult], count: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..results.len()).collect();
+    order.sort_by(|&a, &b| compare(&results[a], &results[b]).then(a.cmp(&b)));
+    order.truncate(count);
+    order
 }
 
 /// Puts the solves `again` from the results at `order` in their places, keeping each place's

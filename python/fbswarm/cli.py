@@ -148,27 +148,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"interrupted: the best plan found so far is saved in {out}", file=sys.stderr)
         return 130
     disagree = False
+    # The pictures of the plan (and of its retimed motion): the GIF, the report.
+    pictures = []
     if args.animate:
         from fbswarm.animate import animate
 
-        for plan, name in [(res, "plan.gif")] + ([(fast, "plan_fastest.gif")] if fast is not None else []):
-            try:
-                print(f"wrote {animate(plan, Path(out) / name)}")
-            except Exception as exc:  # whatever fails after the save: one line, and the next step
-                if args.debug:
-                    raise
-                _later_step_failed(name, exc)
-                failed = True
+        pictures.append((animate, "plan.gif", "plan_fastest.gif"))
     if report:
         from fbswarm.report import report as write_report
 
-        for plan, name in [(res, "report.html")] + ([(fast, "report_fastest.html")] if fast is not None else []):
+        pictures.append((write_report, "report.html", "report_fastest.html"))
+    for write, name, fast_name in pictures:
+        for plan, file in [(res, name)] + ([(fast, fast_name)] if fast is not None else []):
             try:
-                print(f"wrote {write_report(plan, Path(out) / name)}")
+                print(f"wrote {write(plan, Path(out) / file)}")
             except Exception as exc:  # whatever fails after the save: one line, and the next step
                 if args.debug:
                     raise
-                _later_step_failed(name, exc)
+                _later_step_failed(file, exc)
                 failed = True
     if args.validate:
         from fbswarm.validate import validate

@@ -40,6 +40,14 @@ fn centre(theta: f64) -> [f64; 3] {
     [1.0 + L * theta.cos(), L * theta.sin(), 0.0]
 }
 
+/// The distance from point `c` to the box of half sides `half` centred at the origin.
+fn box_gap(c: [f64; 3], half: [f64; 3]) -> f64 {
+    (0..3)
+        .map(|i| (c[i].abs() - half[i]).max(0.0).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// A pair's distance and ∂d/∂θ at θ, and the central difference of the distance.
 fn check(r: &Robot, theta: f64, expected: impl Fn(f64) -> f64) {
     let post = Posture::new(r, &[theta]);
@@ -126,14 +134,7 @@ fn box_to_sphere_is_the_distance_to_the_box_less_the_radius() {
         },
     );
     for theta in [-2.2, -1.2, 0.0, 1.0, 2.4] {
-        check(&r, theta, |t| {
-            let c = centre(t);
-            let out: f64 = (0..3)
-                .map(|i| (c[i].abs() - half[i]).max(0.0).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            out - 0.1
-        });
+        check(&r, theta, |t| box_gap(centre(t), half) - 0.1);
     }
 }
 
@@ -178,14 +179,7 @@ fn a_convex_hull_is_the_shape_its_vertices_span() {
         },
     );
     let half = [0.3, 0.2, 0.5];
-    check(&r, 0.9, |t| {
-        let c = centre(t);
-        let out: f64 = (0..3)
-            .map(|i| (c[i].abs() - half[i]).max(0.0).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        out - 0.1
-    });
+    check(&r, 0.9, |t| box_gap(centre(t), half) - 0.1);
     // Points in one plane span no solid.
     assert!(
         collision::hull(&[[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]]).is_none()
