@@ -9,6 +9,7 @@ pub mod collision;
 pub mod config;
 pub mod constraints;
 pub mod disturbance;
+pub mod dynamics;
 pub mod error;
 pub mod functions;
 pub mod ik;

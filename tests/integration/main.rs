@@ -7,6 +7,7 @@ mod common;
 mod collision;
 mod derivatives;
 mod disturbance;
+mod dynamics;
 mod ik;
 mod joint_model;
 mod physics;
