@@ -6,6 +6,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{criterion_group, Criterion};
+use fbswarm::dynamics::{joint_torques, torque_jacobians};
 use fbswarm::kinematics::Kinematics;
 use fbswarm::momentum::base_velocity;
 use fbswarm::quat;
@@ -148,6 +149,27 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("base velocity (eq 9)", |b| {
         b.iter(|| base_velocity(&robot, black_box(&THETAF), black_box(&THETA0)))
+    });
+    let ddq = [0.3, -0.2, 0.1, 0.4, -0.3, 0.2, 0.1];
+    g.bench_function("joint torques (inverse dynamics)", |b| {
+        b.iter(|| {
+            joint_torques(
+                &robot,
+                black_box(&THETAF),
+                black_box(&THETA0),
+                black_box(&ddq),
+            )
+        })
+    });
+    g.bench_function("torque jacobians", |b| {
+        b.iter(|| {
+            torque_jacobians(
+                &robot,
+                black_box(&THETAF),
+                black_box(&THETA0),
+                black_box(&ddq),
+            )
+        })
     });
     g.bench_function("magnus6 default steps, final state", |b| {
         b.iter(|| {

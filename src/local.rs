@@ -25,6 +25,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 
 use crate::constraints::clearance::{self, CLEARANCE_TOLERANCE};
+use crate::constraints::torque::TORQUE_TOLERANCE;
 use crate::constraints::{self, CheckPoint, NlpPoint, Rows};
 use crate::disturbance::{Objective as BaseObjective, ROTATION_TOLERANCE};
 use crate::error::Result;
@@ -73,6 +74,13 @@ pub struct Feasibility {
     pub clearance_distance: f64,
     pub clearance_time: f64,
     pub clearance_pair: Option<(usize, usize)>,
+    /// With torque limits: the largest relative excess of a joint's peak torque over its
+    /// limit (0 when all are kept), the worst ratio max_t |τ_i| / τmax_i, its joint and time
+    /// (s); ratio 0 and no joint without limits.
+    pub torque: f64,
+    pub torque_ratio: f64,
+    pub torque_joint: Option<usize>,
+    pub torque_time: f64,
 }
 
 impl Default for Feasibility {
@@ -89,6 +97,10 @@ impl Default for Feasibility {
             clearance_distance: f64::INFINITY,
             clearance_time: 0.0,
             clearance_pair: None,
+            torque: 0.0,
+            torque_ratio: 0.0,
+            torque_joint: None,
+            torque_time: 0.0,
         }
     }
 }
@@ -102,6 +114,7 @@ impl Feasibility {
             && self.final_rotation <= ROTATION_TOLERANCE
             && self.max_rotation <= ROTATION_TOLERANCE
             && self.clearance <= CLEARANCE_TOLERANCE
+            && self.torque <= TORQUE_TOLERANCE
     }
 
     /// Whether everything but the rotation limits holds: the task is done within the rates.
@@ -123,6 +136,7 @@ impl Feasibility {
             .max(self.final_rotation / ROTATION_TOLERANCE)
             .max(self.max_rotation / ROTATION_TOLERANCE)
             .max(self.clearance / CLEARANCE_TOLERANCE)
+            .max(self.torque / TORQUE_TOLERANCE)
             .max(0.0)
     }
 }

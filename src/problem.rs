@@ -16,6 +16,7 @@ use std::sync::Arc;
 use nalgebra::Quaternion;
 
 use crate::constraints::clearance::{self, ClearanceLimit};
+use crate::constraints::torque::TorqueLimit;
 use crate::constraints::{rates, SwarmPoint};
 use crate::disturbance::{Disturbance, Objective as BaseObjective};
 use crate::error::{Error, Result};
@@ -47,6 +48,8 @@ pub struct Weights {
     pub path: f64,
     /// Per metre that the closest checked pair comes inside the clearance margin.
     pub clearance: f64,
+    /// Per unit of relative torque excess Σ_i (max |τ_i| / τmax_i − 1)⁺.
+    pub torque: f64,
 }
 
 impl Weights {
@@ -67,6 +70,7 @@ impl Weights {
                 ee_attitude: 0.0,
                 path: 0.0,
                 clearance: 0.0,
+                torque: 0.0,
             },
             Kind::Joint => Weights {
                 attitude: 1.0,
@@ -77,6 +81,7 @@ impl Weights {
                 ee_attitude: 0.0,
                 path: 0.0,
                 clearance: 10.0,
+                torque: 10.0,
             },
             Kind::Cartesian => Weights {
                 attitude: 1.0,
@@ -87,13 +92,14 @@ impl Weights {
                 ee_attitude: 100.0,
                 path: 0.0,
                 clearance: 10.0,
+                torque: 10.0,
             },
         };
         Weights { path, ..w }
     }
 
     /// Each weight by its name in configs and dicts.
-    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 8] {
+    pub fn fields_mut(&mut self) -> [(&'static str, &mut f64); 9] {
         [
             ("attitude", &mut self.attitude),
             ("position", &mut self.position),
@@ -103,6 +109,7 @@ impl Weights {
             ("ee_attitude", &mut self.ee_attitude),
             ("path", &mut self.path),
             ("clearance", &mut self.clearance),
+            ("torque", &mut self.torque),
         ]
     }
 
@@ -292,6 +299,8 @@ pub struct Problem {
     pub disturbance: Disturbance,
     /// The clearance held between the robot's bodies, if any.
     pub clearance: Option<ClearanceLimit>,
+    /// The joint-torque limits held, if the robot states any (never for `paper`).
+    pub torque: Option<TorqueLimit>,
 }
 
 /// Most integration steps a problem accepts (a rollout holds O(steps) memory only when
@@ -588,6 +597,7 @@ impl Problem {
                 (0..dim).map(|j| widen(&upper, j)).collect(),
             )
         };
+        let torque = TorqueLimit::new(&robot, kind, steps);
         Ok(Problem {
             robot,
             kind,
@@ -603,6 +613,7 @@ impl Problem {
             local_upper,
             disturbance,
             clearance: None,
+            torque,
         })
     }
 

@@ -372,6 +372,8 @@ pub struct Record {
     pub com: Vec<f64>,
     pub ee_pos: Vec<f64>,
     pub ee_quat: Vec<f64>,
+    /// Joint torques of the free-floating system ([`crate::dynamics`]), n per row (N·m).
+    pub torques: Vec<f64>,
     pub final_state: FinalState,
 }
 
@@ -382,7 +384,7 @@ impl Record {
     }
 }
 
-/// The most values a recorded rollout may hold ((steps + 1) × (3n + 22), 400 MB), checked
+/// The most values a recorded rollout may hold ((steps + 1) × (4n + 22), 400 MB), checked
 /// before it is allocated.
 pub const MAX_RECORD_VALUES: usize = 50_000_000;
 
@@ -396,7 +398,7 @@ pub fn record<M: Motion + ?Sized>(
     let n = robot.dof();
     let steps = traj.steps(steps);
     let rows = steps.saturating_add(1);
-    let values = rows.saturating_mul(3 * n + 22);
+    let values = rows.saturating_mul(4 * n + 22);
     if values > MAX_RECORD_VALUES {
         return Err(Error::invalid(
             "steps",
@@ -417,6 +419,7 @@ pub fn record<M: Motion + ?Sized>(
         com: Vec::with_capacity(rows * 3),
         ee_pos: Vec::with_capacity(rows * 3),
         ee_quat: Vec::with_capacity(rows * 4),
+        torques: Vec::with_capacity(rows * n),
         final_state: FinalState {
             quat: Quaternion::identity(),
             pos: Vector3::zeros(),
@@ -430,6 +433,8 @@ pub fn record<M: Motion + ?Sized>(
         rec.theta.extend_from_slice(&s.q);
         rec.dtheta.extend_from_slice(&s.dq);
         rec.ddtheta.extend_from_slice(&s.ddq);
+        rec.torques
+            .extend(crate::dynamics::joint_torques(robot, &s.q, &s.dq, &s.ddq));
         rec.base_quat.extend_from_slice(&quat::to_array(qb));
         rec.base_pos.extend_from_slice(pos.as_slice());
         let base = Frame {

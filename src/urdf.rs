@@ -40,6 +40,9 @@ pub struct UrdfOptions {
     /// (a [`Warning`]).
     pub max_velocity: Option<Vec<f64>>,
     pub max_acceleration: Option<Vec<f64>>,
+    /// Joint torque limits (N·m): one value for all joints or one per moving joint. They
+    /// default to the file's `<limit effort>`, else to none (a [`Warning`]).
+    pub max_torque: Option<Vec<f64>>,
     /// Angle limits by joint name (rad), required for `continuous` joints and for joints
     /// whose `<limit>` is missing or not finite, optional for others.
     pub limits: BTreeMap<String, [f64; 2]>,
@@ -675,6 +678,7 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
     };
     let max_velocity = rate_limits("max_velocity", &options.max_velocity, n)?;
     let max_acceleration = rate_limits("max_acceleration", &options.max_acceleration, n)?;
+    let max_torque = rate_limits("max_torque", &options.max_torque, n)?;
     for name in options.limits.keys() {
         if !moving.iter().any(|m| &m.joint.name == name) {
             return Err(Error::invalid(
@@ -726,6 +730,9 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
             max_acceleration: max_acceleration
                 .as_ref()
                 .map_or(from_file(j.limit.acceleration), |v| v[k]),
+            max_torque: max_torque
+                .as_ref()
+                .map_or(from_file(j.limit.effort), |v| v[k]),
             ..Joint::general(
                 mv.origin.to_placement(),
                 j.axis.xyz.0,
@@ -774,6 +781,14 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
             max_acceleration.is_some(),
             joints.iter().map(|j| j.max_acceleration).collect(),
         ),
+        (
+            "max_torque",
+            "torque",
+            "torques",
+            "N·m",
+            max_torque.is_some(),
+            joints.iter().map(|j| j.max_torque).collect(),
+        ),
     ] {
         let free: Vec<&str> = joints
             .iter()
@@ -787,15 +802,15 @@ pub fn spec_from_urdf(urdf: &urdf_rs::Robot, options: &UrdfOptions) -> Result<Im
         let who = match free.as_slice() {
             all if all.len() == n => format!(
                 "no joint has {} {what} limit",
-                if what == "velocity" { "a" } else { "an" }
+                if what == "acceleration" { "an" } else { "a" }
             ),
             [one] => format!("joint '{one}' has no {what} limit"),
             some => format!("joints {} have no {what} limit", quoted(some)),
         };
-        let file = if what == "velocity" {
-            "the file has no <limit velocity>"
-        } else {
-            "the file has no <limit acceleration>, which URDF before 1.2 cannot state"
+        let file = match what {
+            "velocity" => "the file has no <limit velocity>",
+            "torque" => "the file has no <limit effort>, or effort = 0",
+            _ => "the file has no <limit acceleration>, which URDF before 1.2 cannot state",
         };
         warnings.push(Warning {
             loc: Loc::parse(option),

@@ -1,6 +1,7 @@
 //! The conditions of a planning problem, one block each: the end-effector pose reached
 //! ([`pose`]), the joint-rate limits ([`rates`]), the base rotation held and minimised over the
-//! motion ([`rotation`]) and the clearance between bodies ([`clearance`]).
+//! motion ([`rotation`]), the clearance between bodies ([`clearance`]) and the joint-torque
+//! limits ([`torque`]).
 //!
 //! One definition per condition gives everything the planner needs of it:
 //! - its rows of the local NLP, with their exact Jacobian ([`Block::rows`]);
@@ -23,6 +24,7 @@ pub mod clearance;
 pub mod pose;
 pub mod rates;
 pub mod rotation;
+pub mod torque;
 
 /// Rows of the NLP over its variables v (nv columns): values and their Jacobian blocks.
 #[derive(Default)]
@@ -102,11 +104,12 @@ pub trait Block: Sync {
 }
 
 /// Every block, in the order problems hold them.
-const BLOCKS: [&dyn Block; 4] = [
+const BLOCKS: [&dyn Block; 5] = [
     &rates::Rates,
     &pose::Pose,
     &rotation::Rotation,
     &clearance::Clearance,
+    &torque::Torque,
 ];
 
 impl Problem {

@@ -189,20 +189,20 @@ impl PyRobot {
 
     /// Imports a URDF file's chain from ``base_link`` (the root when None) to ``tip_link``
     /// (the only leaf when None). ``base`` ({mass, inertia}) replaces the base body's mass
-    /// properties; ``max_velocity`` and ``max_acceleration`` are one value or one per moving
-    /// joint (default: the file's ``<limit velocity>`` and ``<limit acceleration>``, URDF 1.2,
-    /// else none); ``limits`` maps joint names to [min, max] (rad) and is required for
+    /// properties; ``max_velocity``, ``max_acceleration`` and ``max_torque`` (N·m) are one
+    /// value or one per moving joint (default: the file's ``<limit velocity>``,
+    /// ``<limit acceleration>`` (URDF 1.2) and ``<limit effort>``, else none); ``limits`` maps joint names to [min, max] (rad) and is required for
     /// continuous joints and joints without a ``<limit>``. ``<collision>`` elements become
     /// the links' shapes (a ``<mesh>`` by its convex hull); ``missing_meshes="skip"`` imports
     /// without the mesh files that are not found (a warning names the links left without a
     /// shape), where the default ``"error"`` refuses the file.
     ///
     /// Defaults that change the physics are ``fbswarm.FbswarmWarning`` warnings: a base body
-    /// lighter than the arm (``base`` not given), joints without a velocity or an
-    /// acceleration limit.
+    /// lighter than the arm (``base`` not given), joints without a velocity, an
+    /// acceleration or a torque limit.
     #[staticmethod]
-    #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None, missing_meshes=super::Arg::of("error".to_string())),
-        text_signature = "(path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, limits=None, missing_meshes='error')")]
+    #[pyo3(signature = (path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, max_torque=None, limits=None, missing_meshes=super::Arg::of("error".to_string())),
+        text_signature = "(path, base_link=None, tip_link=None, base=None, max_velocity=None, max_acceleration=None, max_torque=None, limits=None, missing_meshes='error')")]
     #[allow(clippy::too_many_arguments)]
     fn from_urdf(
         py: Python<'_>,
@@ -212,6 +212,7 @@ impl PyRobot {
         base: Option<&Bound<'_, PyAny>>,
         max_velocity: Option<&Bound<'_, PyAny>>,
         max_acceleration: Option<&Bound<'_, PyAny>>,
+        max_torque: Option<&Bound<'_, PyAny>>,
         limits: Option<&Bound<'_, PyAny>>,
         missing_meshes: super::Arg<String>,
     ) -> PyResult<Self> {
@@ -227,6 +228,7 @@ impl PyRobot {
             max_acceleration: max_acceleration
                 .map(|v| rates("max_acceleration", v))
                 .transpose()?,
+            max_torque: max_torque.map(|v| rates("max_torque", v)).transpose()?,
             limits: limits
                 .map(|l| from_py("limits", l))
                 .transpose()?
@@ -339,6 +341,21 @@ impl PyRobot {
     #[getter]
     fn max_acceleration<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.inner.max_acceleration().into_pyarray(py)
+    }
+
+    /// The joints' torque limits (N·m), inf where none.
+    #[getter]
+    fn max_torque<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.max_torque().into_pyarray(py)
+    }
+
+    /// The same robot with torque limits ``max_torque`` (N·m): one value or one per joint,
+    /// inf for none.
+    fn with_max_torque(&self, max_torque: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let limits = rates("max_torque", max_torque)?;
+        Ok(PyRobot {
+            inner: Arc::new(self.inner.with_max_torque(&limits).map_err(to_py_err)?),
+        })
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
@@ -495,6 +512,104 @@ fn base_twist<'py>(
     let tw = momentum::base_velocity(&robot.inner, &q, &dq);
     let (v, w) = (base.r * tw.v, base.r * tw.w);
     Ok(vec![v.x, v.y, v.z, w.x, w.y, w.z].into_pyarray(py))
+}
+
+/// The joint torques (N·m) of the free-floating system for the joint states (θ, θ̇, θ̈):
+/// the base free, no external force and zero momentum (``fbswarm::dynamics``). One state
+/// (three arrays of n values) gives n torques; arrays of states (m, n) give (m, n).
+#[pyfunction]
+#[pyo3(signature = (robot, theta, dtheta, ddtheta))]
+fn joint_torques<'py>(
+    py: Python<'py>,
+    robot: super::Arg<PyRef<'py, PyRobot>>,
+    theta: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+    dtheta: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+    ddtheta: super::Arg<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let robot = robot.get("robot")?;
+    let n = robot.inner.dof();
+    let mut states = Vec::with_capacity(3);
+    for (name, a) in [("theta", theta), ("dtheta", dtheta), ("ddtheta", ddtheta)] {
+        let a = a.get(name)?;
+        let shape = a.shape().to_vec();
+        if !(shape.len() == 1 || shape.len() == 2) || shape.last() != Some(&n) {
+            return Err(super::invalid(
+                name,
+                format!("needs n = {n} values or an (m, {n}) array of states, got shape {shape:?}"),
+            ));
+        }
+        states.push((
+            name,
+            shape,
+            a.as_array().iter().copied().collect::<Vec<f64>>(),
+        ));
+    }
+    if states[1].1 != states[0].1 || states[2].1 != states[0].1 {
+        return Err(super::invalid(
+            "dtheta",
+            format!(
+                "theta, dtheta and ddtheta need the same shape, got {:?}, {:?} and {:?}",
+                states[0].1, states[1].1, states[2].1
+            ),
+        ));
+    }
+    let one = states[0].1.len() == 1;
+    for (name, _, v) in &states {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(super::invalid(
+                if one {
+                    format!("{name}[{i}]")
+                } else {
+                    format!("{name}[{}][{}]", i / n, i % n)
+                },
+                "must be finite",
+            ));
+        }
+    }
+    let (q, dq, ddq) = (&states[0].2, &states[1].2, &states[2].2);
+    let inner = robot.inner.clone();
+    let tau = super::detached(py, || {
+        let mut out = Vec::with_capacity(q.len());
+        for ((a, b), c) in q
+            .chunks_exact(n)
+            .zip(dq.chunks_exact(n))
+            .zip(ddq.chunks_exact(n))
+        {
+            out.extend(crate::dynamics::joint_torques(&inner, a, b, c));
+        }
+        out
+    })?;
+    if one {
+        Ok(tau.into_pyarray(py).into_any())
+    } else {
+        Ok(array2(py, tau, n)?.into_any())
+    }
+}
+
+/// The base acceleration (6 values, base frame: the base CoM's linear acceleration a0, then
+/// the angular acceleration α0) that keeps the momentum zero while the joints move with
+/// (θ, θ̇, θ̈): the time derivative of ``base_twist``'s condition.
+#[pyfunction]
+#[pyo3(signature = (robot, theta, dtheta, ddtheta))]
+fn base_acceleration<'py>(
+    py: Python<'py>,
+    robot: super::Arg<PyRef<'py, PyRobot>>,
+    theta: super::Vector,
+    dtheta: super::Vector,
+    ddtheta: super::Vector,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let robot = robot.get("robot")?;
+    let (q, dq, ddq) = (
+        theta.get("theta")?,
+        dtheta.get("dtheta")?,
+        ddtheta.get("ddtheta")?,
+    );
+    check_theta(&robot.inner, "theta", &q)?;
+    check_theta(&robot.inner, "dtheta", &dq)?;
+    check_theta_count(&robot.inner, "ddtheta", &ddq)?;
+    let d = crate::dynamics::solve(&robot.inner, &q, &dq, &ddq);
+    let (a, w) = (d.base_acceleration, d.base_angular_acceleration);
+    Ok(vec![a.x, a.y, a.z, w.x, w.y, w.z].into_pyarray(py))
 }
 
 /// Eq 10: the generalized Jacobian J* (6 × n) with [v_e; ω_e] = J* θ̇, in the inertial frame
@@ -812,6 +927,7 @@ struct RolloutArrays {
     com: Py<PyArray2<f64>>,
     ee_pos: Py<PyArray2<f64>>,
     ee_quat: Py<PyArray2<f64>>,
+    torques: Py<PyArray2<f64>>,
 }
 
 /// `a` made read-only (its buffer is shared by every access).
@@ -833,6 +949,7 @@ impl RolloutArrays {
             com: frozen(array2(py, rec.com, 3)?)?,
             ee_pos: frozen(array2(py, rec.ee_pos, 3)?)?,
             ee_quat: frozen(array2(py, rec.ee_quat, 4)?)?,
+            torques: frozen(array2(py, rec.torques, n)?)?,
         })
     }
 }
@@ -878,6 +995,24 @@ impl PyRollout {
     #[getter]
     fn ee_quat<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         self.arrays.ee_quat.bind(py).clone()
+    }
+    /// Joint torques of the free-floating system (N·m), (steps + 1, n): what the motors
+    /// deliver, with the base free and the momentum zero (see ``joint_torques``).
+    #[getter]
+    fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.arrays.torques.bind(py).clone()
+    }
+    /// The largest |τ_i| of each joint over the recording (N·m).
+    #[getter]
+    fn peak_torques<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let tau = self.arrays.torques.bind(py).readonly();
+        let a = tau.as_array();
+        let peaks: Vec<f64> = a
+            .columns()
+            .into_iter()
+            .map(|c| c.iter().fold(0.0, |m: f64, v| m.max(v.abs())))
+            .collect();
+        Ok(peaks.into_pyarray(py))
     }
     /// ‖δq_b‖ (eq 4) between the start and final base attitudes.
     #[getter]
@@ -1106,6 +1241,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRollout>()?;
     m.add_function(wrap_pyfunction!(kinematics, m)?)?;
     m.add_function(wrap_pyfunction!(base_twist, m)?)?;
+    m.add_function(wrap_pyfunction!(joint_torques, m)?)?;
+    m.add_function(wrap_pyfunction!(base_acceleration, m)?)?;
     m.add_function(wrap_pyfunction!(generalized_jacobian, m)?)?;
     m.add_function(wrap_pyfunction!(rollout, m)?)?;
     m.add("DEFAULT_STEPS", DEFAULT_STEPS)?;

@@ -562,7 +562,10 @@ impl PyProblem {
     /// peak over its limit), ``ee_position_m``, ``ee_attitude_rad``, ``tf_min``,
     /// ``final_rotation_rad`` and ``max_rotation_rad`` (excess over the limits held), and with
     /// a clearance held ``clearance_m`` (how far the closest pair comes inside the margin),
-    /// ``clearance_distance_m``, ``clearance_time`` (s) and ``clearance_pair`` (body names).
+    /// ``clearance_distance_m``, ``clearance_time`` (s) and ``clearance_pair`` (body names),
+    /// and with torque limits ``torque`` (the largest relative excess of a peak torque over
+    /// its limit), ``torque_ratio`` (the worst peak / limit), ``torque_joint`` (its index) and
+    /// ``torque_time`` (s).
     fn feasibility<'py>(&self, py: Python<'py>, x: super::Vector) -> PyResult<Bound<'py, PyDict>> {
         let x = x.get("x")?;
         let f = super::detached(py, || self.inner.feasibility(&x))?.map_err(to_py_err)?;
@@ -776,6 +779,10 @@ fn feasibility_dict<'py>(
         f.clearance_pair
             .map(|(a, b)| (names[a].clone(), names[b].clone())),
     )?;
+    d.set_item("torque", f.torque)?;
+    d.set_item("torque_ratio", f.torque_ratio)?;
+    d.set_item("torque_joint", f.torque_joint)?;
+    d.set_item("torque_time", f.torque_time)?;
     d.set_item("task_feasible", f.task_feasible())?;
     d.set_item("violation", f.violation())?;
     Ok(d)

@@ -209,6 +209,50 @@ impl Robot {
             .collect()
     }
 
+    /// The joints' torque limits (N·m), inf where none.
+    pub fn max_torque(&self) -> Vec<f64> {
+        self.spec.joints.iter().map(|j| j.max_torque).collect()
+    }
+
+    /// Whether any joint has a torque limit.
+    pub fn has_torque_limits(&self) -> bool {
+        self.spec.joints.iter().any(|j| j.max_torque.is_finite())
+    }
+
+    /// The same robot with torque limits (N·m): one value for every joint or one per joint,
+    /// inf for none.
+    pub fn with_max_torque(&self, limits: &[f64]) -> Result<Robot> {
+        let n = self.dof();
+        let one = limits.len() == 1;
+        let limits = match limits.len() {
+            1 => vec![limits[0]; n],
+            m if m == n => limits.to_vec(),
+            m => {
+                return Err(Error::invalid(
+                    "max_torque",
+                    format!("needs one value or one per joint ({n}), got {m}"),
+                ))
+            }
+        };
+        for (i, v) in limits.iter().enumerate() {
+            if v.is_nan() || *v <= 0.0 {
+                return Err(Error::invalid(
+                    if one {
+                        "max_torque".to_string()
+                    } else {
+                        format!("max_torque[{i}]")
+                    },
+                    format!("must be a torque > 0 N·m (inf for none), got {v}"),
+                ));
+            }
+        }
+        let mut spec = self.spec.clone();
+        for (j, v) in spec.joints.iter_mut().zip(limits) {
+            j.max_torque = v;
+        }
+        Robot::new(spec)
+    }
+
     /// Parses and validates a JSON description; errors name the field. A leading UTF-8 byte
     /// order mark is skipped (as Python's json with utf-8-sig).
     pub fn from_json(text: &str) -> Result<Robot> {

@@ -144,6 +144,9 @@ pub struct Joint {
     pub max_velocity: f64,
     #[serde(default = "infinite", skip_serializing_if = "is_infinite")]
     pub max_acceleration: f64,
+    /// The largest torque the joint's motor delivers (N·m), inf for none.
+    #[serde(default = "infinite", skip_serializing_if = "is_infinite")]
+    pub max_torque: f64,
     pub link: Link,
 }
 
@@ -161,6 +164,7 @@ impl Joint {
             limits,
             max_velocity: f64::INFINITY,
             max_acceleration: f64::INFINITY,
+            max_torque: f64::INFINITY,
             link,
         }
     }
@@ -178,6 +182,7 @@ impl Joint {
             limits,
             max_velocity: f64::INFINITY,
             max_acceleration: f64::INFINITY,
+            max_torque: f64::INFINITY,
             link,
         }
     }
@@ -369,6 +374,7 @@ impl RobotSpec {
             for (name, v) in [
                 ("max_velocity", j.max_velocity),
                 ("max_acceleration", j.max_acceleration),
+                ("max_torque", j.max_torque),
             ] {
                 if v.is_nan() || v <= 0.0 {
                     return Err(Error::invalid(
