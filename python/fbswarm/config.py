@@ -5,7 +5,8 @@ A config has four tables, all optional::
     [robot]                 # an inline robot (the robot schema), or path = "robot.toml", or
                             #   urdf = "arm.urdf" with base_link, tip_link, base,
                             #   max_velocity, max_acceleration, limits, missing_meshes
-                            #   (Robot.from_urdf)
+                            #   (Robot.from_urdf); max_torque (N·m, one value or one per
+                            #   joint) with any of them, or alone for the default robot
     [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
                             #   objective, final_rotation, max_rotation (degrees),
                             #   clearance (m; default 0.05 with collision geometry),
@@ -146,6 +147,12 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
     cfg = Config(source=source)
 
     robot = data.get("robot")
+    max_torque = None
+    if isinstance(robot, dict) and "max_torque" in robot:
+        robot = dict(robot)
+        max_torque = robot.pop("max_torque")
+        if not robot:
+            robot = _core.Robot.default().to_dict()
     if robot is not None:
         if not isinstance(robot, dict):
             raise _fail(source, "robot", "expected a table (an inline robot or path = ...)")
@@ -154,8 +161,11 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
 
             options = dict(robot)
             path = Path(options.pop("urdf"))
-            allowed = ("base_link", "tip_link", "base", "max_velocity", "max_acceleration", "limits",
-                       "missing_meshes")
+            allowed = ("base_link", "tip_link", "base", "max_velocity", "max_acceleration", "max_torque",
+                       "limits", "missing_meshes")
+            if max_torque is not None:
+                options["max_torque"] = max_torque
+                max_torque = None
             for key in options:
                 if key not in allowed:
                     raise _fail(source, f"robot.{key}",
@@ -193,6 +203,14 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
                 cfg.robot = _core.Robot.from_dict(robot).to_dict()
             except FbswarmError as exc:
                 raise _fail(source, ("robot",) + exc.loc, exc.msg) from None
+        if max_torque is not None:
+            try:
+                cfg.robot = _core.Robot.from_dict(cfg.robot).with_max_torque(max_torque).to_dict()
+            except FbswarmError as exc:
+                raise _fail(source, ("robot",) + exc.loc, exc.msg) from None
+            except TypeError:
+                raise _fail(source, "robot.max_torque",
+                            f"expected a torque (N·m) or one per joint, got {max_torque!r}") from None
 
     sc = checked["scenario"]
     for key in ("problem", "family", "theta0", "tf", "shape_terms", "steps", "bounds", "weights",
