@@ -38,7 +38,7 @@ fn table(robot: &Robot, path: &Trajectory) {
     let n = path.dof();
     for points in [100, 250, 500, 1000, 2000, 4000] {
         let reps = (200_000 / points).max(5);
-        let t = per_call(reps, || retime_with(path, &limits, points).unwrap());
+        let t = per_call(reps, || retime_with(path, &limits, None, points).unwrap());
         let (mut q, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         let e = per_call(reps, || {
             for k in 0..points {
@@ -46,7 +46,7 @@ fn table(robot: &Robot, path: &Trajectory) {
             }
             d2[0]
         });
-        let r = retime_with(path, &limits, points).unwrap();
+        let r = retime_with(path, &limits, None, points).unwrap();
         println!(
             "{points:>7} {:>10.3} {:>12.4} {:>7.1} {:>12.4} {:>8} {:>10.1e}",
             t * 1e3,
@@ -66,10 +66,10 @@ fn bench(c: &mut Criterion) {
     let shaped = Trajectory::joint(&robot, &THETA0, &THETAF, &COEFFS, 2, 30.0).unwrap();
     let mut g = c.benchmark_group("retime");
     g.bench_function("straight path, 1000 points", |b| {
-        b.iter(|| retime_with(black_box(&straight), &limits, 1000).unwrap())
+        b.iter(|| retime_with(black_box(&straight), &limits, None, 1000).unwrap())
     });
     g.bench_function("K = 2 path, 1000 points", |b| {
-        b.iter(|| retime_with(black_box(&shaped), &limits, 1000).unwrap())
+        b.iter(|| retime_with(black_box(&shaped), &limits, None, 1000).unwrap())
     });
     g.finish();
 }

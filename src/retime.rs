@@ -1,4 +1,4 @@
-//! Time-optimal retiming of a fixed path under joint velocity and acceleration bounds.
+//! Time-optimal retiming of a fixed path under joint velocity, acceleration and torque bounds.
 //!
 //! The base's motion depends on the geometric path θ(s) only (DESIGN §5), so a plan's path can
 //! run under any time law s(t) at no cost to the base. This module finds the fastest one within
@@ -12,6 +12,13 @@
 //! |θ̇_j| ≤ V_j and |θ̈_j| ≤ A_j are, at each s,
 //!   θ'_j(s)² x ≤ V_j²   and   |θ''_j(s) x + θ'_j(s) u| ≤ A_j,
 //! linear in (x, u) for fixed s.
+//!
+//! **Torques.** The free-floating torques ([`crate::dynamics`]) are τ = H*(θ) θ̈ + c*(θ, θ̇) θ̇;
+//! on the path, τ = a(s) u + b(s) x with a = H* θ′ (the torques of (θ, 0, θ′)) and
+//! b = H* θ″ + c*(θ, θ′) θ′ (those of (θ, θ′, θ″)), so |τ_j| ≤ T_j is one more pair of
+//! half-planes |b_j x + a_j u| ≤ T_j, of the acceleration's form. Their s-slopes a′, b′, which
+//! the check between grid points needs, come from the same inverse dynamics in dual numbers
+//! (one pass each, seeded with θ′, θ″ and θ‴).
 //!
 //! **Discretisation.** A grid 0 = s_0 < … < s_N = 1 (uniform), x_k = ṡ²(s_k), and one constant
 //! u_i on each interval [s_i, s_{i+1}], so that x_{i+1} = x_i + 2 Δ_i u_i and between grid
@@ -56,6 +63,9 @@
 //! and the passes cannot run. [`retime_with`] takes the uniform law, checked the same way, when
 //! it is faster or the passes fail ([`Report::kind`]); a path that does not move at all has
 //! neither, and is an error.
+use num_dual::Dual64;
+
+use crate::dynamics;
 use crate::error::{Error, Result};
 use crate::motion::Motion;
 use crate::robot::Robot;
@@ -74,23 +84,39 @@ pub const MAX_REPAIRS: usize = 8;
 /// The ratio to a limit the check accepts (relative roundoff of the products it compares).
 const RATIO_SLACK: f64 = 1e-13;
 
-/// The joint velocity and acceleration bounds of a retiming, finite and positive.
+/// The joint velocity and acceleration bounds of a retiming, finite and positive, and the
+/// torque bounds (N·m, positive, inf where none).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Limits {
     pub velocity: Vec<f64>,
     pub acceleration: Vec<f64>,
+    pub torque: Vec<f64>,
 }
 
 impl Limits {
-    /// The robot's limits; every one must be finite (with no bound the shortest time is 0,
-    /// which is not a meaningful answer). Errors name the joint's field.
+    /// The robot's rate limits; every one must be finite (with no bound the shortest time is
+    /// 0, which is not a meaningful answer). Errors name the joint's field. No torque limit.
     pub fn of(robot: &Robot) -> Result<Limits> {
         let limits = Limits {
             velocity: robot.max_velocity(),
             acceleration: robot.max_acceleration(),
+            torque: vec![f64::INFINITY; robot.dof()],
         };
         limits.check()?;
         Ok(limits)
+    }
+
+    /// The robot's rate limits and its torque limits.
+    pub fn with_torque(robot: &Robot) -> Result<Limits> {
+        Ok(Limits {
+            torque: robot.max_torque(),
+            ..Limits::of(robot)?
+        })
+    }
+
+    /// Whether a torque limit is held.
+    pub fn has_torque(&self) -> bool {
+        self.torque.iter().any(|t| t.is_finite())
     }
 
     fn check(&self) -> Result<()> {
@@ -108,6 +134,15 @@ impl Limits {
                     ),
                 ));
             }
+        }
+        if let Some(j) = self.torque.iter().position(|x| x.is_nan() || *x <= 0.0) {
+            return Err(Error::invalid(
+                format!("robot.joints[{j}].max_torque"),
+                format!(
+                    "must be a positive torque (inf for none), got {}",
+                    self.torque[j]
+                ),
+            ));
         }
         Ok(())
     }
@@ -200,9 +235,13 @@ pub struct Report {
     pub max_excess: f64,
     /// The largest ratio to a limit on the check (1 where a limit binds).
     pub max_ratio: f64,
-    /// Peaks of |θ̇_j| and |θ̈_j| on the check.
+    /// Peaks of |θ̇_j| and |θ̈_j| on the check, and of |τ_j| (N·m) with torque limits (0
+    /// without).
     pub peak_velocity: Vec<f64>,
     pub peak_acceleration: Vec<f64>,
+    pub peak_torque: Vec<f64>,
+    /// The shortest uniform duration of the path within the same limits (t_f,min).
+    pub uniform_duration: f64,
     /// Passes of local tightening needed, and the final stretch factor in time (1 if none).
     pub repairs: usize,
     pub stretch: f64,
@@ -416,17 +455,52 @@ fn max_x(st: &Stage, extra: Option<(f64, f64)>) -> Option<f64> {
 }
 
 /// θ′, θ″ and θ‴ of the path on the check grid: every grid interval cut into `m` equal parts
-/// in s (n values per point, row-major). Grid point k is check point k·m.
+/// in s (n values per point, row-major). Grid point k is check point k·m. With torque limits,
+/// also the torque coefficients a, b of τ = a u + b x and their s-slopes a′, b′.
 struct PathSamples {
     n: usize,
     m: usize,
     d1: Vec<f64>,
     d2: Vec<f64>,
     d3: Vec<f64>,
+    torque: Option<TorqueSamples>,
+}
+
+struct TorqueSamples {
+    a: Vec<f64>,
+    da: Vec<f64>,
+    b: Vec<f64>,
+    db: Vec<f64>,
+}
+
+/// a = H* θ′ and b = H* θ″ + c*(θ, θ′) θ′ at θ(s) with their s-derivatives, by the inverse
+/// dynamics in dual numbers seeded with the path's derivatives.
+fn torque_coefficients(
+    robot: &Robot,
+    q: &[f64],
+    d1: &[f64],
+    d2: &[f64],
+    d3: &[f64],
+    out: (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+) {
+    let dual = |re: &[f64], eps: &[f64]| -> Vec<Dual64> {
+        re.iter()
+            .zip(eps)
+            .map(|(&r, &e)| Dual64::new(r, e))
+            .collect()
+    };
+    let zero = vec![0.0; q.len()];
+    let qd = dual(q, d1);
+    let a = dynamics::solve(robot, &qd, &dual(&zero, &zero), &dual(d1, d2)).torques;
+    let b = dynamics::solve(robot, &qd, &dual(d1, d2), &dual(d2, d3)).torques;
+    let (oa, oda, ob, odb) = out;
+    for j in 0..q.len() {
+        (oa[j], oda[j], ob[j], odb[j]) = (a[j].re, a[j].eps, b[j].re, b[j].eps);
+    }
 }
 
 impl PathSamples {
-    fn new(path: &Trajectory, s: &[f64], m: usize) -> PathSamples {
+    fn new(path: &Trajectory, s: &[f64], m: usize, dynamics: Option<&Robot>) -> PathSamples {
         let n = path.dof();
         let points = (s.len() - 1) * m + 1;
         let mut out = PathSamples {
@@ -435,7 +509,14 @@ impl PathSamples {
             d1: vec![0.0; points * n],
             d2: vec![0.0; points * n],
             d3: vec![0.0; points * n],
+            torque: dynamics.map(|_| TorqueSamples {
+                a: vec![0.0; points * n],
+                da: vec![0.0; points * n],
+                b: vec![0.0; points * n],
+                db: vec![0.0; points * n],
+            }),
         };
+        let (mut q, mut e1, mut e2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..points {
             let (i, j) = (k / m, k % m);
             let sk = if j == 0 {
@@ -448,10 +529,35 @@ impl PathSamples {
                 sk,
                 &mut out.d1[r.clone()],
                 &mut out.d2[r.clone()],
-                &mut out.d3[r],
+                &mut out.d3[r.clone()],
             );
+            if let (Some(robot), Some(t)) = (dynamics, out.torque.as_mut()) {
+                path.path_point(sk, &mut q, &mut e1, &mut e2);
+                torque_coefficients(
+                    robot,
+                    &q,
+                    &out.d1[r.clone()],
+                    &out.d2[r.clone()],
+                    &out.d3[r.clone()],
+                    (
+                        &mut t.a[r.clone()],
+                        &mut t.da[r.clone()],
+                        &mut t.b[r.clone()],
+                        &mut t.db[r],
+                    ),
+                );
+            }
         }
         out
+    }
+
+    /// a, a′, b, b′ at check point k (with torque limits).
+    #[inline]
+    fn torque_at(&self, k: usize) -> Option<(&[f64], &[f64], &[f64], &[f64])> {
+        let r = k * self.n..(k + 1) * self.n;
+        self.torque
+            .as_ref()
+            .map(|t| (&t.a[r.clone()], &t.da[r.clone()], &t.b[r.clone()], &t.db[r]))
     }
 
     /// θ′, θ″, θ‴ at check point k.
@@ -521,6 +627,28 @@ fn stage(
             }
         }
     }
+    // |b_j x + a_j u| ≤ T_j at the start, |b_j (x + 2Δu) + a_j u| ≤ T_j at the end.
+    let ends = grid
+        .torque_at(i * grid.m)
+        .zip(grid.torque_at((i + 1) * grid.m));
+    if let Some(((ta0, _, tb0, _), (ta1, _, tb1, _))) = ends {
+        for j in 0..grid.n {
+            let tmax = sigma * limits.torque[j];
+            if !tmax.is_finite() {
+                continue;
+            }
+            for (p, q) in [(tb0[j], ta0[j]), (tb1[j], ta1[j] + two * tb1[j])] {
+                if p != 0.0 || q != 0.0 {
+                    lines.push(Line { p, q, r: tmax });
+                    lines.push(Line {
+                        p: -p,
+                        q: -q,
+                        r: tmax,
+                    });
+                }
+            }
+        }
+    }
 }
 
 /// The stages of every interval with the per-interval scales `sigma`; with `only`, just
@@ -533,7 +661,7 @@ fn build_stages(
     sigma: &[f64],
     only: Option<&[bool]>,
 ) {
-    let mut lines = Vec::with_capacity(2 + 6 * grid.n);
+    let mut lines = Vec::with_capacity(2 + 10 * grid.n);
     for (i, st) in stages.iter_mut().enumerate() {
         if only.is_some_and(|o| !o[i]) {
             continue;
@@ -623,8 +751,10 @@ fn hermite_range(f0: f64, f1: f64, m0: f64, m1: f64) -> (f64, f64) {
 struct Check {
     ratio_v: Vec<f64>,
     ratio_a: Vec<f64>,
+    ratio_t: Vec<f64>,
     peak_v: Vec<f64>,
     peak_a: Vec<f64>,
+    peak_t: Vec<f64>,
 }
 
 /// The limits between grid points. On each check part of interval i, with x = x_i + 2 u_i
@@ -638,8 +768,10 @@ fn check(limits: &Limits, samples: &PathSamples, s: &[f64], x: &[f64]) -> Check 
     let mut out = Check {
         ratio_v: vec![0.0; intervals],
         ratio_a: vec![0.0; intervals],
+        ratio_t: vec![0.0; intervals],
         peak_v: vec![0.0; n],
         peak_a: vec![0.0; n],
+        peak_t: vec![0.0; n],
     };
     for i in 0..intervals {
         let ds = s[i + 1] - s[i];
@@ -652,7 +784,7 @@ fn check(limits: &Limits, samples: &PathSamples, s: &[f64], x: &[f64]) -> Check 
                 (x[i] + 2.0 * u * h * j as f64).max(0.0)
             }
         };
-        let (mut rv, mut ra) = (0.0f64, 0.0f64);
+        let (mut rv, mut ra, mut rt) = (0.0f64, 0.0f64, 0.0f64);
         for j in 0..m {
             let (xa, xb) = (x_at(j), x_at(j + 1));
             let (a0, b0, c0) = samples.at(i * m + j);
@@ -693,24 +825,62 @@ fn check(limits: &Limits, samples: &PathSamples, s: &[f64], x: &[f64]) -> Check 
                 rv = rv.max(pv / vl);
                 ra = ra.max(pa / al);
             }
+            // The torque g = b x + a u, g′ = b′ x + 2 b u + a′ u, likewise.
+            let ends = samples
+                .torque_at(i * m + j)
+                .zip(samples.torque_at(i * m + j + 1));
+            if let Some(((ta0, tda0, tb0, tdb0), (ta1, tda1, tb1, tdb1))) = ends {
+                for k in 0..n {
+                    let tl = limits.torque[k];
+                    let (g0, g1) = (tb0[k] * xa + ta0[k] * u, tb1[k] * xb + ta1[k] * u);
+                    let dg0 = h * (tdb0[k] * xa + (2.0 * tb0[k] + tda0[k]) * u);
+                    let dg1 = h * (tdb1[k] * xb + (2.0 * tb1[k] + tda1[k]) * u);
+                    let (ghi, glo) = hermite_range(g0, g1, dg0, dg1);
+                    let pt = ghi.max(-glo);
+                    out.peak_t[k] = out.peak_t[k].max(pt);
+                    if tl.is_finite() {
+                        rt = rt.max(pt / tl);
+                    }
+                }
+            }
         }
         out.ratio_v[i] = rv;
         out.ratio_a[i] = ra;
+        out.ratio_t[i] = rt;
     }
     out
 }
 
 /// The minimum-time law of `path` under `limits` on `points` uniform grid points of s, with
-/// the limits checked and kept between grid points (module docs).
-pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<Retimed> {
+/// the limits checked and kept between grid points (module docs). Torque limits need the
+/// robot whose dynamics give the torques (`dynamics`).
+pub fn retime_with(
+    path: &Trajectory,
+    limits: &Limits,
+    dynamics: Option<&Robot>,
+    points: usize,
+) -> Result<Retimed> {
     let n = path.dof();
-    if limits.velocity.len() != n || limits.acceleration.len() != n {
+    if limits.velocity.len() != n || limits.acceleration.len() != n || limits.torque.len() != n {
         return Err(Error::invalid(
             "limits",
-            format!("needs {n} velocity and acceleration limits (one per joint)"),
+            format!("needs {n} velocity, acceleration and torque limits (one per joint)"),
         ));
     }
     limits.check()?;
+    let dynamics = if limits.has_torque() {
+        match dynamics {
+            Some(r) if r.dof() == n => Some(r),
+            _ => {
+                return Err(Error::invalid(
+                    "limits",
+                    "torque limits need the robot of the path (its dynamics give the torques)",
+                ))
+            }
+        }
+    } else {
+        None
+    };
     if !(MIN_POINTS..=MAX_POINTS).contains(&points) {
         return Err(Error::invalid(
             "grid",
@@ -729,11 +899,27 @@ pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<
         .collect();
     // At least CHECK_PARTS parts of the check in all.
     let m = CHECK_PARTS.div_ceil(intervals).max(1);
-    let grid = PathSamples::new(path, &s, m);
+    let grid = PathSamples::new(path, &s, m, dynamics);
     // The uniform law at the path's t_f,min is itself a law within the limits: the fastest law
     // is never slower. On a coarse grid (or where the path rests inside, so that no limit
     // bounds ṡ there) the discretised TOPP-RA law can be; then the uniform law is taken.
-    let uniform_tf = path.tf_min(&limits.velocity, &limits.acceleration);
+    // Under x = 1/T², u = 0 the torques are b/T²: T ≥ √(|b_j| / T_j) on the check (which then
+    // verifies the law between its points, and stretches it if need be).
+    let torque_tf = match &grid.torque {
+        Some(t) => {
+            t.b.chunks_exact(n)
+                .flat_map(|b| {
+                    b.iter()
+                        .zip(&limits.torque)
+                        .map(|(b, l)| (b.abs() / l).sqrt())
+                })
+                .fold(0.0, f64::max)
+        }
+        None => 0.0,
+    };
+    let uniform_tf = path
+        .tf_min(&limits.velocity, &limits.acceleration)
+        .max(torque_tf);
     if !(uniform_tf.is_finite() && uniform_tf > 0.0) {
         return Err(Error::invalid(
             "trajectory",
@@ -760,6 +946,7 @@ pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<
         .map(|k| {
             (pick.chk.peak_v[k] / limits.velocity[k])
                 .max(pick.chk.peak_a[k] / limits.acceleration[k])
+                .max(pick.chk.peak_t[k] / limits.torque[k])
         })
         .fold(0.0, f64::max);
     Ok(Retimed {
@@ -771,6 +958,8 @@ pub fn retime_with(path: &Trajectory, limits: &Limits, points: usize) -> Result<
             max_ratio,
             peak_velocity: pick.chk.peak_v,
             peak_acceleration: pick.chk.peak_a,
+            peak_torque: pick.chk.peak_t,
+            uniform_duration: uniform_tf,
             repairs: pick.repairs,
             stretch: pick.stretch,
             check_samples: intervals * m + 1,
@@ -800,7 +989,7 @@ fn topp_ra(limits: &Limits, grid: &PathSamples, s: &[f64], intervals: usize) -> 
     while repairs < MAX_REPAIRS {
         let mut changed = vec![false; intervals];
         for i in 0..intervals {
-            let r = chk.ratio_v[i].max(chk.ratio_a[i]);
+            let r = chk.ratio_v[i].max(chk.ratio_a[i]).max(chk.ratio_t[i]);
             if r > 1.0 + RATIO_SLACK {
                 // A little beyond the ratio, so that one pass usually does.
                 sigma[i] /= r * (1.0 + 1e-12);
@@ -829,7 +1018,8 @@ fn stretched(
 ) -> Result<Candidate> {
     let rv = chk.ratio_v.iter().copied().fold(0.0, f64::max);
     let ra = chk.ratio_a.iter().copied().fold(0.0, f64::max);
-    let c = rv.max(ra.sqrt()).max(1.0);
+    let rt = chk.ratio_t.iter().copied().fold(0.0, f64::max);
+    let c = rv.max(ra.sqrt()).max(rt.sqrt()).max(1.0);
     if c > 1.0 + RATIO_SLACK {
         for v in x.iter_mut() {
             *v /= c * c;
@@ -837,7 +1027,7 @@ fn stretched(
         for v in chk.peak_v.iter_mut() {
             *v /= c;
         }
-        for v in chk.peak_a.iter_mut() {
+        for v in chk.peak_a.iter_mut().chain(chk.peak_t.iter_mut()) {
             *v /= c * c;
         }
     }
@@ -851,15 +1041,26 @@ fn stretched(
 }
 
 /// The minimum-time law of `path` under `robot`'s joint rate limits (which must all be
-/// finite) on `points` grid points ([`DEFAULT_POINTS`] when None).
-pub fn retime(robot: &Robot, path: &Trajectory, points: Option<usize>) -> Result<Retimed> {
+/// finite) and, with `torque`, its torque limits, on `points` grid points
+/// ([`DEFAULT_POINTS`] when None).
+pub fn retime(
+    robot: &Robot,
+    path: &Trajectory,
+    points: Option<usize>,
+    torque: bool,
+) -> Result<Retimed> {
     if path.dof() != robot.dof() {
         return Err(Error::invalid(
             "trajectory",
             format!("has {} joints, the robot {}", path.dof(), robot.dof()),
         ));
     }
-    retime_with(path, &Limits::of(robot)?, points.unwrap_or(DEFAULT_POINTS))
+    let limits = if torque {
+        Limits::with_torque(robot)?
+    } else {
+        Limits::of(robot)?
+    };
+    retime_with(path, &limits, Some(robot), points.unwrap_or(DEFAULT_POINTS))
 }
 
 #[cfg(test)]

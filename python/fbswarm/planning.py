@@ -576,9 +576,10 @@ class PlanResult:
         return self.__dict__["_retimed_duration"]
 
     def retimed(self, grid: int | None = None) -> RetimedPlan:
-        """The plan's path under its minimum-time law within the robot's rate limits, with its
-        recorded rollout (refined to the same accuracy as the plan's): the same base motion in
-        a shorter time. ``grid``: points of the time law (default ``_core.RETIME_GRID``)."""
+        """The plan's path under its minimum-time law within the robot's rate limits (and its
+        torque limits, if it has any), with its recorded rollout (refined to the same accuracy
+        as the plan's): the same base motion in a shorter time. ``grid``: points of the time
+        law (default ``_core.RETIME_GRID``)."""
         traj = _core.retime(self.trajectory, grid=grid)
         roll = _core.rollout(self.problem.robot, traj, steps=RECORD_STEPS, tol=RECORD_TOL)
         return RetimedPlan(plan=self, trajectory=traj, rollout=roll)
@@ -1160,9 +1161,11 @@ def _result(prob: PlanningProblem, method: str, res: OptimizeResult, local: list
                       straight=straight_baseline(prob, steps, tol))
 
 
-def retime(plan: PlanResult | _core.Trajectory, *, grid: int | None = None) -> _core.RetimedTrajectory:
+def retime(plan: PlanResult | _core.Trajectory, *, grid: int | None = None,
+           torque: bool | None = None) -> _core.RetimedTrajectory:
     """The minimum-time law of a plan's path (a ``PlanResult`` or a ``Trajectory``) within its
-    robot's joint velocity and acceleration limits: TOPP-RA's reachability analysis on
+    robot's joint velocity and acceleration limits and, with ``torque`` (default: whether the
+    robot has torque limits), its joint torque limits: TOPP-RA's reachability analysis on
     ``grid`` points of the path parameter (default ``_core.RETIME_GRID``), with the limits
     kept between grid points (``RetimedTrajectory.max_excess`` reports the check). The base
     moves exactly as under the plan's uniform timing, in a shorter time."""
@@ -1170,7 +1173,7 @@ def retime(plan: PlanResult | _core.Trajectory, *, grid: int | None = None) -> _
         plan = plan.trajectory
     if not isinstance(plan, _core.Trajectory):
         raise FbswarmError("plan", f"expected a PlanResult or a Trajectory, got {type(plan).__name__}")
-    return _core.retime(plan, grid=grid)
+    return _core.retime(plan, grid=grid, torque=torque)
 
 
 def check_retimable(cfg: _config.Config | _core.Robot) -> None:

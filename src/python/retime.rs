@@ -54,8 +54,7 @@ impl PyRetimedTrajectory {
     /// upper bound the retiming improves on.
     #[getter]
     fn tf_min(&self) -> f64 {
-        let l = &self.retimed.limits;
-        self.retimed.path.tf_min(&l.velocity, &l.acceleration)
+        self.retimed.report.uniform_duration
     }
 
     #[getter]
@@ -122,6 +121,26 @@ impl PyRetimedTrajectory {
     #[getter]
     fn max_acceleration<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         arr(py, &self.retimed.limits.acceleration)
+    }
+
+    /// The joint torque limits (N·m) the law keeps, inf where none (all inf for a law within
+    /// the rate limits alone).
+    #[getter]
+    fn max_torque<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.retimed.limits.torque)
+    }
+
+    /// Whether the law keeps torque limits.
+    #[getter]
+    fn torque_limited(&self) -> bool {
+        self.retimed.limits.has_torque()
+    }
+
+    /// Peaks of |τ_j| (N·m) on the check of the limits (0 for a law within the rate limits
+    /// alone; ``Rollout.torques`` gives them along any motion).
+    #[getter]
+    fn peak_torque<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr(py, &self.retimed.report.peak_torque)
     }
 
     /// Peaks of |θ̇_j| (rad/s) on the check of the limits (at least ``RETIME_CHECK_PARTS``
@@ -233,15 +252,18 @@ impl PyRetimedTrajectory {
 }
 
 /// The minimum-time law of ``traj``'s path under its robot's joint velocity and acceleration
-/// limits (all finite), by TOPP-RA's reachability analysis on ``grid`` uniform points of the
-/// path parameter (default 1000), with the limits kept between grid points. The base motion
-/// is the same as the uniform trajectory's: it depends on the path only.
+/// limits (all finite) and, with ``torque`` (default: whether the robot has torque limits),
+/// its joint torque limits (the free-floating torques, ``joint_torques``), by TOPP-RA's
+/// reachability analysis on ``grid`` uniform points of the path parameter (default 1000), with
+/// the limits kept between grid points. The base motion is the same as the uniform
+/// trajectory's: it depends on the path only.
 #[pyfunction]
-#[pyo3(signature = (traj, grid=None))]
+#[pyo3(signature = (traj, grid=None, torque=None))]
 fn retime(
     py: Python<'_>,
     traj: &Bound<'_, PyAny>,
     grid: Option<&Bound<'_, PyAny>>,
+    torque: Option<super::Arg<bool>>,
 ) -> PyResult<PyRetimedTrajectory> {
     // An FbswarmError at traj, not pyo3's TypeError (also for a pickle whose path was
     // tampered with: it rebuilds through here).
@@ -259,8 +281,14 @@ fn retime(
     };
     let t = traj.get();
     let robot = t.robot.clone();
-    let retimed = super::detached(py, || core_retime::retime(&robot, &t.traj, Some(points)))?
-        .map_err(to_py_err)?;
+    let torque = match torque {
+        Some(b) => b.get("torque")?,
+        None => robot.has_torque_limits(),
+    };
+    let retimed = super::detached(py, || {
+        core_retime::retime(&robot, &t.traj, Some(points), torque)
+    })?
+    .map_err(to_py_err)?;
     Ok(PyRetimedTrajectory {
         robot,
         retimed,
