@@ -83,6 +83,9 @@ pub const CHECK_PARTS: usize = 1000;
 pub const MAX_REPAIRS: usize = 8;
 /// The ratio to a limit the check accepts (relative roundoff of the products it compares).
 const RATIO_SLACK: f64 = 1e-13;
+/// Intervals are tightened only where the check finds a ratio above 1 by more than this; the
+/// stretch takes out what is left (at most half of it in duration).
+const REPAIR_SLACK: f64 = 1e-9;
 
 /// The joint velocity and acceleration bounds of a retiming, finite and positive, and the
 /// torque bounds (N·m, positive, inf where none).
@@ -785,6 +788,13 @@ fn check(limits: &Limits, samples: &PathSamples, s: &[f64], x: &[f64]) -> Check 
             }
         };
         let (mut rv, mut ra, mut rt) = (0.0f64, 0.0f64, 0.0f64);
+        // The interpolant is the chord plus σ(1−σ)[(m0 − d)(1−σ) − (m1 − d)σ], d = f1 − f0, so
+        // it stays within ¼ max(|m0 − d|, |m1 − d|) of [min f, max f]: the cubic's extremes
+        // are only needed where that could reach the limit or the peak so far.
+        let slack = |f0: f64, f1: f64, m0: f64, m1: f64| {
+            let d = f1 - f0;
+            0.25 * (m0 - d).abs().max((m1 - d).abs())
+        };
         for j in 0..m {
             let (xa, xb) = (x_at(j), x_at(j + 1));
             let (a0, b0, c0) = samples.at(i * m + j);
@@ -794,13 +804,6 @@ fn check(limits: &Limits, samples: &PathSamples, s: &[f64], x: &[f64]) -> Check 
                 let (hv0, hv1) = (a0[k] * a0[k] * xa, a1[k] * a1[k] * xb);
                 let dv0 = h * 2.0 * a0[k] * (b0[k] * xa + a0[k] * u);
                 let dv1 = h * 2.0 * a1[k] * (b1[k] * xb + a1[k] * u);
-                // The interpolant is the chord plus σ(1−σ)[(m0 − d)(1−σ) − (m1 − d)σ], d = f1 − f0,
-                // so it stays within ¼ max(|m0 − d|, |m1 − d|) of [min f, max f]: the cubic's
-                // extremes are only needed where that could reach the limit or the peak so far.
-                let slack = |f0: f64, f1: f64, m0: f64, m1: f64| {
-                    let d = f1 - f0;
-                    0.25 * (m0 - d).abs().max((m1 - d).abs())
-                };
                 let top = hv0.max(hv1);
                 let pv2 = out.peak_v[k] * out.peak_v[k];
                 let vmax = if top + slack(hv0, hv1, dv0, dv1) <= (vl * vl).min(pv2) {
@@ -835,7 +838,13 @@ fn check(limits: &Limits, samples: &PathSamples, s: &[f64], x: &[f64]) -> Check 
                     let (g0, g1) = (tb0[k] * xa + ta0[k] * u, tb1[k] * xb + ta1[k] * u);
                     let dg0 = h * (tdb0[k] * xa + (2.0 * tb0[k] + tda0[k]) * u);
                     let dg1 = h * (tdb1[k] * xb + (2.0 * tb1[k] + tda1[k]) * u);
-                    let (ghi, glo) = hermite_range(g0, g1, dg0, dg1);
+                    let e = slack(g0, g1, dg0, dg1);
+                    let bound = tl.min(out.peak_t[k]);
+                    let (ghi, glo) = if g0.max(g1) + e <= bound && g0.min(g1) - e >= -bound {
+                        (g0.max(g1), g0.min(g1))
+                    } else {
+                        hermite_range(g0, g1, dg0, dg1)
+                    };
                     let pt = ghi.max(-glo);
                     out.peak_t[k] = out.peak_t[k].max(pt);
                     if tl.is_finite() {
@@ -990,7 +999,7 @@ fn topp_ra(limits: &Limits, grid: &PathSamples, s: &[f64], intervals: usize) -> 
         let mut changed = vec![false; intervals];
         for i in 0..intervals {
             let r = chk.ratio_v[i].max(chk.ratio_a[i]).max(chk.ratio_t[i]);
-            if r > 1.0 + RATIO_SLACK {
+            if r > 1.0 + REPAIR_SLACK {
                 // A little beyond the ratio, so that one pass usually does.
                 sigma[i] /= r * (1.0 + 1e-12);
                 changed[i] = true;

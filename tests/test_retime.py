@@ -90,8 +90,10 @@ def test_the_base_motion_is_the_uniform_plans(robot):
     assert ret.t[-1] == pytest.approx(rt.duration) and rt.duration < 0.9 * rt.tf_min
 
 
-def toppra_duration(path, grid):
-    """toppra's minimum time of the same path (exact derivatives) on the same grid."""
+def toppra_duration(path, grid, robot=None, torque=None):
+    """toppra's minimum time of the same path (exact derivatives) on the same grid; with
+    ``torque`` (limits, N·m), also under toppra's joint torque constraint fed by fbswarm's
+    free-floating inverse dynamics."""
     import toppra as ta  # the test extra has it
     import toppra.algorithm
     import toppra.constraint
@@ -112,11 +114,16 @@ def toppra_duration(path, grid):
         def path_interval(self):
             return np.array([0.0, 1.0])
 
-    robot = fb.Robot.default()
+    robot = robot or fb.Robot.default()
     v, a = np.asarray(robot.max_velocity), np.asarray(robot.max_acceleration)
     ss = np.linspace(0.0, 1.0, grid)
     cons = [ta.constraint.JointVelocityConstraint(np.column_stack([-v, v])),
             ta.constraint.JointAccelerationConstraint(np.column_stack([-a, a]))]
+    if torque is not None:
+        t = np.asarray(torque, dtype=float)
+        cons.append(ta.constraint.JointTorqueConstraint(
+            lambda q, qd, qdd: fb.joint_torques(robot, q, qd, qdd), np.column_stack([-t, t]),
+            np.zeros(path.n), discretization_scheme=ta.constraint.DiscretizationType.Interpolation))
     inst = ta.algorithm.TOPPRA(cons, Path(), gridpoints=ss)
     sdd, sd, _ = inst.compute_parameterization(0, 0)
     assert sd is not None
@@ -131,6 +138,27 @@ def test_durations_agree_with_toppra(robot, k):
     ours = fb.retime(path, grid=1000).duration
     theirs = toppra_duration(path, 1000)
     assert abs(ours - theirs) <= 0.01 * theirs, (ours, theirs)
+
+
+@pytest.mark.parametrize("k", [0, 1, 2])
+def test_torque_limited_durations_agree_with_toppra(robot, k):
+    """Torque limits at half of what the rate-limited fastest motion asks: toppra's
+    JointTorqueConstraint on fbswarm's inverse dynamics gives the same duration within 1%."""
+    rng = np.random.default_rng(10 + k)
+    coeffs = None if k == 0 else rng.uniform(-0.5, 0.5, (7, k))
+    path = fb.JointTrajectory(robot, THETA0, THETAF, coeffs, tf=30.0)
+    fast = fb.retime(path, grid=1000)
+    assert not fast.torque_limited
+    t = np.linspace(0.0, fast.duration, 4001)
+    limits = 0.5 * np.abs(fb.joint_torques(robot, *fast.evaluate(t))).max(axis=0)
+    limited = robot.with_max_torque(limits)
+    lpath = fb.JointTrajectory(limited, THETA0, THETAF, coeffs, tf=30.0)
+    ours = fb.retime(lpath, grid=1000)
+    assert ours.torque_limited and ours.duration > 1.1 * fast.duration
+    theirs = toppra_duration(lpath, 1000, robot=limited, torque=limits)
+    assert abs(ours.duration - theirs) <= 0.01 * theirs, (ours.duration, theirs)
+    # The rates alone, asked for on the limited robot, give back the fast law.
+    assert fb.retime(lpath, grid=1000, torque=False).duration == pytest.approx(fast.duration, rel=1e-12)
 
 
 def test_bad_input_is_an_fbswarm_error_naming_the_field(robot):
