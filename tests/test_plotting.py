@@ -13,15 +13,17 @@ from fbswarm import plotting
 from fbswarm.planning import starts_text
 
 #: An axis label with a unit: "quantity (unit)".
-UNIT = re.compile(r"\S.*\((rad|rad/s|rad/s²|deg|mm|s|m|unitless)\)")
+UNIT = re.compile(r"\S.*\((rad|rad/s|rad/s²|N·m|deg|mm|s|m|unitless)\)")
 
 
 def robot_with_own_limits():
-    """The default arm with seven different velocity limits, and joint 1's acceleration
-    unlimited."""
+    """The default arm with seven different velocity limits, joint 1's acceleration
+    unlimited, and torque limits on every joint but joint 2."""
     d = fb.Robot.default().to_dict()
     for i, j in enumerate(d["joints"]):
         j["max_velocity"] = 0.2 + 0.05 * i
+        if i != 1:
+            j["max_torque"] = (10.0, None, 8.0, 5.0, 0.4, 0.8, 0.04)[i]
     del d["joints"][0]["max_acceleration"]
     return fb.Robot.from_dict(d)
 
@@ -47,11 +49,11 @@ def test_the_joint_plot_draws_each_joints_own_limits_labelled(joint_plan):
     robot = joint_plan.problem.robot
     fig = plotting.draw_joints(joint_plan)
     try:
-        axes = np.array(fig.axes).reshape(robot.n, 3)
+        axes = np.array(fig.axes).reshape(robot.n, 4)
         expect = plotting.joint_limits(robot)
         assert len(set(np.round(robot.max_velocity, 9))) == robot.n  # seven different limits
         for i in range(robot.n):
-            for c, (unit, (lo, hi)) in enumerate(zip(("rad", "rad/s", "rad/s²"), expect)):
+            for c, (unit, (lo, hi)) in enumerate(zip(("rad", "rad/s", "rad/s²", "N·m"), expect)):
                 ax = axes[i, c]
                 lines = limit_lines(ax)
                 want = [b for b in (lo[i], hi[i]) if np.isfinite(b)]
@@ -67,7 +69,11 @@ def test_the_joint_plot_draws_each_joints_own_limits_labelled(joint_plan):
                     assert np.any(np.isclose(ax.get_yticks(), y))
                 assert ax.get_ylabel().endswith(f"({unit})"), ax.get_ylabel()
                 texts = [t.get_text() for t in ax.texts]
-                assert ("no limit" in texts) == (not want), (i, c, texts)
+                # An unlimited joint among limited ones says so; a column of them, atop.
+                column = np.isfinite(lo).any() or np.isfinite(hi).any()
+                assert ("no limit" in texts) == (column and not want), (i, c, texts)
+                if i == 0:
+                    assert axes[0, c].get_title().endswith("(no limits)") == (not column)
         # Joint 1's acceleration is unlimited: no line; the others have theirs.
         assert not limit_lines(axes[0, 2]) and len(limit_lines(axes[1, 2])) == 2
         for ax in axes[-1]:
@@ -86,7 +92,7 @@ def test_a_limit_far_beyond_the_motion_is_named_not_drawn_to_scale():
                   refine=False, record_steps=40)
     fig = plotting.draw_joints(res)
     try:
-        ax = np.array(fig.axes).reshape(2, 3)[0, 1]
+        ax = np.array(fig.axes).reshape(2, 4)[0, 1]
         assert len(limit_lines(ax)) == 2  # drawn, labelled, out of view
         assert "limit ±1e+06 rad/s, off the scale" in [t.get_text() for t in ax.texts]
         lo, hi = ax.get_ylim()

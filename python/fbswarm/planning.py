@@ -478,6 +478,51 @@ class PlanResult:
             self.__dict__["_clearance"] = _core.path_clearance(self.trajectory)
         return self.__dict__["_clearance"]
 
+    @property
+    def torque(self) -> dict[str, Any]:
+        """The joint torques the plan asks of the motors (the free-floating inverse dynamics,
+        ``joint_torques``, on 2001 uniform samples of the motion): ``peak_nm`` per joint,
+        ``limit_nm`` (None where none), the worst ``ratio`` of a peak to its limit with its
+        ``joint`` (index) and ``time_s`` (a refined check when the problem holds the limits;
+        None without limits), and ``energy_j``, the mechanical energy ∫|τ·θ̇| dt."""
+        if "_torque" not in self.__dict__:
+            traj = self.trajectory
+            t = np.linspace(0.0, float(traj.tf), TORQUE_SAMPLES)
+            q, dq, ddq = traj.evaluate(t)
+            tau = _core.joint_torques(self.problem.robot, q, dq, ddq)
+            power = np.abs(np.sum(tau * dq, axis=1))
+            energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+            peaks = np.abs(tau).max(axis=0)
+            limits = np.asarray(self.problem.robot.max_torque, dtype=float)
+            rec: dict[str, Any] = {"peak_nm": peaks.tolist(),
+                                   "limit_nm": [None if np.isinf(v) else float(v) for v in limits],
+                                   "ratio": None, "joint": None, "time_s": None, "energy_j": energy}
+            if np.isfinite(limits).any():
+                f = self.feasibility
+                if f.get("torque_joint") is not None:
+                    rec.update(ratio=float(f["torque_ratio"]), joint=int(f["torque_joint"]),
+                               time_s=float(f["torque_time"]))
+                else:
+                    ratios = np.where(np.isfinite(limits), peaks / limits, 0.0)
+                    j = int(np.argmax(ratios))
+                    rec.update(ratio=float(ratios[j]), joint=j,
+                               time_s=float(t[int(np.argmax(np.abs(tau[:, j])))]))
+            self.__dict__["_torque"] = rec
+        return self.__dict__["_torque"]
+
+    def _torque_line(self) -> str:
+        rec = self.torque
+        head = "  torque                 "
+        energy = f"; energy {rec['energy_j']:.4g} J"
+        if rec["ratio"] is None:
+            peaks = ", ".join(f"{v:.3g}" for v in rec["peak_nm"])
+            return head + f"peaks [{peaks}] N·m (no limits){energy}"
+        j = rec["joint"]
+        kept = "kept" if rec["ratio"] <= 1.0 + _core.TORQUE_TOLERANCE else "NOT kept"
+        return (head + f"peak |τ|/limit {rec['ratio']:.4f} (joint {j + 1}: "
+                f"{rec['peak_nm'][j]:.4g} of {rec['limit_nm'][j]:.4g} N·m at t = {rec['time_s']:.3g} s), "
+                f"limits {kept}{energy}")
+
     def _clearance_record(self) -> dict[str, Any] | None:
         c = self.clearance
         if c is None:
@@ -557,6 +602,8 @@ class PlanResult:
             "config": None if self.config is None else _config.to_dict(self.config),
             "clearance_m": self.problem.clearance,
             "clearance": self._clearance_record(),
+            "peak_torque_ratio": self.torque["ratio"],
+            "torque": self.torque,
             "target_reach": (None if self.problem.reach is None else
                              {"position_m": self.problem.reach[0], "attitude_rad": self.problem.reach[1]}),
             **self._problem_record(),
@@ -619,7 +666,8 @@ class PlanResult:
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
             f"  robot                  {robot.name or 'unnamed'}: base {base_mass:.4g} kg, arm "
-            f"{float(robot.total_mass) - base_mass:.4g} kg, {count(robot.n, 'joint')}",
+            f"{float(robot.total_mass) - base_mass:.4g} kg, {count(robot.n, 'joint')}, torque limits "
+            f"{_rates(robot.max_torque, 'N·m')}",
             f"  rate limits            velocity {_rates(robot.max_velocity, 'rad/s')}, acceleration "
             f"{_rates(robot.max_acceleration, 'rad/s²')}",
             f"  objective              {obj}: {what}{held} (K = {self.problem.shape_terms})",
@@ -642,6 +690,7 @@ class PlanResult:
             f"  rate-limit excess      velocity {v['velocity']:.2e}, acceleration "
             f"{v['acceleration']:.2e} (relative)",
             self._clearance_line(),
+            self._torque_line(),
         ]
         ee = self.ee_error
         if ee is not None:
@@ -856,6 +905,10 @@ _TOLERANCES = {"velocity": _core.RATE_TOLERANCE, "acceleration": _core.RATE_TOLE
                "clearance_m": _core.CLEARANCE_TOLERANCE}
 
 
+#: Uniform samples of a plan's motion for its torque figures (PlanResult.torque).
+TORQUE_SAMPLES = 2001
+
+
 def _feasibility_record(f: dict[str, Any]) -> dict[str, Any]:
     """A feasibility dict as result.json holds it: flags as bools, the closest pair as a list
     of names, numbers as floats (an infinite distance, none checked, as None)."""
@@ -865,6 +918,8 @@ def _feasibility_record(f: dict[str, Any]) -> dict[str, Any]:
             out[k] = bool(v)
         elif k == "clearance_pair":
             out[k] = None if v is None else list(v)
+        elif k == "torque_joint":
+            out[k] = None if v is None else int(v)
         else:
             out[k] = None if np.isinf(v) else float(v)
     return out
@@ -875,9 +930,10 @@ def trajectory_csv(roll: _core.Rollout) -> str:
     header = (["t"] + [f"theta{i + 1}" for i in range(n)] + [f"dtheta{i + 1}" for i in range(n)]
               + [f"ddtheta{i + 1}" for i in range(n)]
               + ["base_qw", "base_qx", "base_qy", "base_qz", "base_x", "base_y", "base_z"]
-              + ["ee_x", "ee_y", "ee_z", "ee_qw", "ee_qx", "ee_qy", "ee_qz"])
+              + ["ee_x", "ee_y", "ee_z", "ee_qw", "ee_qx", "ee_qy", "ee_qz"]
+              + [f"tau{i + 1}" for i in range(n)])
     data = np.column_stack([roll.t, roll.theta, roll.dtheta, roll.ddtheta, roll.base_quat,
-                            roll.base_pos, roll.ee_pos, roll.ee_quat])
+                            roll.base_pos, roll.ee_pos, roll.ee_quat, roll.torques])
     return output.csv_text(header, ([repr(float(v)) for v in row] for row in data))
 
 

@@ -40,7 +40,8 @@ LIMIT_STYLE: dict[str, Any] = {"color": "0.15", "ls": "--", "lw": 0.9}
 #: The joint plot's columns: the recorded quantity, its symbol, unit and column title.
 _JOINT_COLUMNS = (("theta", "θ{}", "rad", "joint angle"),
                   ("dtheta", "dθ{}/dt", "rad/s", "joint velocity"),
-                  ("ddtheta", "d²θ{}/dt²", "rad/s²", "joint acceleration"))
+                  ("ddtheta", "d²θ{}/dt²", "rad/s²", "joint acceleration"),
+                  ("torques", "τ{}", "N·m", "joint torque"))
 _SUBSCRIPTS = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
 
 
@@ -49,12 +50,13 @@ def plan_title(res: PlanResult) -> str:
 
 
 def joint_limits(robot: Any) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per column of the joint plot (angle, velocity, acceleration), the lower and upper limit
-    of each joint (rad, rad/s, rad/s²); ±inf where a joint has none."""
+    """Per column of the joint plot (angle, velocity, acceleration, torque), the lower and
+    upper limit of each joint (rad, rad/s, rad/s², N·m); ±inf where a joint has none."""
     vmax = np.asarray(robot.max_velocity, dtype=float)
     amax = np.asarray(robot.max_acceleration, dtype=float)
+    tmax = np.asarray(robot.max_torque, dtype=float)
     return [(np.asarray(robot.lower_limits, dtype=float), np.asarray(robot.upper_limits, dtype=float)),
-            (-vmax, vmax), (-amax, amax)]
+            (-vmax, vmax), (-amax, amax), (-tmax, tmax)]
 
 
 def _tick(v: float) -> str:
@@ -77,14 +79,16 @@ def _limit_ticks(limits: list[float], lo: float, hi: float) -> tuple[list[float]
 
 
 def draw_joints(res: PlanResult) -> Any:
-    """The joint trajectories, one row per joint (angle, velocity, acceleration), each panel
+    """The joint trajectories, one row per joint (angle, velocity, acceleration, and the
+    torque the motor delivers, ``Rollout.torques``), each panel
     with that joint's own limits as dashed lines whose values are its y ticks; a rate without
     a limit draws none and says so. The legend sits below the panels."""
     r = res.rollout
     data = [np.asarray(getattr(r, key)) for key, *_ in _JOINT_COLUMNS]
     n = data[0].shape[1]
     limits = joint_limits(res.problem.robot)
-    fig, axes = plt.subplots(n, 3, figsize=(11, 1.25 * n + 1.6), sharex=True, squeeze=False)
+    cols = len(_JOINT_COLUMNS)
+    fig, axes = plt.subplots(n, cols, figsize=(14, 1.25 * n + 1.6), sharex=True, squeeze=False)
     t = np.asarray(r.t)
     for i in range(n):
         color = f"C{i % 10}"
@@ -96,7 +100,7 @@ def draw_joints(res: PlanResult) -> Any:
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=7)
             bounds = [float(b) for b in (lo[i], hi[i]) if np.isfinite(b)]
-            what = ("angle", "velocity", "acceleration")[c]
+            what = ("angle", "velocity", "acceleration", "torque")[c]
             for b, side in ((lo[i], "lower"), (hi[i], "upper")):
                 if np.isfinite(b):
                     ax.axhline(b, **LIMIT_STYLE, label=f"joint {i + 1} {side} {what} limit {_tick(b)} {unit}",

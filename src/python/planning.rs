@@ -909,6 +909,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         crate::constraints::clearance::CLEARANCE_TOLERANCE,
     )?;
     m.add(
+        "TORQUE_TOLERANCE",
+        crate::constraints::torque::TORQUE_TOLERANCE,
+    )?;
+    m.add(
         "DEFAULT_CLEARANCE",
         crate::constraints::clearance::DEFAULT_CLEARANCE,
     )?;
