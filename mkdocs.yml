@@ -47,6 +47,7 @@ nav:
       - Robots and URDF import: guide/robots.md
       - Planning: guide/planning.md
       - Whole-motion objectives and retiming: guide/objectives.md
+      - Joint torques and torque limits: guide/torques.md
       - Swarm optimizers: guide/optimizers.md
       - Validation against MuJoCo: guide/validation.md
   - Background:

@@ -9,6 +9,8 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+import fbswarm as fb
+
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
@@ -31,7 +33,12 @@ def test_cli_run_writes_results_and_plots(tmp_path):
     assert result["feasible"] is True and result["tf_min_s"] <= 10.0 + 1e-9
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
-    assert table.shape[1] == len(header) == 1 + 3 * 7 + 7 + 7
+    assert table.shape[1] == len(header) == 1 + 3 * 7 + 7 + 7 + 7
+    # The last columns: the joint torques of the recorded states.
+    assert header[-7:] == [f"tau{i}" for i in range(1, 8)]
+    robot = fb.Robot.default()
+    np.testing.assert_allclose(table[:, -7:], fb.joint_torques(robot, table[:, 1:8], table[:, 8:15],
+                                                               table[:, 15:22]), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(table[-1, 1:8], result["final_theta"])
     for png in ("joints.png", "base_attitude.png", "base_position.png", "convergence.png"):
         img = matplotlib.image.imread(out / png)

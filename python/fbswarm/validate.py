@@ -264,6 +264,24 @@ class Simulator:
         ff = self._M[np.ix_(self._free, self._free)]
         return np.linalg.solve(ff, -fa @ np.asarray(dtheta, dtype=float))
 
+    def torques(self, theta: Any, dtheta: Any, ddtheta: Any) -> np.ndarray:
+        """MuJoCo's joint torques for the arm's (θ, θ̇, θ̈) with the base free: the base
+        velocity from zero momentum, its acceleration from zero base force (M_ff a_b = −M_fa θ̈
+        − c_f, c = ``qfrc_bias``), then ``mj_inverse``'s hinge forces."""
+        m, d = self.mm.model, self.data
+        unit = np.array([1.0, 0.0, 0.0, 0.0])
+        vb = self.base_velocity(np.zeros(3), unit, theta, dtheta)  # also forms M
+        d.qvel[self._free] = vb
+        d.qvel[self.mm.hinge_qvel] = dtheta
+        self.mj.mj_fwdVelocity(m, d)
+        ff = self._M[np.ix_(self._free, self._free)]
+        fa = self._M[np.ix_(self._free, self.mm.hinge_qvel)]
+        ddtheta = np.asarray(ddtheta, dtype=float)
+        d.qacc[self._free] = np.linalg.solve(ff, -fa @ ddtheta - d.qfrc_bias[self._free])
+        d.qacc[self.mm.hinge_qvel] = ddtheta
+        self.mj.mj_inverse(m, d)
+        return d.qfrc_inverse[self.mm.hinge_qvel].copy()
+
 
 # ------------------------------------------------------------------------------------------
 # The replay
@@ -415,6 +433,10 @@ class _Record:
     base_pos: np.ndarray
     ee_pos: np.ndarray
     ee_quat: np.ndarray
+    #: The recorded joint rates and fbswarm's torques at the recorded times.
+    dtheta: np.ndarray | None = None
+    ddtheta: np.ndarray | None = None
+    torques: np.ndarray | None = None
 
 
 def _from_plan(plan: Any) -> _Record:
@@ -426,7 +448,9 @@ def _from_plan(plan: Any) -> _Record:
                                  else "the plan's trajectory"),
                    t=np.asarray(roll.t), theta=np.asarray(roll.theta),
                    base_quat=np.asarray(roll.base_quat), base_pos=np.asarray(roll.base_pos),
-                   ee_pos=np.asarray(roll.ee_pos), ee_quat=np.asarray(roll.ee_quat))
+                   ee_pos=np.asarray(roll.ee_pos), ee_quat=np.asarray(roll.ee_quat),
+                   dtheta=np.asarray(roll.dtheta), ddtheta=np.asarray(roll.ddtheta),
+                   torques=np.asarray(roll.torques))
 
 
 def _from_dir(folder: Path, fastest: bool = False) -> _Record:
@@ -465,7 +489,9 @@ def _from_dir(folder: Path, fastest: bool = False) -> _Record:
     return _Record(source=str(folder), folder=folder, robot=robot, joint=joint, joint_source=source,
                    t=t, theta=theta, base_quat=saved.cols("base_qw", "base_qx", "base_qy", "base_qz"),
                    base_pos=saved.cols("base_x", "base_y", "base_z"), ee_pos=saved.cols("ee_x", "ee_y", "ee_z"),
-                   ee_quat=saved.cols("ee_qw", "ee_qx", "ee_qy", "ee_qz"))
+                   ee_quat=saved.cols("ee_qw", "ee_qx", "ee_qy", "ee_qz"), dtheta=dtheta, ddtheta=ddtheta,
+                   torques=(saved.joints("tau") if f"tau{n}" in saved.header
+                            else _core.joint_torques(robot, theta, dtheta, ddtheta)))
 
 
 def length_scale(robot: _core.Robot) -> float:
@@ -517,6 +543,11 @@ class Validation:
     theta_max: float
     length_scale: float
     tol: float = TOL
+    #: The largest difference between fbswarm's joint torques and MuJoCo's inverse dynamics
+    #: at the recorded joint states, relative to the largest torque of the plan (N·m).
+    torque_max: float = 0.0
+    torque_scale: float = 0.0
+    torque_tol: float = 1e-8
     scheme: str = field(default=(
         "classical RK4 on the base position and quaternion (renormalised each step), base "
         "velocity from M_ff v_b = -M_fa dtheta (mj_fullM); error estimated by step doubling"))
@@ -537,6 +568,9 @@ class Validation:
         if not self.theta_max <= lim:
             out.append(f"the joint angles of trajectory.csv differ from the plan's trajectory by "
                        f"{self.theta_max:.3e} rad")
+        if not self.torque_max <= self.torque_tol:
+            out.append(f"the joint torques differ from MuJoCo's inverse dynamics by {self.torque_max:.3e} "
+                       f"of the largest (tolerance {self.torque_tol:.0e})")
         if not self.replay_attitude_error <= lim:
             out.append(f"the replay's own error {self.replay_attitude_error:.1e} rad exceeds the tolerance")
         return out
@@ -571,6 +605,9 @@ class Validation:
             lines.append(f"  {label + ' (' + unit + ')':<32}{final:>11.2e}{worst:>12.2e}{lim:>11.1e}  {mark}")
         mark = "ok" if self.theta_max <= self.tol else "FAIL"
         lines.append(f"  {'joint angles, csv vs plan (rad)':<32}{'':>11}{self.theta_max:>12.2e}{self.tol:>11.1e}  {mark}")
+        mark = "ok" if self.torque_max <= self.torque_tol else "FAIL"
+        label = f"joint torques (of {self.torque_scale:.3g} N·m)"
+        lines.append(f"  {label:<32}{'':>11}{self.torque_max:>12.2e}{self.torque_tol:>11.1e}  {mark}")
         lines.append("")
         fails = self.failures()
         if fails:
@@ -586,6 +623,18 @@ class Validation:
         path = Path(out_dir) / name
         write_json(path, self.to_dict())
         return path
+
+
+def _torque_check(rec: _Record) -> dict[str, float]:
+    """fbswarm's torques against MuJoCo's at every recorded joint state (relative to the
+    largest torque of the plan)."""
+    if rec.torques is None or rec.dtheta is None or rec.ddtheta is None:
+        return {}
+    sim = Simulator(mujoco_model(rec.robot))
+    theirs = np.array([sim.torques(q, dq, ddq) for q, dq, ddq in zip(rec.theta, rec.dtheta, rec.ddtheta)])
+    scale = float(np.max(np.abs(rec.torques)))
+    diff = float(np.max(np.abs(theirs - rec.torques)))
+    return {"torque_max": diff / scale if scale > 0 else diff, "torque_scale": scale}
 
 
 def validate(plan_or_dir: Any, tol: float = TOL, replay_tol: float = REPLAY_TOL,
@@ -632,6 +681,7 @@ def validate(plan_or_dir: Any, tol: float = TOL, replay_tol: float = REPLAY_TOL,
         ee_attitude_final=float(ee_att[-1]), ee_attitude_max=float(ee_att.max()),
         theta_max=float(np.max(np.abs(rec.theta - rep.theta))),
         length_scale=length_scale(rec.robot), tol=float(tol),
+        **_torque_check(rec),
     )
     if save is None or save is True:
         target = rec.folder
