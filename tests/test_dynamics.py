@@ -182,3 +182,48 @@ def test_a_urdf_joint_without_effort_warns(tmp_path):
     assert len(torque) == 1
     assert "panda_joint5" in torque[0].msg and "torque" in torque[0].msg
     assert np.isinf(robot.max_torque[4:]).all() and robot.max_torque[0] == 87.0
+
+
+@pytest.fixture(scope="module")
+def limited_plans():
+    """A joint plan on the default robot, and the same task with torque limits at 70% of the
+    peaks that plan asks."""
+    kw = dict(popsize=8, maxiter=5, seed=3, starts=4, record_steps=100)
+    free = fb.plan(fb.PlanningProblem(problem="joint", tf=20.0, clearance=0.0), **kw)
+    limits = 0.7 * np.asarray(free.torque["peak_nm"])
+    robot = fb.Robot.default().with_max_torque(limits)
+    held = fb.plan(fb.PlanningProblem(problem="joint", robot=robot, tf=20.0, clearance=0.0), **kw)
+    return free, held, limits
+
+
+def test_a_plan_keeps_its_torque_limits(limited_plans):
+    free, held, limits = limited_plans
+    assert free.torque["ratio"] is None and free.torque["energy_j"] > 0
+    assert held.feasible, held.feasibility
+    f = held.feasibility
+    assert f["torque"] <= 1e-9 and f["torque_ratio"] > 0.9  # a limit binds
+    traj = held.trajectory
+    t = np.linspace(0.0, traj.tf, 200_001)
+    tau = fb.joint_torques(held.problem.robot, *traj.evaluate(t))
+    assert (np.abs(tau) / limits).max() <= 1.0 + 1e-6
+    assert held.torque["ratio"] == pytest.approx(f["torque_ratio"])
+    # The summary says so; without limits it gives the peaks.
+    assert "torque                 peak |τ|/limit" in held.text() and "limits kept" in held.text()
+    assert "(no limits)" in free.text()
+    rec = held.summary()
+    assert rec["peak_torque_ratio"] == pytest.approx(f["torque_ratio"])
+    assert len(rec["torque"]["peak_nm"]) == 7 and rec["torque"]["limit_nm"] == pytest.approx(limits.tolist())
+
+
+def test_torque_limits_raise_the_duration_a_path_needs(limited_plans):
+    free, _, limits = limited_plans
+    # The free plan's path on the limited robot: its torques exceed the limits by 1/0.7, so
+    # t_f,min grows by √(1/0.7) at least.
+    robot = fb.Robot.default().with_max_torque(limits)
+    prob = fb.PlanningProblem(problem="joint", robot=robot, tf=20.0, clearance=0.0)
+    f = prob.feasibility(free.x)
+    assert f["torque"] == pytest.approx(1 / 0.7 - 1, rel=1e-3)
+    assert f["tf_min"] >= 20.0 * math.sqrt(1 / 0.7) * (1 - 1e-3)
+    # The same path at that duration keeps them.
+    longer = fb.PlanningProblem(problem="joint", robot=robot, tf=f["tf_min"] * (1 + 1e-9), clearance=0.0)
+    assert longer.feasibility(free.x)["torque"] <= 1e-9

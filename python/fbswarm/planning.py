@@ -602,6 +602,7 @@ class PlanResult:
             "config": None if self.config is None else _config.to_dict(self.config),
             "clearance_m": self.problem.clearance,
             "clearance": self._clearance_record(),
+            "peak_torque_nm": self.torque["peak_nm"],
             "peak_torque_ratio": self.torque["ratio"],
             "torque": self.torque,
             "target_reach": (None if self.problem.reach is None else
