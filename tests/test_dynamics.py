@@ -227,3 +227,26 @@ def test_torque_limits_raise_the_duration_a_path_needs(limited_plans):
     # The same path at that duration keeps them.
     longer = fb.PlanningProblem(problem="joint", robot=robot, tf=f["tf_min"] * (1 + 1e-9), clearance=0.0)
     assert longer.feasibility(free.x)["torque"] <= 1e-9
+
+
+def test_the_iiwa_urdf_brings_its_torque_limits(tmp_path):
+    """tests/data/iiwa14.urdf: the data sheet's efforts and velocities; no acceleration limits
+    (a warning); a torque-limited retiming of a path keeps every limit at 10 kHz."""
+    path = Path(__file__).parent / "data" / "iiwa14.urdf"
+    with pytest.warns(fb.FbswarmWarning, match="acceleration") as caught:
+        robot = fb.Robot.from_urdf(path, base=BASE)
+    assert [w.message.loc for w in caught] == [("max_acceleration",)]
+    assert robot.max_torque.tolist() == [320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0]
+    assert np.degrees(robot.max_velocity) == pytest.approx([85, 85, 100, 75, 130, 135, 135])
+    # With low torque limits the law is torque-bound; it keeps them between grid points.
+    robot = fb.Robot.from_urdf(path, base=BASE, max_acceleration=10.0, max_torque=[8, 8, 4, 4, 1, 0.5, 0.5])
+    traj = fb.JointTrajectory(robot, [0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], [1.2, -0.3, 0.6, -0.4, 1.0, -0.6, 1.5],
+                              tf=4.0)
+    fast = fb.retime(traj, torque=False)
+    held = fb.retime(traj)
+    assert held.torque_limited and held.duration > 1.05 * fast.duration
+    t = np.arange(0.0, held.duration, 1e-4)
+    q, dq, ddq = held.evaluate(t)
+    ratio = (np.abs(fb.joint_torques(robot, q, dq, ddq)) / robot.max_torque).max()
+    assert 0.99 < ratio <= 1.0 + 1e-9
+    assert (np.abs(dq) / robot.max_velocity).max() <= 1.0 + 1e-9

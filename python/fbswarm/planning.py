@@ -874,6 +874,9 @@ class RetimedPlan:
             "stretch": float(tr.stretch),
             "peak_velocity": np.asarray(tr.peak_velocity).tolist(),
             "peak_acceleration": np.asarray(tr.peak_acceleration).tolist(),
+            "torque_limited": bool(tr.torque_limited),
+            "peak_torque_nm": np.asarray(roll.peak_torques).tolist(),
+            "peak_torque_ratio": self._torque_ratio(),
             "base_final_rotation_rad": float(roll.attitude_change),
             "base_peak_rotation_rad": float(roll.peak_rotation),
             "base_peak_time_s": float(roll.peak_time),
@@ -881,6 +884,14 @@ class RetimedPlan:
             "recorded_error_estimate_rad": float(roll.error_estimate),
             "file": FASTEST_CSV,
         }
+
+    def _torque_ratio(self) -> float | None:
+        """The worst ratio of a recorded peak torque to its limit (None without limits)."""
+        limits = np.asarray(self.problem.robot.max_torque, dtype=float)
+        if not np.isfinite(limits).any():
+            return None
+        peaks = np.asarray(self.rollout.peak_torques)
+        return float(np.max(np.where(np.isfinite(limits), peaks / limits, 0.0)))
 
     def text(self) -> str:
         """Two lines for the summary printed by ``run --fastest``."""
@@ -895,7 +906,10 @@ class RetimedPlan:
             f"  fastest (retimed)      {head}",
             f"                         same path: base final {np.degrees(self.rollout.attitude_change):.3g} deg, "
             f"peak {np.degrees(self.rollout.peak_rotation):.4g} deg (rollout refined to "
-            f"~{self.rollout.error_estimate:.1e} rad); largest rate excess {self.trajectory.max_excess:.1e}",
+            f"~{self.rollout.error_estimate:.1e} rad); largest rate excess {self.trajectory.max_excess:.1e}"
+            + ("" if self._torque_ratio() is None else
+               f"; torque limits {'held' if self.trajectory.torque_limited else 'NOT held'}, peak "
+               f"|τ|/limit {self._torque_ratio():.4f}"),
         ])
 
 
