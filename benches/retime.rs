@@ -9,8 +9,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{criterion_group, Criterion};
-use fbswarm::dynamics::joint_torques;
-use fbswarm::motion::Motion;
+use fbswarm::dynamics::peak_torques;
 use fbswarm::retime::{retime_with, Limits};
 use fbswarm::robot::Robot;
 use fbswarm::trajectory::Trajectory;
@@ -75,20 +74,10 @@ fn bench(c: &mut Criterion) {
     });
     // Torque limits at half of what the rate-limited law of the K = 2 path asks.
     let fast = retime_with(&shaped, &limits, None, 1000).unwrap();
-    let n = robot.dof();
-    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let mut peaks = vec![0.0f64; n];
-    for k in 0..=2000 {
-        fast.evaluate(
-            fast.duration() * k as f64 / 2000.0,
-            &mut q,
-            &mut dq,
-            &mut ddq,
-        );
-        for (p, t) in peaks.iter_mut().zip(joint_torques(&robot, &q, &dq, &ddq)) {
-            *p = p.max(0.5 * t.abs());
-        }
-    }
+    let peaks: Vec<f64> = peak_torques(&robot, &fast, 2000)
+        .iter()
+        .map(|p| 0.5 * p)
+        .collect();
     let limited = robot.with_max_torque(&peaks).unwrap();
     let with_torque = Limits::with_torque(&limited).unwrap();
     g.bench_function("K = 2 path, torque limits, 1000 points", |b| {

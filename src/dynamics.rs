@@ -30,6 +30,7 @@
 use nalgebra::{DMatrix, Matrix3, RealField, Vector3};
 use num_dual::Dual64;
 
+use crate::motion::Motion;
 use crate::robot::{Frame, Robot};
 
 /// One state's solution: the joint torques and the base's motion (base frame, at the base
@@ -237,4 +238,25 @@ pub fn torque_jacobians(robot: &Robot, q: &[f64], dq: &[f64], ddq: &[f64]) -> [D
     let d_q = by(0);
     let d_dq = by(1);
     [d_q, d_dq, reduced_inertia(robot, q)]
+}
+
+/// Each joint's largest |τ_i| along a motion (a trajectory or a retimed one), on `samples`
+/// uniform intervals of its duration.
+pub fn peak_torques<M: Motion + ?Sized>(robot: &Robot, motion: &M, samples: usize) -> Vec<f64> {
+    let n = robot.dof();
+    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let samples = samples.max(1);
+    let mut peaks = vec![0.0f64; n];
+    for k in 0..=samples {
+        motion.evaluate(
+            motion.duration() * k as f64 / samples as f64,
+            &mut q,
+            &mut dq,
+            &mut ddq,
+        );
+        for (p, t) in peaks.iter_mut().zip(joint_torques(robot, &q, &dq, &ddq)) {
+            *p = p.max(t.abs());
+        }
+    }
+    peaks
 }

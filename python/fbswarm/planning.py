@@ -667,8 +667,9 @@ class PlanResult:
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
             f"  robot                  {robot.name or 'unnamed'}: base {base_mass:.4g} kg, arm "
-            f"{float(robot.total_mass) - base_mass:.4g} kg, {count(robot.n, 'joint')}, torque limits "
-            f"{_rates(robot.max_torque, 'N·m')}",
+            f"{float(robot.total_mass) - base_mass:.4g} kg, {count(robot.n, 'joint')}, "
+            + (f"torque limits {_rates(robot.max_torque, 'N·m')}" if np.isfinite(robot.max_torque).any()
+               else "no torque limits"),
             f"  rate limits            velocity {_rates(robot.max_velocity, 'rad/s')}, acceleration "
             f"{_rates(robot.max_acceleration, 'rad/s²')}",
             f"  objective              {obj}: {what}{held} (K = {self.problem.shape_terms})",

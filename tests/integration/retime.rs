@@ -317,26 +317,7 @@ fn torque_limits_hold_between_grid_points() {
     let c = [0.2, -0.1, 0.15, 0.05, -0.2, 0.1, 0.0];
     let path = Trajectory::joint(&robot, &THETA0, &THETAF, &c, 1, 30.0).unwrap();
     let fast = retime(&robot, &path, Some(1000), false).unwrap();
-    let peaks: Vec<f64> = {
-        let n = robot.dof();
-        let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let mut p = vec![0.0f64; n];
-        for k in 0..=2000 {
-            fast.evaluate(
-                fast.duration() * k as f64 / 2000.0,
-                &mut q,
-                &mut dq,
-                &mut ddq,
-            );
-            for (pj, t) in p
-                .iter_mut()
-                .zip(fbswarm::dynamics::joint_torques(&robot, &q, &dq, &ddq))
-            {
-                *pj = pj.max(t.abs());
-            }
-        }
-        p
-    };
+    let peaks = fbswarm::dynamics::peak_torques(&robot, &fast, 2000);
     let tmax: Vec<f64> = peaks.iter().map(|p| 0.6 * p).collect();
     let limited = robot.with_max_torque(&tmax).unwrap();
     let limits = Limits::with_torque(&limited).unwrap();
