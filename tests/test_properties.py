@@ -373,7 +373,7 @@ def test_mutated_urdf_files_give_a_robot_or_a_located_error(edits, tmp_path_fact
     else:
         # Its warnings are located too: the options that would state what the file does not.
         assert all(isinstance(w.message, fb.FbswarmWarning)
-                   and w.message.loc in {("max_velocity",), ("max_acceleration",)} for w in caught)
+                   and w.message.loc in {("max_velocity",), ("max_acceleration",), ("max_torque",)} for w in caught)
         event("result")
         assert fb.Robot.from_dict(r.to_dict()) == r
         assert np.all(np.isfinite(fb.kinematics(r, np.zeros(r.n)).ee_pos))

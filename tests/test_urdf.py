@@ -126,9 +126,11 @@ def test_a_revolute_joint_without_limit_element_says_so_and_how_to_give_limits(t
     assert "joint 'Joint_1' is revolute but has no <limit> element" in msg, msg
     assert 'limits = {"Joint_1" = [min, max]}' in msg and "Robot.from_urdf" in msg, msg
     assert "min must be below max" not in msg
-    # As it says: the limits given, the robot imports (its velocity limit is then missing).
+    # As it says: the limits given, the robot imports (its velocity and torque limits, which the
+    # <limit> element would state, are then missing).
     robot, caught = _import(path, base=SAT, max_acceleration=1.0, limits={"Joint_1": (-1.5, 1.5)})
-    assert robot.lower_limits[0] == -1.5 and list(caught) == [("max_velocity",)]
+    assert robot.lower_limits[0] == -1.5 and list(caught) == [("max_velocity",), ("max_torque",)]
+    assert np.isinf(robot.max_torque[0]) and np.isfinite(robot.max_torque[1:]).all()
     # A <limit> that leaves no motion (lower = upper) says that instead.
     path = _arm(tmp_path / "locked.urdf", limit1='<limit lower="0.3" upper="0.3" velocity="1" effort="1"/>')
     with pytest.raises(fb.FbswarmError, match=r'lower="0.3" upper="0.3".*no motion.*limits = \{"Joint_1"'):
