@@ -469,6 +469,9 @@ struct PathSamples {
     torque: Option<TorqueSamples>,
 }
 
+/// a, a′, b, b′ of one check point (n values each).
+type TorqueRow<'a> = (&'a [f64], &'a [f64], &'a [f64], &'a [f64]);
+
 struct TorqueSamples {
     a: Vec<f64>,
     da: Vec<f64>,
@@ -556,7 +559,7 @@ impl PathSamples {
 
     /// a, a′, b, b′ at check point k (with torque limits).
     #[inline]
-    fn torque_at(&self, k: usize) -> Option<(&[f64], &[f64], &[f64], &[f64])> {
+    fn torque_at(&self, k: usize) -> Option<TorqueRow<'_>> {
         let r = k * self.n..(k + 1) * self.n;
         self.torque
             .as_ref()

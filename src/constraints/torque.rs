@@ -186,7 +186,7 @@ impl Block for Torque {
         let far: Vec<bool> = (0..limit.limits.len())
             .map(|i| {
                 let top = torques.iter().map(|t| t[i].abs()).fold(0.0, f64::max);
-                !(top >= ROW_FLOOR * limit.limits[i] * (1.0 - 1e-3))
+                top.is_nan() || top < ROW_FLOOR * limit.limits[i] * (1.0 - 1e-3)
             })
             .collect();
         let peaks = peaks(&p.robot, traj, limit.nodes, &far);
