@@ -329,7 +329,7 @@ impl PlanConfig {
             })?;
         }
         if let Some(Count(k)) = sc.shape_terms {
-            let max = crate::problem::MAX_SHAPE_TERMS as u64;
+            let max = crate::trajectory::MAX_SHAPE_TERMS as u64;
             check(k <= max, &["scenario", "shape_terms"], || {
                 format!("must be at most {max}, got {k}")
             })?;

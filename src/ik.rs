@@ -20,9 +20,9 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use crate::disturbance;
 use crate::error::{Error, Result};
 use crate::kinematics::{end_effector, EndJacobians};
-use crate::problem::FINAL_ANGLE_MARGIN;
 use crate::quat;
 use crate::robot::{Frame, Robot};
+use crate::trajectory::FINAL_ANGLE_MARGIN;
 
 /// A solution is a solution when its residual is at most this (m and rad).
 pub const IK_TOLERANCE: f64 = 1e-10;

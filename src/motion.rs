@@ -1,11 +1,10 @@
 //! A joint motion: a geometric path run under a time law. What a rollout integrates along.
 //!
 //! The base's motion depends on the path θ(s) alone (DESIGN §5), so the path and the time law
-//! are separate pieces: a [`Trajectory`] is its sine-polynomial path under the uniform law
-//! s = t/t_f; a [`crate::retime::Retimed`] is the same path under the minimum-time law of
-//! `retime`. Both give θ, θ̇, θ̈ at t and the duration through this one trait, so the rollout
+//! are separate pieces: a [`crate::trajectory::Trajectory`] is its sine-polynomial path under
+//! the uniform law s = t/t_f (its impl lives with it); a [`crate::retime::Retimed`] is the same
+//! path under the minimum-time law of `retime`. Both give θ, θ̇, θ̈ at t and the duration through this one trait, so the rollout
 //! (`rollout::integrate`, `record`, `steps_for`) is written once for both.
-use crate::trajectory::Trajectory;
 
 /// θ(t), θ̇(t), θ̈(t) over [0, duration], at rest outside, and the step grid a rollout uses.
 pub trait Motion: Sync {
@@ -33,24 +32,5 @@ pub trait Motion: Sync {
     fn step(&self, i: usize, steps: usize) -> (f64, f64) {
         let h = self.duration() / steps as f64;
         (i as f64 * h, h)
-    }
-}
-
-impl Motion for Trajectory {
-    fn dof(&self) -> usize {
-        Trajectory::dof(self)
-    }
-
-    fn duration(&self) -> f64 {
-        self.tf
-    }
-
-    fn start(&self) -> &[f64] {
-        &self.theta0
-    }
-
-    #[inline]
-    fn evaluate(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
-        Trajectory::evaluate(self, t, q, dq, ddq)
     }
 }

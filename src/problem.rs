@@ -179,9 +179,10 @@ impl CartesianFamily {
     }
 }
 
-/// Free final angles stay this fraction of the half-range inside the joint limits, where
-/// u_f = asin((θf − α2)/α1) and its derivative are finite.
-pub const FINAL_ANGLE_MARGIN: f64 = 1e-3;
+// The trajectory module owns these (the bound of its shape terms, and the margin of its sine
+// map that the inverse kinematics keeps too); named here as well for the code that reads them
+// from the problem.
+pub use crate::trajectory::{FINAL_ANGLE_MARGIN, MAX_SHAPE_TERMS};
 
 /// The task-specific data of a problem.
 #[derive(Clone, Debug)]
@@ -297,9 +298,6 @@ pub struct Problem {
 /// Most integration steps a problem accepts (a rollout holds O(steps) memory only when
 /// recorded, but an evaluation's time grows with it).
 pub const MAX_STEPS: usize = 1_000_000;
-
-/// Most shape terms per joint.
-pub const MAX_SHAPE_TERMS: usize = 64;
 
 /// Shape terms per joint of the `joint` and `cartesian` problems when none are given, for
 /// the `final` objective and for the path objectives (`peak`, `integral`: chosen by

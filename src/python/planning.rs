@@ -16,12 +16,11 @@ use crate::error::Error;
 use crate::kinematics::end_effector;
 use crate::local::Feasibility;
 use crate::problem::{
-    CartesianFamily, Kind, Problem, Task, Terms, Weights, DEFAULT_SHAPE_TERMS, MAX_SHAPE_TERMS,
-    MAX_STEPS,
+    CartesianFamily, Kind, Problem, Task, Terms, Weights, DEFAULT_SHAPE_TERMS, MAX_STEPS,
 };
 use crate::quat;
 use crate::robot::Frame;
-use crate::trajectory::Family;
+use crate::trajectory::{Family, MAX_SHAPE_TERMS};
 
 /// A planning problem the optimizers evaluate in Rust: ``paper`` (eq 25 over β),
 /// ``joint`` (fixed θ0, θf; shape coefficients c) or ``cartesian`` (β with an end-effector
