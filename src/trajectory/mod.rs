@@ -7,8 +7,9 @@
 //! This module holds what the families share: the time law (the quintic blend s(τ) of the
 //! sweep u_i0 → u_i0 + Δ_i), the sine map and its chain rule, the sensitivities, and the
 //! [`Motion`] a rollout integrates. Each family's own parts live in their files: [`paper`]
-//! (eq 20–24, one β_i5 per joint) and [`sine`] (the point-to-point family and the shape terms
-//! b_k both may add); the search for the rate peaks in `peaks`.
+//! (eq 20–24, one β_i5 per joint), [`sine`] (the point-to-point family and the monomial shape
+//! terms b_k both may add) and [`spline`] (the point-to-point family with quintic B-spline
+//! shape terms of local support); the search for the rate peaks in `peaks`.
 //!
 //! Besides θ, θ̇, θ̈ a trajectory gives the exact peaks of |θ̇_i| and |θ̈_i|
 //! ([`Trajectory::rate_peaks`]), the shortest duration of its path within rate limits
@@ -21,6 +22,7 @@ use crate::robot::Robot;
 pub mod paper;
 mod peaks;
 pub mod sine;
+pub mod spline;
 #[cfg(test)]
 mod tests;
 
@@ -64,6 +66,28 @@ pub enum Family {
     Joint { thetaf: Vec<f64> },
 }
 
+/// The shape terms a trajectory adds to u_i: both vanish with their first two derivatives at
+/// both ends, so every member is rest to rest and ends where its family says.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Shape {
+    /// b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}, k = 1..K ([`sine`]).
+    #[default]
+    Monomial,
+    /// The M − 1 quintic B-splines on M uniform segments that vanish to second order at the
+    /// ends ([`spline`]); K = M − 1.
+    Spline { segments: usize },
+}
+
+impl Shape {
+    /// The segments of a spline shape, None for the monomials.
+    pub fn segments(&self) -> Option<usize> {
+        match self {
+            Shape::Monomial => None,
+            Shape::Spline { segments } => Some(*segments),
+        }
+    }
+}
+
 /// A joint trajectory over [0, t_f]. Before 0 it holds θ0, after t_f its final angles, at rest.
 #[derive(Clone, Debug)]
 pub struct Trajectory {
@@ -73,6 +97,8 @@ pub struct Trajectory {
     /// Shape coefficients c, n × K row-major (K may be 0).
     pub coeffs: Vec<f64>,
     pub k: usize,
+    /// What the K shape terms are.
+    pub shape: Shape,
     alpha1: Vec<f64>,
     alpha2: Vec<f64>,
     u0: Vec<f64>,
@@ -242,6 +268,32 @@ impl Trajectory {
         ddq: &mut [f64],
     ) {
         let [s, ds, dds, ..] = blend(tau);
+        if let Shape::Spline { segments } = self.shape {
+            // Local support: the six B-splines nonzero at τ.
+            let (first, b) = spline::basis(segments, tau, 2);
+            for i in 0..self.dof() {
+                let mut u = self.u0[i] + self.du[i] * s;
+                let mut du = self.du[i] * ds;
+                let mut ddu = self.du[i] * dds;
+                let c = &self.coeffs[i * self.k..(i + 1) * self.k];
+                for (r, j) in spline::kept(segments, first) {
+                    u += c[j] * b[0][r];
+                    du += c[j] * b[1][r];
+                    ddu += c[j] * b[2][r];
+                }
+                let (du, ddu) = if inside {
+                    (du * inv, ddu * inv * inv)
+                } else {
+                    (0.0, 0.0)
+                };
+                let (su, cu) = u.sin_cos();
+                let a1 = self.alpha1[i];
+                q[i] = a1 * su + self.alpha2[i];
+                dq[i] = a1 * cu * du;
+                ddq[i] = a1 * (cu * ddu - su * du * du);
+            }
+            return;
+        }
         let mut b = [(0.0, 0.0, 0.0); 8];
         let (coeffs, k) = (&self.coeffs[..], self.k);
         let mut heap = Vec::new();
@@ -313,12 +365,6 @@ impl Trajectory {
         }
     }
 
-    /// Joint i's peaks of |θ'_i| and |θ''_i| over τ ∈ [0, 1] (τ-derivatives, `t` in τ).
-    ///
-    /// The peak of |x| = |θ⁽ʳ⁺¹⁾| is the largest value at the ends and at the roots of
-    /// f = θ⁽ʳ⁺²⁾. A base grid of N = CELLS_PER_DEGREE · (5 + K) + CELLS_EXTRA cells on the
-    /// Chebyshev points τ_j = sin²(π j / 2N) resolves the polynomial u_i; each base cell is cut
-    /// into equal parts so that u_i changes by at most CELL_SWEEP across each, judged from u_i'
     /// ∂Δ_i/∂p_i: t_f⁵/6 for β_i (paper family); for θf_i (joint family) du_if/dθf_i =
     /// 1/(α_i1 cos u_if), cos u_if = sqrt(1 − ((θf_i − α_i2)/α_i1)²), finite strictly inside
     /// the limits.
@@ -328,6 +374,38 @@ impl Trajectory {
             Family::Joint { thetaf } => {
                 let x = ((thetaf[i] - self.alpha2[i]) / self.alpha1[i]).clamp(-1.0, 1.0);
                 1.0 / (self.alpha1[i] * ((1.0 - x) * (1.0 + x)).sqrt())
+            }
+        }
+    }
+
+    /// (b_k, b_k', b_k'') at τ of every shape term k into `out` (length K): for the splines
+    /// zero but for the at most six nonzero at τ ([`Self::shape_support`]).
+    fn shape_values(&self, tau: f64, out: &mut [(f64, f64, f64)]) {
+        match self.shape {
+            Shape::Monomial => shapes(tau, out),
+            Shape::Spline { segments } => {
+                out.fill((0.0, 0.0, 0.0));
+                let (first, b) = spline::basis(segments, tau, 2);
+                for (r, j) in spline::kept(segments, first) {
+                    out[j] = (b[0][r], b[1][r], b[2][r]);
+                }
+            }
+        }
+    }
+
+    /// The shape coefficients (indices 0..K of a joint's) that move θ at τ: all K for the
+    /// monomials; for the splines the at most six whose B-spline is nonzero on τ's segment.
+    /// Outside it, [`Self::joint_sensitivity`]'s entries of the other coefficients are zero.
+    pub fn shape_support(&self, tau: f64) -> std::ops::Range<usize> {
+        match self.shape {
+            Shape::Monomial => 0..self.k,
+            Shape::Spline { segments } => {
+                let (first, _) = spline::basis(segments, tau.clamp(0.0, 1.0), 0);
+                let mut kept = spline::kept(segments, first).map(|(_, j)| j);
+                match kept.next() {
+                    Some(lo) => lo..kept.last().unwrap_or(lo) + 1,
+                    None => 0..0,
+                }
             }
         }
     }
@@ -351,7 +429,7 @@ impl Trajectory {
         let [s, ds, dds, ..] = blend(tau);
         let (head, shape) = out.split_at_mut(1);
         if k > 0 {
-            shapes(tau, shape);
+            self.shape_values(tau, shape);
         }
         let du = self.du[i];
         let (mut u, mut u1, mut u2) = (self.u0[i] + du * s, du * ds, du * dds);

@@ -1,7 +1,7 @@
 //! The paper's family (eq 20–24): u_i = β_i0 + Δ_i s(τ) with Δ_i = β_i5 t_f⁵ / 6, one β_i5 per
 //! joint, and β_i0 = asin((θ_i0 − α_i2)/α_i1); β fixes the final angles, so eq 15 cannot also
 //! be imposed. Shape terms may be added ([`super::sine`]).
-use super::{check_coeffs, check_len, Family, Trajectory, MAX_SWEEP};
+use super::{check_coeffs, check_len, Family, Shape, Trajectory, MAX_SWEEP};
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 
@@ -47,6 +47,7 @@ impl Trajectory {
             },
             coeffs: coeffs.to_vec(),
             k,
+            shape: Shape::Monomial,
             alpha1,
             alpha2,
             u0,

@@ -59,6 +59,10 @@ impl Point {
 const CELLS_PER_DEGREE: usize = 2;
 /// Base cells added to those per degree.
 const CELLS_EXTRA: usize = 8;
+/// Uniform base cells per segment of a spline (u_i is a quintic on each), and the fewest in
+/// all (the blend s(τ) spans every segment).
+const CELLS_PER_SEGMENT: usize = 4;
+const SPLINE_CELLS: usize = 24;
 /// Largest change of u_i across one cell. Once u_i' dominates, θ⁽ʳ⁾ turns sign about every
 /// π/2 of u_i, so a cell holds about one root at most of the derivative after the searched one.
 const CELL_SWEEP: f64 = std::f64::consts::FRAC_PI_4;
@@ -131,6 +135,12 @@ fn hermite_min(f0: f64, f1: f64, m0: f64, m1: f64) -> f64 {
 }
 
 impl Trajectory {
+    /// Joint i's peaks of |θ'_i| and |θ''_i| over τ ∈ [0, 1] (τ-derivatives, `t` in τ).
+    ///
+    /// The peak of |x| = |θ⁽ʳ⁺¹⁾| is the largest value at the ends and at the roots of
+    /// f = θ⁽ʳ⁺²⁾. A base grid of N = CELLS_PER_DEGREE · (5 + K) + CELLS_EXTRA cells on the
+    /// Chebyshev points τ_j = sin²(π j / 2N) resolves the polynomial u_i; each base cell is cut
+    /// into equal parts so that u_i changes by at most CELL_SWEEP across each, judged from u_i'
     /// and u_i'' at its ends. One grid serves both searches. [`Self::scan`] brackets the roots
     /// in every part, each with a bound on |x| there; after the pass the brackets are refined
     /// from the highest bound down while it exceeds the peak found so far.
@@ -140,14 +150,25 @@ impl Trajectory {
             // At rest: θ' and θ'' vanish everywhere (and so would the f searched).
             return [Peak::at(0.0, 0.0); 2];
         }
-        let cells = CELLS_PER_DEGREE * (5 + self.k) + CELLS_EXTRA;
+        // Splines: uniform cells, the knots among their ends (u_i is one quintic per segment).
+        let segments = self.shape.segments();
+        let cells = match segments {
+            None => CELLS_PER_DEGREE * (5 + self.k) + CELLS_EXTRA,
+            Some(m) => m * CELLS_PER_SEGMENT.max(SPLINE_CELLS.div_ceil(m)),
+        };
         let (sd, cd) = (std::f64::consts::FRAC_PI_2 / cells as f64).sin_cos();
         let (mut sj, mut cj) = (0.0f64, 1.0f64);
         let mut a = self.point(i, 0.0);
         let mut searches = [Search::new(0.0, a.x(0)), Search::new(0.0, a.x(1))];
         for j in 1..=cells {
             (sj, cj) = (sj * cd + cj * sd, cj * cd - sj * sd);
-            let tb = if j == cells { 1.0 } else { sj * sj };
+            let tb = if j == cells {
+                1.0
+            } else if segments.is_some() {
+                j as f64 / cells as f64
+            } else {
+                sj * sj
+            };
             let b = self.point(i, tb);
             let h = tb - a.tau;
             let rate = a.du.abs().max(b.du.abs()) + 0.5 * h * a.ddu.abs().max(b.ddu.abs());

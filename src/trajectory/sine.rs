@@ -2,7 +2,9 @@
 //! u_if = asin((θf_i − α_i2)/α_i1), so θ(t_f) = θf exactly for any c, and the shape terms
 //! b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1} (DESIGN §2), which vanish with their first two
 //! derivatives at both ends (the paper family may add them too).
-use super::{blend, check_coeffs, check_len, sine_argument, Family, Trajectory, MAX_SHAPE_TERMS};
+use super::{
+    blend, check_coeffs, check_len, sine_argument, Family, Shape, Trajectory, MAX_SHAPE_TERMS,
+};
 use crate::error::Result;
 use crate::robot::Robot;
 
@@ -107,6 +109,7 @@ impl Trajectory {
             },
             coeffs: coeffs.to_vec(),
             k,
+            shape: Shape::Monomial,
             alpha1,
             alpha2,
             u0,
@@ -114,7 +117,8 @@ impl Trajectory {
         })
     }
 
-    /// u_i and its τ-derivatives of order 1 to 4 at τ. The shape part is g(τ) P(2τ − 1) with
+    /// u_i and its τ-derivatives of order 1 to 4 at τ (for the spline shape, its B-splines'
+    /// derivatives, [`super::spline`]). The monomial shape part is g(τ) P(2τ − 1) with
     /// the bump g and P(x) = Σ_k c_ik x^{k−1}: Horner's scheme run for five orders at once
     /// gives P's Taylor coefficients at x (stable for |x| ≤ 1 at any K), and the Leibniz rule
     /// the derivatives of the product.
@@ -130,6 +134,16 @@ impl Trajectory {
             du * s[4],
         ];
         let c = &self.coeffs[i * self.k..(i + 1) * self.k];
+        if let Shape::Spline { segments } = self.shape {
+            // Σ_j c_ij N_j^(o)(τ) over the six B-splines nonzero at τ.
+            let (first, b) = super::spline::basis(segments, tau, 4);
+            for (r, j) in super::spline::kept(segments, first) {
+                for (uo, bo) in u.iter_mut().zip(&b) {
+                    *uo += c[j] * bo[r];
+                }
+            }
+            return u;
+        }
         if !c.is_empty() {
             let x = 2.0 * tau - 1.0;
             let mut p = [0.0; 5];

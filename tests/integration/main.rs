@@ -11,5 +11,6 @@ mod ik;
 mod joint_model;
 mod physics;
 mod retime;
+mod spline;
 mod swarm;
 mod urdf;
