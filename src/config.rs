@@ -137,6 +137,7 @@ pub enum ObjectiveName {
 pub enum FamilyName {
     Joint,
     Paper,
+    Spline,
 }
 
 /// The swarm methods and `local` (a multi-start local solve without the swarm).
@@ -222,6 +223,9 @@ pub struct Scenario {
     pub tf: Option<Real>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shape_terms: Option<Count>,
+    /// Segments of the spline family.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub segments: Option<Count>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub steps: Option<Count>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -333,6 +337,21 @@ impl PlanConfig {
             check(k <= max, &["scenario", "shape_terms"], || {
                 format!("must be at most {max}, got {k}")
             })?;
+        }
+        if let Some(Count(m)) = sc.segments {
+            use crate::trajectory::spline::{MAX_SEGMENTS, MIN_SEGMENTS};
+            check(
+                (MIN_SEGMENTS as u64..=MAX_SEGMENTS as u64).contains(&m),
+                &["scenario", "segments"],
+                || format!("must be from {MIN_SEGMENTS} to {MAX_SEGMENTS}, got {m}"),
+            )?;
+            check(
+                sc.family == Some(FamilyName::Spline),
+                &["scenario", "segments"],
+                || {
+                    "only the spline family has segments; give family = \"spline\" or leave segments out".into()
+                },
+            )?;
         }
         if let Some(Count(s)) = sc.steps {
             check(

@@ -32,7 +32,7 @@ use crate::nlp::{self, Eval, Nlp};
 use crate::problem::{CartesianFamily, Problem, Task};
 use crate::quat;
 use crate::sensitivity::{rollout_sensitivity_with, Sensitivity};
-use crate::trajectory::Trajectory;
+use crate::trajectory::{spline, Shape, Trajectory};
 
 /// A plan is feasible when no rate peak exceeds its limit by more than this (relative).
 pub const RATE_TOLERANCE: f64 = 1e-9;
@@ -531,8 +531,8 @@ impl Problem {
     /// objective first: its solves converge fast and end on paths that do the task and
     /// leave no rotation, which are feasible starts for the path objective; the
     /// `finalists` best of them, the straight path and (with more than [`CONTINUE_FROM`]
-    /// shape terms) the path objective's plan of [`CONTINUE_FROM`] terms from the straight
-    /// path, lifted, are then solved for the path objective, and every result is judged by it
+    /// shape terms, or a spline of an even number of segments) the path objective's plan of
+    /// the coarser member ([`Self::coarser`]) from the straight path, lifted, are then solved for the path objective, and every result is judged by it
     /// (the last two take the places of the worst results when they are better).
     pub fn refine_race(
         &self,
@@ -550,8 +550,7 @@ impl Problem {
         }
         // Continuation, beside the final race: the path objective solved from the straight
         // path with fewer terms; the family is nested, so its plan lifted is a start here.
-        let small =
-            (self.shape_terms() > CONTINUE_FROM).then(|| self.with_shape_terms(CONTINUE_FROM));
+        let small = self.coarser();
         let (first, coarse) = rayon::join(
             || {
                 self.with_objective(BaseObjective::Final)
@@ -572,7 +571,8 @@ impl Problem {
         // than from the final race's best points on the default task).
         again.push(self.straight());
         if let Some(c) = &coarse {
-            again.push(self.lift(&c.x, CONTINUE_FROM)?);
+            let k = small.as_ref().map_or(0, |p| p.shape_terms());
+            again.push(self.lift(&c.x, k)?);
         }
         let mut results = self.rejudged(&first)?;
         let mut second = self.refine_all(&again, options, rates)?;
@@ -629,6 +629,22 @@ impl Problem {
             self.refine_all(&again, options, rates)?,
         );
         Ok(results)
+    }
+
+    /// The coarser member of this problem's family whose plan, lifted, the path objectives'
+    /// continuation starts from: [`CONTINUE_FROM`] monomial terms (when it has more), or half
+    /// the segments of a spline (when even, and at least [`spline::MIN_SEGMENTS`]), whose knots
+    /// are among this problem's so the lift is exact.
+    fn coarser(&self) -> Option<Problem> {
+        match self.shape {
+            Shape::Monomial => {
+                (self.shape_terms() > CONTINUE_FROM).then(|| self.with_shape_terms(CONTINUE_FROM))
+            }
+            Shape::Spline { segments } => (segments % 2 == 0
+                && segments / 2 >= spline::MIN_SEGMENTS)
+                .then(|| self.with_segments(segments / 2).ok())
+                .flatten(),
+        }
     }
 
     /// Results of another problem's solves judged by this one, with their work.

@@ -25,7 +25,7 @@ use crate::quat;
 use crate::robot::{Frame, Robot};
 use crate::rollout::{self, Integrator, DEFAULT_STEPS};
 use crate::swarm::Objective;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{spline, Shape, Trajectory};
 
 /// Multiplicative weights of the fitness terms (the paper's J are their inverses).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -179,6 +179,34 @@ impl CartesianFamily {
     }
 }
 
+/// The family and shape terms a problem's config or call names: `joint` (the monomial shape
+/// terms), `paper`, or `spline` (the joint family with the B-splines of `segments` segments,
+/// [`spline::DEFAULT_SEGMENTS`] if not given). `segments` with another family is refused, by
+/// name, rather than ignored.
+pub fn family_shape(name: &str, segments: Option<usize>) -> Result<(CartesianFamily, Shape)> {
+    if name == "spline" {
+        let segments = segments.unwrap_or(spline::DEFAULT_SEGMENTS);
+        spline::check_segments(segments)?;
+        return Ok((CartesianFamily::Joint, Shape::Spline { segments }));
+    }
+    let family = CartesianFamily::parse(name).map_err(|_| {
+        Error::invalid(
+            "family",
+            format!("unknown family {name:?}; use \"joint\", \"spline\" or \"paper\""),
+        )
+    })?;
+    if let Some(m) = segments {
+        return Err(Error::invalid(
+            "segments",
+            format!(
+                "only the spline family has segments; the {name} family has shape terms \
+                 (shape_terms), leave segments out (got {m}) or give family = \"spline\""
+            ),
+        ));
+    }
+    Ok((family, Shape::Monomial))
+}
+
 // The trajectory module owns these (the bound of its shape terms, and the margin of its sine
 // map that the inverse kinematics keeps too); named here as well for the code that reads them
 // from the problem.
@@ -293,6 +321,9 @@ pub struct Problem {
     pub disturbance: Disturbance,
     /// The clearance held between the robot's bodies, if any.
     pub clearance: Option<ClearanceLimit>,
+    /// What the shape coefficients multiply: the monomials b_k, or the B-splines of the spline
+    /// family (then K = M − 1).
+    pub shape: Shape,
 }
 
 /// Most integration steps a problem accepts (a rollout holds O(steps) memory only when
@@ -365,7 +396,62 @@ impl Problem {
         bounds: Option<(Vec<f64>, Vec<f64>)>,
         disturbance: Disturbance,
     ) -> Result<Problem> {
+        Problem::new_shaped(
+            robot,
+            kind,
+            theta0,
+            thetaf,
+            target,
+            k,
+            family,
+            Shape::Monomial,
+            tf,
+            weights,
+            steps,
+            bounds,
+            disturbance,
+        )
+    }
+
+    /// [`Problem::new`] with the shape terms named: [`Shape::Spline`] for the spline family
+    /// (the joint and cartesian problems with the joint family; `k` must be M − 1).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_shaped(
+        robot: Arc<Robot>,
+        kind: Kind,
+        theta0: Vec<f64>,
+        thetaf: Option<Vec<f64>>,
+        target: Option<Frame>,
+        k: usize,
+        family: CartesianFamily,
+        shape: Shape,
+        tf: f64,
+        weights: Weights,
+        steps: Option<usize>,
+        bounds: Option<(Vec<f64>, Vec<f64>)>,
+        disturbance: Disturbance,
+    ) -> Result<Problem> {
         let n = robot.dof();
+        if let Shape::Spline { segments } = shape {
+            spline::check_segments(segments)?;
+            if kind == Kind::Paper || family == CartesianFamily::Paper {
+                return Err(Error::invalid(
+                    "family",
+                    "the spline family shapes the joint family (θf given or free); the paper \
+                     problem and the paper family have none, leave it out",
+                ));
+            }
+            if k != spline::terms(segments) {
+                return Err(Error::invalid(
+                    "shape_terms",
+                    format!(
+                        "the spline family has M − 1 = {} terms per joint for M = {segments} \
+                         segments; leave shape_terms out, got {k}",
+                        spline::terms(segments)
+                    ),
+                ));
+            }
+        }
         weights.validate()?;
         disturbance.validate()?;
         if kind == Kind::Paper && disturbance.objective != BaseObjective::Final {
@@ -428,7 +514,7 @@ impl Problem {
                 }
             }
         };
-        Problem::from_task(
+        Problem::from_task_shaped(
             robot,
             kind,
             theta0,
@@ -438,6 +524,7 @@ impl Problem {
             steps,
             bounds,
             disturbance,
+            shape,
         )
     }
 
@@ -454,6 +541,35 @@ impl Problem {
         steps: Option<usize>,
         bounds: Option<(Vec<f64>, Vec<f64>)>,
         disturbance: Disturbance,
+    ) -> Result<Problem> {
+        Problem::from_task_shaped(
+            robot,
+            kind,
+            theta0,
+            task,
+            tf,
+            weights,
+            steps,
+            bounds,
+            disturbance,
+            Shape::Monomial,
+        )
+    }
+
+    /// [`Problem::from_task`] with the shape terms named (the search box of a spline's
+    /// coefficient is sized from its own B-spline's extrema, as a monomial's from b_k's).
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_task_shaped(
+        robot: Arc<Robot>,
+        kind: Kind,
+        theta0: Vec<f64>,
+        task: Task,
+        tf: f64,
+        weights: Weights,
+        steps: Option<usize>,
+        bounds: Option<(Vec<f64>, Vec<f64>)>,
+        disturbance: Disturbance,
+        shape: Shape,
     ) -> Result<Problem> {
         let n = robot.dof();
         let steps = steps.unwrap_or(DEFAULT_STEPS);
@@ -477,8 +593,13 @@ impl Problem {
         };
         // Half-width of the box for shape coefficient j (joint j / K, term j % K).
         let extrema = crate::trajectory::shape_extrema();
+        let spline_extrema = shape.segments().map(spline::extrema);
         let bump = |j: usize, k: usize| {
-            let (i, [amplitude, rate]) = (j / k, extrema[j % k]);
+            let [amplitude, rate] = match &spline_extrema {
+                Some(e) => e[j % k],
+                None => extrema[j % k],
+            };
+            let i = j / k;
             (2.0 * vmax[i] * tf / (alpha1[i] * rate)).min(std::f64::consts::FRAC_PI_2 / amplitude)
         };
         // Half-width of the box for β_i.
@@ -601,6 +722,7 @@ impl Problem {
             local_upper,
             disturbance,
             clearance: None,
+            shape,
         })
     }
 
@@ -648,6 +770,24 @@ impl Problem {
             ));
         }
         let mut out = x[..head].to_vec();
+        if let Shape::Spline { segments } = self.shape {
+            // k terms are k + 1 segments, whose knots must be among this problem's.
+            let coarse = k + 1;
+            if !segments.is_multiple_of(coarse) || coarse < spline::MIN_SEGMENTS {
+                return Err(Error::invalid(
+                    "k",
+                    format!(
+                        "{k} spline terms are {coarse} segments, whose knots are not among \
+                         those of this problem's {segments}"
+                    ),
+                ));
+            }
+            for i in 0..n {
+                let row = &x[head + i * k..head + (i + 1) * k];
+                out.extend(spline::refine(row, coarse, segments)?);
+            }
+            return Ok(out);
+        }
         for i in 0..n {
             out.extend_from_slice(&x[head + i * k..head + (i + 1) * k]);
             out.extend(std::iter::repeat_n(0.0, big - k));
@@ -655,10 +795,48 @@ impl Problem {
         Ok(out)
     }
 
+    /// The same spline problem on `segments` segments, its boxes those of the default
+    /// (sized per B-spline), its clearance and integrator kept. Refused for the monomials.
+    pub fn with_segments(&self, segments: usize) -> Result<Problem> {
+        if self.shape == Shape::Monomial {
+            return Err(Error::invalid(
+                "segments",
+                "only the spline family has segments",
+            ));
+        }
+        spline::check_segments(segments)?;
+        let mut task = self.task.clone();
+        match &mut task {
+            Task::Joint { k, .. } | Task::Cartesian { k, .. } => *k = spline::terms(segments),
+            Task::Paper => {}
+        }
+        let mut p = Problem::from_task_shaped(
+            self.robot.clone(),
+            self.kind,
+            self.theta0.clone(),
+            task,
+            self.tf,
+            self.weights,
+            Some(self.steps),
+            None,
+            self.disturbance,
+            Shape::Spline { segments },
+        )?;
+        p.integrator = self.integrator;
+        p.clearance = self.clearance.clone();
+        Ok(p)
+    }
+
     /// The same problem with `k` shape terms per joint (at most its own): each joint's box
     /// keeps its first k coefficients' bounds (the default box's widths depend on the term,
     /// not on K).
+    ///
+    /// A spline problem becomes the one of k + 1 segments ([`Self::with_segments`]; itself
+    /// when that is out of range).
     pub fn with_shape_terms(&self, k: usize) -> Problem {
+        if self.shape != Shape::Monomial {
+            return self.with_segments(k + 1).unwrap_or_else(|_| self.clone());
+        }
         let n = self.robot.dof();
         let big = self.shape_terms();
         let k = k.min(big);
@@ -698,12 +876,27 @@ impl Problem {
                 family: CartesianFamily::Paper,
                 ..
             } => Trajectory::paper_shaped(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf),
-            Task::Cartesian { k, .. } => {
-                Trajectory::joint(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf)
-            }
-            Task::Joint { thetaf, k } => {
-                Trajectory::joint(&self.robot, &self.theta0, thetaf, x, *k, self.tf)
-            }
+            Task::Cartesian { k, .. } => match self.shape {
+                Shape::Spline { segments } => Trajectory::spline(
+                    &self.robot,
+                    &self.theta0,
+                    &x[..n],
+                    &x[n..],
+                    segments,
+                    self.tf,
+                ),
+                Shape::Monomial => {
+                    Trajectory::joint(&self.robot, &self.theta0, &x[..n], &x[n..], *k, self.tf)
+                }
+            },
+            Task::Joint { thetaf, k } => match self.shape {
+                Shape::Spline { segments } => {
+                    Trajectory::spline(&self.robot, &self.theta0, thetaf, x, segments, self.tf)
+                }
+                Shape::Monomial => {
+                    Trajectory::joint(&self.robot, &self.theta0, thetaf, x, *k, self.tf)
+                }
+            },
         }
     }
 

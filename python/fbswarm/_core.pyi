@@ -175,6 +175,7 @@ class JointTrajectory(Trajectory):
         thetaf: ArrayLike,
         coeffs: ArrayLike | None = None,
         tf: float = 10.0,
+        segments: int | None = None,
     ) -> Self: ...
 
 @final
@@ -302,6 +303,7 @@ class Problem:
         final_rotation: float | None = None,
         max_rotation: float | None = None,
         clearance: float | None = None,
+        segments: int | None = None,
     ) -> Self: ...
     def with_clearance(self, margin: float) -> Problem: ...
     @property
@@ -348,6 +350,8 @@ class Problem:
     def reach(self) -> tuple[float, float] | None: ...
     @property
     def shape_terms(self) -> int: ...
+    @property
+    def segments(self) -> int | None: ...
     @property
     def target(self) -> tuple[_Array, _Array] | None: ...
     @property

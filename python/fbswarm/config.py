@@ -6,7 +6,8 @@ A config has four tables, all optional::
                             #   urdf = "arm.urdf" with base_link, tip_link, base,
                             #   max_velocity, max_acceleration, limits, missing_meshes
                             #   (Robot.from_urdf)
-    [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
+    [scenario]              # problem, family (joint, spline, paper), segments (spline), theta0,
+                            #   thetaf, tf, shape_terms, steps, bounds,
                             #   objective, final_rotation, max_rotation (degrees),
                             #   clearance (m; default 0.05 with collision geometry),
     [scenario.target]       #   position, quat or rotation (3×3) (cartesian; default: the pose thetaf reaches
@@ -52,7 +53,7 @@ OBJECTIVE = "final"
 DEFAULT_OBJECTIVE = "peak"
 
 PROBLEMS = ("paper", "joint", "cartesian")
-FAMILIES = ("joint", "paper")
+FAMILIES = ("joint", "paper", "spline")
 #: The swarm methods; ``local`` (a multi-start local solve) is a planning method too.
 METHODS = ("pso", "qpso", "iqpso", "sapso")
 WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude", "path",
@@ -63,8 +64,8 @@ WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "e
 _SCHEMA = {
     "robot": None,  # validated by Robot.from_dict
     "scenario": {
-        "problem", "family", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds", "target",
-        "weights", "objective", "final_rotation", "max_rotation", "clearance",
+        "problem", "family", "segments", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds",
+        "target", "weights", "objective", "final_rotation", "max_rotation", "clearance",
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
                   "options"},
@@ -87,6 +88,7 @@ class Config:
     thetaf: list[float] | None = field(default_factory=lambda: list(THETAF))
     tf: float = TF
     shape_terms: int | None = None  # None: the problem's default (SHAPE_TERMS; paper: none)
+    segments: int | None = None  # the spline family's M (K = M - 1); None: its default
     steps: int | None = None
     bounds: list[list[float]] | None = None
     target_position: list[float] | None = None
@@ -195,8 +197,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
                 raise _fail(source, ("robot",) + exc.loc, exc.msg) from None
 
     sc = checked["scenario"]
-    for key in ("problem", "family", "theta0", "tf", "shape_terms", "steps", "bounds", "weights",
-                "objective", "final_rotation", "max_rotation", "clearance"):
+    for key in ("problem", "family", "segments", "theta0", "tf", "shape_terms", "steps", "bounds",
+                "weights", "objective", "final_rotation", "max_rotation", "clearance"):
         if key in sc:
             setattr(cfg, key, sc[key])
     if "thetaf" in sc:
@@ -273,6 +275,8 @@ def to_dict(cfg: Config) -> dict[str, Any]:
         "theta0": list(cfg.theta0),
         "tf": cfg.tf,
     }
+    if cfg.segments is not None:
+        scenario["segments"] = cfg.segments
     if cfg.shape_terms is not None:
         scenario["shape_terms"] = cfg.shape_terms
     if cfg.thetaf is not None:

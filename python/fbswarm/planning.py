@@ -97,6 +97,7 @@ class PlanningProblem:
         final_rotation: float | None = None,
         max_rotation: float | None = None,
         clearance: float | None = None,
+        segments: int | None = None,
         *,
         _where: tuple[tuple[Any, ...], str | None] = ((), None),
     ) -> None:
@@ -105,7 +106,7 @@ class PlanningProblem:
                       "target": target, "tf": tf, "shape_terms": shape_terms, "weights": weights,
                       "steps": steps, "bounds": bounds, "family": family, "objective": objective,
                       "final_rotation": final_rotation, "max_rotation": max_rotation,
-                      "clearance": clearance}
+                      "clearance": clearance, "segments": segments}
         if not isinstance(objective, str):
             raise FbswarmError("objective", f"expected a string, got {objective!r}")
         #: What the problem was given that it does not use, located (``final_rotation: ...``);
@@ -162,6 +163,7 @@ class PlanningProblem:
             final_rotation=final_rotation,
             max_rotation=max_rotation,
             clearance=clearance,
+            segments=segments,
         )
         self._last: tuple[bytes, dict[str, np.ndarray]] | None = None
 
@@ -197,6 +199,7 @@ class PlanningProblem:
                 final_rotation=cfg.final_rotation,
                 max_rotation=cfg.max_rotation,
                 clearance=cfg.clearance,
+                segments=cfg.segments,
                 _where=(("scenario",), cfg.source or None),
             )
         except _config.ConfigError:
@@ -225,6 +228,8 @@ class PlanningProblem:
     #: Metres, or None when no clearance is held.
     clearance = property(lambda self: self.core.clearance)
     shape_terms = property(lambda self: self.core.shape_terms)
+    #: The spline family's segments M (K = M - 1), None for the other families.
+    segments = property(lambda self: self.core.segments)
 
     def __call__(self, x: Any) -> float:
         return self.core(x)
@@ -314,7 +319,8 @@ class PlanningProblem:
 
 #: The arguments of a PlanningProblem, the fields of a config's [scenario] they come from.
 _PROBLEM_ARGS = ("problem", "robot", "theta0", "thetaf", "target", "tf", "shape_terms", "weights",
-                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation", "clearance")
+                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation", "clearance",
+                 "segments")
 
 
 def _rebuild_problem(args: Any) -> PlanningProblem:
@@ -507,6 +513,7 @@ class PlanResult:
             "family": self.problem.family,
             "objective": self.problem.objective,
             "shape_terms": self.problem.shape_terms,
+            "segments": self.problem.segments,
             "final_rotation_held_deg": (self.problem.final_rotation if self.problem.objective != "final"
                                         else None),
             "max_rotation_deg": self.problem.max_rotation,
@@ -614,6 +621,8 @@ class PlanResult:
                         f"least found, {self.relaxed_final_rotation:.3g} deg")
         robot = self.problem.robot
         base_mass = float(robot.to_dict()["base"]["mass"])
+        m = self.problem.segments
+        shaping = f"K = {self.problem.shape_terms}" if m is None else f"spline, M = {m} segments, K = {m - 1}"
         lines = [
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
@@ -621,7 +630,7 @@ class PlanResult:
             f"{float(robot.total_mass) - base_mass:.4g} kg, {count(robot.n, 'joint')}",
             f"  rate limits            velocity {_rates(robot.max_velocity, 'rad/s')}, acceleration "
             f"{_rates(robot.max_acceleration, 'rad/s²')}",
-            f"  objective              {obj}: {what}{held} (K = {self.problem.shape_terms})",
+            f"  objective              {obj}: {what}{held} ({shaping})",
             f"  feasible               {'yes' if self.feasible else 'NO'}"
             f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
             f"  base rotation          final {deg(self.final_rotation):.3g} deg, peak "

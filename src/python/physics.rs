@@ -644,7 +644,8 @@ impl PyTrajectory {
         self.traj.final_angles().into_pyarray(py)
     }
 
-    /// Pickles as its constructor call: ``JointTrajectory(robot, theta0, thetaf, coeffs, tf)``
+    /// Pickles as its constructor call: ``JointTrajectory(robot, theta0, thetaf, coeffs, tf,
+    /// segments)``
     /// or ``PaperTrajectory(robot, theta0, beta, tf, coeffs)``, which rebuild it exactly.
     fn __reduce__<'py>(
         &self,
@@ -664,6 +665,7 @@ impl PyTrajectory {
                     thetaf.clone().into_pyarray(py),
                     coeffs,
                     self.traj.tf,
+                    self.traj.shape.segments(),
                 )
                     .into_pyobject(py)?,
             ),
@@ -753,28 +755,52 @@ impl PyPaperTrajectory {
 }
 
 /// Point to point: fixed θ0 and θf, u_i = u_i0 + (u_if − u_i0) s(τ) + Σ_k c_ik b_k(τ) with
-/// b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}; ``coeffs`` has shape (n, K) (or (n,) for K = 1).
+/// b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}; ``coeffs`` has shape (n, K) (or (n,) for K = 1). With
+/// ``segments`` = M, the spline family: the c_ij multiply the M − 1 quintic B-splines on M
+/// uniform segments that vanish to second order at the ends, ``coeffs`` (n, M − 1).
 #[pyclass(frozen, extends = PyTrajectory, name = "JointTrajectory", module = "fbswarm._core")]
 pub struct PyJointTrajectory;
 
 #[pymethods]
 impl PyJointTrajectory {
     #[new]
-    #[pyo3(signature = (robot, theta0, thetaf, coeffs=None, tf=super::Real::of(10.0)),
-        text_signature = "(robot, theta0, thetaf, coeffs=None, tf=10.0)")]
+    #[pyo3(signature = (robot, theta0, thetaf, coeffs=None, tf=super::Real::of(10.0), segments=None),
+        text_signature = "(robot, theta0, thetaf, coeffs=None, tf=10.0, segments=None)")]
     fn new(
         robot: super::Arg<PyRef<'_, PyRobot>>,
         theta0: super::Vector,
         thetaf: super::Vector,
         coeffs: Option<super::Arg<PyArrayLikeDyn<'_, f64, AllowTypeChange>>>,
         tf: super::Real,
+        segments: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyClassInitializer<Self>> {
         let robot = robot.get("robot")?;
         let (theta0, thetaf) = (theta0.get("theta0")?, thetaf.get("thetaf")?);
         let tf = tf.get("tf")?;
-        let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, 1)?;
-        let traj =
-            Trajectory::joint(&robot.inner, &theta0, &thetaf, &flat, k, tf).map_err(to_py_err)?;
+        let segments = segments
+            .map(|m| {
+                use crate::trajectory::spline::{MAX_SEGMENTS, MIN_SEGMENTS};
+                super::usize_arg("segments", m, MIN_SEGMENTS, MAX_SEGMENTS)
+            })
+            .transpose()?;
+        let traj = match segments {
+            // The spline family: coeffs (n, M − 1), zero (the straight path) if not given.
+            Some(m) => {
+                let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, m - 1)?;
+                if k != m - 1 {
+                    return Err(super::invalid(
+                        "coeffs",
+                        format!("needs shape (n, {}) for {m} segments, got K = {k}", m - 1),
+                    ));
+                }
+                Trajectory::spline(&robot.inner, &theta0, &thetaf, &flat, m, tf)
+            }
+            None => {
+                let (flat, k) = coeff_matrix(robot.inner.dof(), coeffs, 1)?;
+                Trajectory::joint(&robot.inner, &theta0, &thetaf, &flat, k, tf)
+            }
+        }
+        .map_err(to_py_err)?;
         Ok(PyClassInitializer::from(PyTrajectory {
             robot: robot.inner.clone(),
             traj,

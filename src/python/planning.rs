@@ -16,11 +16,12 @@ use crate::error::Error;
 use crate::kinematics::end_effector;
 use crate::local::Feasibility;
 use crate::problem::{
-    CartesianFamily, Kind, Problem, Task, Terms, Weights, DEFAULT_SHAPE_TERMS, MAX_STEPS,
+    family_shape, Kind, Problem, Task, Terms, Weights, DEFAULT_SHAPE_TERMS, MAX_STEPS,
 };
 use crate::quat;
 use crate::robot::Frame;
-use crate::trajectory::{Family, MAX_SHAPE_TERMS};
+use crate::trajectory::spline::{self, MAX_SEGMENTS, MIN_SEGMENTS};
+use crate::trajectory::{Family, Shape, MAX_SHAPE_TERMS};
 
 /// A planning problem the optimizers evaluate in Rust: ``paper`` (eq 25 over β),
 /// ``joint`` (fixed θ0, θf; shape coefficients c) or ``cartesian`` (β with an end-effector
@@ -95,8 +96,8 @@ impl PyProblem {
     #[pyo3(signature = (robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None,
         shape_terms=None, weights=None, steps=None, bounds=None,
         family=super::Arg::of("joint".to_string()), objective=super::Arg::of("final".to_string()),
-        final_rotation=None, max_rotation=None, clearance=None),
-        text_signature = "(robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None, shape_terms=None, weights=None, steps=None, bounds=None, family='joint', objective='final', final_rotation=None, max_rotation=None, clearance=None)")]
+        final_rotation=None, max_rotation=None, clearance=None, segments=None),
+        text_signature = "(robot, problem, theta0, tf, thetaf=None, target_pos=None, target_quat=None, shape_terms=None, weights=None, steps=None, bounds=None, family='joint', objective='final', final_rotation=None, max_rotation=None, clearance=None, segments=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -116,6 +117,7 @@ impl PyProblem {
         final_rotation: Option<super::Real>,
         max_rotation: Option<super::Real>,
         clearance: Option<super::Real>,
+        segments: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let robot = robot.get("robot")?;
         let kind = Kind::parse(&problem.get("problem")?).map_err(to_py_err)?;
@@ -125,7 +127,10 @@ impl PyProblem {
             None if kind == Kind::Paper => 0.0,
             None => crate::constraints::clearance::DEFAULT_CLEARANCE,
         };
-        let family = CartesianFamily::parse(&family.get("family")?).map_err(to_py_err)?;
+        let segments = segments
+            .map(|m| super::usize_arg("segments", m, MIN_SEGMENTS, MAX_SEGMENTS))
+            .transpose()?;
+        let (family, shape) = family_shape(&family.get("family")?, segments).map_err(to_py_err)?;
         let objective = Objective::parse(&objective.get("objective")?).map_err(to_py_err)?;
         let theta0 = theta0.get("theta0")?;
         let tf = tf.get("tf")?;
@@ -159,10 +164,20 @@ impl PyProblem {
             Some(s) => Some(super::usize_arg("steps", s, 1, MAX_STEPS)?),
         };
         // None: the problem's default (the paper problem has none).
-        let shape_terms = match shape_terms {
-            None if kind == Kind::Paper => 0,
-            None => crate::problem::default_shape_terms(objective),
-            Some(k) => super::usize_arg("shape_terms", k, 0, MAX_SHAPE_TERMS)?,
+        let shape_terms = match (shape_terms, shape) {
+            (Some(_), Shape::Spline { .. }) => {
+                return Err(super::invalid(
+                    "shape_terms",
+                    "the spline family's terms follow from its segments (M − 1 per joint); \
+                     leave shape_terms out and give segments",
+                ))
+            }
+            (None, Shape::Spline { segments }) => spline::terms(segments),
+            (shape_terms, _) => match shape_terms {
+                None if kind == Kind::Paper => 0,
+                None => crate::problem::default_shape_terms(objective),
+                Some(k) => super::usize_arg("shape_terms", k, 0, MAX_SHAPE_TERMS)?,
+            },
         };
         let target = if kind == Kind::Cartesian {
             Some(match (target_pos, target_quat) {
@@ -214,7 +229,7 @@ impl PyProblem {
         let pool = super::pool()?;
         let p = super::detached(py, || {
             pool.install(|| {
-                Problem::new(
+                Problem::new_shaped(
                     inner,
                     kind,
                     theta0,
@@ -222,6 +237,7 @@ impl PyProblem {
                     target,
                     shape_terms,
                     family,
+                    shape,
                     tf,
                     w,
                     steps,
@@ -408,13 +424,23 @@ impl PyProblem {
     }
 
     /// The family a ``cartesian`` problem searches (``"joint"``: x = (θf, c); ``"paper"``:
-    /// x = (β, c)); None for the other problems.
+    /// x = (β, c)), or ``"spline"`` for the spline family (of either problem: its c are
+    /// B-spline coefficients); None otherwise.
     #[getter]
     fn family(&self) -> Option<&'static str> {
+        if self.inner.shape != Shape::Monomial {
+            return Some("spline");
+        }
         match &self.inner.task {
             Task::Cartesian { family, .. } => Some(family.name()),
             _ => None,
         }
+    }
+
+    /// The segments M of the spline family (K = M − 1), None for the other families.
+    #[getter]
+    fn segments(&self) -> Option<usize> {
+        self.inner.shape.segments()
     }
 
     #[getter]

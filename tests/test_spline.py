@@ -1,0 +1,119 @@
+"""The spline family from Python: the problem and config keys, refusals by name, and the
+facts a plan signs off on (nesting, rest to rest, joint limits) through the bindings."""
+
+import pickle
+
+import numpy as np
+import pytest
+
+import fbswarm as fb
+from fbswarm import _core
+
+
+def test_a_spline_problem_has_m_minus_1_terms_per_joint_and_says_so():
+    p = fb.PlanningProblem("cartesian", family="spline", segments=6, clearance=0)
+    assert (p.family, p.segments, p.shape_terms, p.dim) == ("spline", 6, 5, 7 + 7 * 5)
+    j = fb.PlanningProblem("joint", family="spline", segments=3, clearance=0)
+    assert (j.family, j.segments, j.dim) == ("spline", 3, 14)
+    # The default size when only the family is named; the other families have no segments.
+    assert fb.PlanningProblem("cartesian", family="spline", clearance=0).segments == 8
+    assert fb.PlanningProblem("cartesian", clearance=0).segments is None
+
+
+@pytest.mark.parametrize(
+    "problem, kwargs, loc",
+    [
+        ("cartesian", {"family": "splines"}, "family"),
+        ("cartesian", {"family": "spline", "segments": 1}, "segments"),
+        ("cartesian", {"family": "spline", "segments": 65}, "segments"),
+        ("cartesian", {"family": "spline", "segments": 4.5}, "segments"),
+        ("cartesian", {"segments": 4}, "segments"),
+        ("cartesian", {"family": "paper", "segments": 4}, "segments"),
+        ("cartesian", {"family": "spline", "shape_terms": 3}, "shape_terms"),
+        ("paper", {"family": "spline"}, "family"),
+        ("paper", {"family": "spline", "segments": 4}, "family"),
+        ("joint", {"family": "paper"}, "family"),
+    ],
+)
+def test_bad_family_input_is_refused_naming_the_key(problem, kwargs, loc):
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem(problem, clearance=0, **kwargs)
+    assert info.value.loc == (loc,)
+
+
+@pytest.mark.parametrize(
+    "scenario, loc",
+    [
+        ({"family": "spline", "segments": 0}, ("scenario", "segments")),
+        ({"family": "spline", "segments": 100}, ("scenario", "segments")),
+        ({"family": "joint", "segments": 4}, ("scenario", "segments")),
+        ({"segments": 4}, ("scenario", "segments")),
+        ({"family": "bspline"}, ("scenario", "family")),
+    ],
+)
+def test_bad_config_keys_are_refused_with_their_location(scenario, loc):
+    with pytest.raises(fb.FbswarmError) as info:
+        cfg = fb.config.from_dict({"scenario": {"problem": "cartesian", **scenario}})
+        fb.PlanningProblem.from_config(cfg)
+    assert info.value.loc == loc
+
+
+def test_a_config_names_the_family_and_its_segments():
+    cfg = fb.config.from_dict({"scenario": {"problem": "cartesian", "family": "spline", "segments": 4,
+                                            "clearance": 0}})
+    assert (cfg.family, cfg.segments) == ("spline", 4)
+    assert fb.config.to_dict(cfg)["scenario"]["segments"] == 4
+    p = fb.PlanningProblem.from_config(cfg)
+    assert (p.family, p.segments, p.shape_terms) == ("spline", 4, 3)
+    # Round trip and the example file.
+    assert fb.config.from_dict(fb.config.to_dict(cfg)).segments == 4
+    ex = fb.config.load("examples/spline.toml")
+    assert (ex.family, ex.segments) == ("spline", 8)
+    shape_terms_cfg = {"scenario": {"problem": "cartesian", "family": "spline", "shape_terms": 2}}
+    with pytest.raises(fb.FbswarmError) as info:
+        fb.PlanningProblem.from_config(fb.config.from_dict(shape_terms_cfg))
+    assert info.value.loc == ("scenario", "shape_terms")
+
+
+def test_a_coarse_plan_lifted_by_knot_insertion_is_the_same_plan():
+    fine = fb.PlanningProblem("cartesian", family="spline", segments=8, objective="peak", clearance=0)
+    coarse = fb.PlanningProblem("cartesian", family="spline", segments=4, objective="peak", clearance=0)
+    rng = np.random.default_rng(3)
+    lo, hi = coarse.bounds
+    x = lo + (hi - lo) * rng.uniform(0.3, 0.7, coarse.dim)
+    lifted = fine.core.lift(x, coarse.shape_terms)
+    assert lifted.shape == (fine.dim,)
+    np.testing.assert_array_equal(lifted[:7], x[:7])
+    a, b = coarse.terms(x), fine.terms(lifted)
+    for key in ("fitness", "attitude_change_rad", "peak_rotation_rad", "ee_position_error_m",
+                "velocity_penalty", "rotation_integral_rad2"):
+        assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-13), key
+    ta, tb = coarse.trajectory(x), fine.trajectory(lifted)
+    t = np.linspace(0, 30, 301)
+    for u, v in zip(ta.evaluate(t), tb.evaluate(t)):
+        np.testing.assert_allclose(u, v, rtol=0, atol=1e-13)
+    # 3 segments' knots are not among 8's: refused, by name.
+    with pytest.raises(fb.FbswarmError) as info:
+        fine.core.lift(np.zeros(7 + 7 * 2), 2)
+    assert info.value.loc == ("k",)
+
+
+def test_spline_paths_rest_at_both_ends_and_keep_the_joint_limits():
+    robot = _core.Robot.default()
+    lo, hi = np.asarray(robot.lower_limits), np.asarray(robot.upper_limits)
+    th0 = np.array([0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0])
+    thf = np.array([0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4])
+    c = np.random.default_rng(4).uniform(-30, 30, (7, 9))  # many turns of the sine argument
+    traj = _core.JointTrajectory(robot, th0, thf, c, 20.0, segments=10)
+    q, dq, ddq = traj.evaluate(np.linspace(0, 20, 20001))
+    assert np.all(q >= lo) and np.all(q <= hi)
+    np.testing.assert_allclose(q[0], th0, atol=1e-12)
+    np.testing.assert_allclose(q[-1], thf, atol=1e-12)
+    assert np.all(dq[[0, -1]] == 0) and np.all(ddq[[0, -1]] == 0)
+    # Pickling keeps the family: the same path.
+    back = pickle.loads(pickle.dumps(traj))
+    for u, v in zip(traj.evaluate([3.3, 11.0]), back.evaluate([3.3, 11.0])):
+        np.testing.assert_array_equal(u, v)
+    with pytest.raises(fb.FbswarmError) as info:
+        _core.JointTrajectory(robot, th0, thf, c, 20.0, segments=8)
+    assert info.value.loc == ("coeffs",)
