@@ -73,7 +73,9 @@ class PlanningProblem:
     any objective. ``clearance`` (m) is the least distance held between the robot's bodies
     that may not touch, over the whole motion: by default 0.05 for the ``joint`` and
     ``cartesian`` problems of a robot with collision geometry, none for the ``paper`` problem;
-    0 holds none.
+    0 holds none. ``family="spline"`` with ``segments=M`` (default 8) shapes the ``joint`` or
+    ``cartesian`` problem's path with the M − 1 quintic B-splines per joint of M uniform
+    segments instead of the monomial shape terms (``shape_terms`` then follows from M).
 
     Build it from keyword arguments, ``PlanningProblem(problem="joint", thetaf=...)``, or
     from a config, ``PlanningProblem.from_config("plan.toml")``. Calling it on a decision
