@@ -207,7 +207,7 @@ def test_config_takes_family_refine_and_starts():
                             "optimizer": {"refine": False, "starts": 2, "popsize": 6, "maxiter": 2}})
     res = fb.plan(cfg)
     assert res.problem.family == "paper" and res.local == []
-    for data, field in (({"scenario": {"family": "spline"}}, "scenario.family"),
+    for data, field in (({"scenario": {"family": "splines"}}, "scenario.family"),
                         ({"optimizer": {"refine": "yes"}}, "optimizer.refine"),
                         ({"optimizer": {"starts": 0}}, "optimizer.starts")):
         with pytest.raises(ValueError, match=field):

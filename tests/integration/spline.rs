@@ -325,3 +325,74 @@ fn bad_segments_and_coefficients_are_refused_by_name() {
     let joint = Trajectory::joint(&robot, &th, &th, &[], 0, 10.0).unwrap();
     assert!(joint.refined(4).is_err());
 }
+
+/// A joint problem of the default task on the spline family of `segments`, or the error.
+fn joint_problem(
+    kind: fbswarm::problem::Kind,
+    family: fbswarm::problem::CartesianFamily,
+    k: usize,
+    segments: usize,
+) -> fbswarm::Result<fbswarm::problem::Problem> {
+    use fbswarm::disturbance::{Disturbance, Objective};
+    use fbswarm::problem::{Problem, Weights};
+    let d = Disturbance {
+        objective: Objective::Peak,
+        ..Disturbance::default()
+    };
+    Problem::new_shaped(
+        std::sync::Arc::new(Robot::default_robot()),
+        kind,
+        vec![0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0],
+        Some(vec![0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4]),
+        None,
+        k,
+        family,
+        Shape::Spline { segments },
+        30.0,
+        Weights::defaults(kind, d.objective),
+        Some(32),
+        None,
+        d,
+    )
+}
+
+#[test]
+fn a_spline_problem_refuses_bad_keys_by_name_and_lifts_plans_exactly() {
+    use fbswarm::problem::{family_shape, CartesianFamily, Kind};
+    let field = |e: fbswarm::Error| e.to_string();
+    // Bad keys, each named.
+    let e = joint_problem(Kind::Paper, CartesianFamily::Joint, 0, 4).unwrap_err();
+    assert!(field(e).contains("family"));
+    let e = joint_problem(Kind::Joint, CartesianFamily::Joint, 2, 4).unwrap_err();
+    assert!(field(e).contains("shape_terms"));
+    let e = joint_problem(Kind::Joint, CartesianFamily::Joint, 0, 1).unwrap_err();
+    assert!(field(e).contains("segments"));
+    assert!(field(family_shape("joint", Some(4)).unwrap_err()).contains("segments"));
+    assert!(field(family_shape("splines", None).unwrap_err()).contains("family"));
+    assert_eq!(
+        family_shape("spline", None).unwrap().1,
+        Shape::Spline {
+            segments: spline::DEFAULT_SEGMENTS
+        }
+    );
+    // A plan of 3 segments lifted to 6 and 12 has the same fitness, to rounding.
+    let coarse = joint_problem(Kind::Joint, CartesianFamily::Joint, 2, 3).unwrap();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
+    let x: Vec<f64> = (0..coarse.dim())
+        .map(|j| {
+            let (lo, hi) = (coarse.lower[j], coarse.upper[j]);
+            lo + (hi - lo) * rng.random_range(0.3..0.7)
+        })
+        .collect();
+    let f = coarse.terms(&x).unwrap().fitness;
+    for m in [6, 12] {
+        let fine = coarse.with_segments(m).unwrap();
+        assert_eq!(fine.dim(), 7 * (m - 1));
+        let lifted = fine.lift(&x, 2).unwrap();
+        let g = fine.terms(&lifted).unwrap().fitness;
+        assert!((f - g).abs() <= 1e-10 * f.abs(), "{m}: {f} vs {g}");
+    }
+    // 4 segments do not hold the knots of 3.
+    let four = coarse.with_segments(4).unwrap();
+    assert!(field(four.lift(&x, 2).unwrap_err()).contains('k'));
+}
