@@ -562,3 +562,51 @@ fn rate_peaks_timing() {
         );
     }
 }
+
+/// Condition number of the Gram matrix ∫₀¹ b_j b_k dτ (trapezoid rule, 20 000 cells) of K
+/// shape functions given by `values(τ, out)`.
+fn gram_condition(k: usize, values: &dyn Fn(f64, &mut [f64])) -> f64 {
+    const CELLS: usize = 20_000;
+    let mut g = nalgebra::DMatrix::<f64>::zeros(k, k);
+    let mut v = vec![0.0; k];
+    for s in 0..=CELLS {
+        let w = if s == 0 || s == CELLS { 0.5 } else { 1.0 } / CELLS as f64;
+        values(s as f64 / CELLS as f64, &mut v);
+        for a in 0..k {
+            for b in 0..k {
+                g[(a, b)] += w * v[a] * v[b];
+            }
+        }
+    }
+    let e = nalgebra::SymmetricEigen::new(g).eigenvalues;
+    e.max() / e.min()
+}
+
+/// The B-splines stay well conditioned as their number grows (their Gram matrix's condition
+/// number stays near 100 up to K = 16), where the monomial shape terms become nearly
+/// dependent (2.9e12 at K = 16): what lets a rich spline family be searched at all.
+#[test]
+fn the_spline_basis_stays_well_conditioned_where_the_monomials_do_not() {
+    let monomial = |k: usize| {
+        gram_condition(k, &|tau, out| {
+            let mut b = vec![(0.0, 0.0, 0.0); out.len()];
+            shapes(tau, &mut b);
+            for (o, b) in out.iter_mut().zip(&b) {
+                *o = b.0;
+            }
+        })
+    };
+    let splines = |m: usize| {
+        gram_condition(m - 1, &|tau, out| {
+            out.fill(0.0);
+            let (first, b) = spline::basis(m, tau, 0);
+            for (r, j) in spline::kept(m, first) {
+                out[j] = b[0][r];
+            }
+        })
+    };
+    let (m8, m16) = (monomial(8), monomial(16));
+    let (s8, s16) = (splines(9), splines(17));
+    assert!(m8 > 1e6 && m16 > 1e11, "monomials: {m8:e}, {m16:e}");
+    assert!(s8 < 100.0 && s16 < 120.0, "splines: {s8}, {s16}");
+}
