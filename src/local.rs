@@ -532,8 +532,9 @@ impl Problem {
     /// leave no rotation, which are feasible starts for the path objective; the
     /// `finalists` best of them, the straight path and (with more than [`CONTINUE_FROM`]
     /// shape terms, or a spline of an even number of segments) the path objective's plan of
-    /// the coarser member ([`Self::coarser`]) from the straight path, lifted, are then solved for the path objective, and every result is judged by it
-    /// (the last two take the places of the worst results when they are better).
+    /// the coarser member (`coarser`: half the segments, or [`CONTINUE_FROM`] terms) from the
+    /// straight path, lifted, are then solved for the path objective, and every result is
+    /// judged by it (the last two take the places of the worst results when they are better).
     pub fn refine_race(
         &self,
         starts: &[Vec<f64>],

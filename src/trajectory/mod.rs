@@ -2,7 +2,8 @@
 //!
 //! Every family writes θ_i(t) = α_i1 sin(u_i(t)) + α_i2 with α_i1 = (θmax − θmin)/2 and
 //! α_i2 = (θmax + θmin)/2 (eq 19), so the joint limits (eq 17) hold by construction, and
-//! u_i(τ), τ = t/t_f, is a polynomial with u̇ = ü = 0 at both ends (eq 16).
+//! u_i(τ), τ = t/t_f, is a polynomial (a quintic spline for the spline family) with u̇ = ü = 0
+//! at both ends (eq 16).
 //!
 //! This module holds what the families share: the time law (the quintic blend s(τ) of the
 //! sweep u_i0 → u_i0 + Δ_i), the sine map and its chain rule, the sensitivities, and the
@@ -54,9 +55,9 @@ fn blend(tau: f64) -> [f64; 5] {
     ]
 }
 
-/// Which polynomial u_i(τ) the trajectory follows; both may add shape terms
-/// Σ_k c_ik b_k(τ), b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}, which vanish with their first two
-/// derivatives at both ends.
+/// Which sweep u_i(τ) the trajectory follows; both may add shape terms Σ_k c_ik b_k(τ) of
+/// its [`Shape`] (the monomials b_k(τ) = 64 τ³(1−τ)³(2τ−1)^{k−1}, or for the joint family the
+/// B-splines of [`spline`]), which vanish with their first two derivatives at both ends.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Family {
     /// Eq 20–24: u_i = β_i0 + Δ_i s(τ), Δ_i = β_i5 t_f⁵ / 6; the final angles follow from β.
