@@ -396,3 +396,69 @@ fn a_spline_problem_refuses_bad_keys_by_name_and_lifts_plans_exactly() {
     let four = coarse.with_segments(4).unwrap();
     assert!(field(four.lift(&x, 2).unwrap_err()).contains('k'));
 }
+
+/// The rollout's final base attitude, base position and end-effector position as one vector
+/// (the attitude as 2 v of the quaternion relative to `q_ref`, exact to third order).
+fn final_outputs(robot: &Robot, traj: &Trajectory, q_ref: &nalgebra::Quaternion<f64>) -> Vec<f64> {
+    use fbswarm::kinematics::Kinematics;
+    use fbswarm::robot::Frame;
+    let st = final_state(robot, traj, 24, Integrator::Magnus6).unwrap();
+    let rel = q_ref.conjugate() * st.quat;
+    let base = Frame {
+        r: fbswarm::quat::rotation(&st.quat),
+        p: st.pos,
+    };
+    let ee = Kinematics::compute(robot, &traj.final_angles(), &base).end_effector;
+    let mut v: Vec<f64> = (rel.imag() * 2.0).as_slice().to_vec();
+    v.extend_from_slice(st.pos.as_slice());
+    v.extend_from_slice(ee.p.as_slice());
+    v
+}
+
+/// The whole chain the local solver differentiates (trajectory sensitivities through the
+/// Magnus rollout to the final base and end-effector state), on a spline path.
+#[test]
+fn rollout_jacobians_of_a_spline_path_match_central_differences() {
+    use fbswarm::sensitivity::rollout_sensitivity;
+    let robot = Robot::default_robot();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(8);
+    let m = 5;
+    let case = random(&robot, &mut rng, m, 0.5);
+    let traj = build(&robot, &case, m);
+    let s = rollout_sensitivity(&robot, &traj, 24).unwrap();
+    assert_eq!(s.per_joint, m);
+    let pj = s.per_joint;
+    // Each output's natural size: the largest entry of its block of the Jacobian.
+    let size = [&s.d_phi, &s.d_pos, &s.d_ee_pos].map(|j| j.amax());
+    for i in 0..7 {
+        for p in 0..pj {
+            let h = 1e-6;
+            let moved = |sign: f64| {
+                let mut c = case.clone();
+                if p == 0 {
+                    c.1[i] += sign * h;
+                } else {
+                    c.2[i * (m - 1) + p - 1] += sign * h;
+                }
+                final_outputs(&robot, &build(&robot, &c, m), &s.quat)
+            };
+            let (fp, fm) = (moved(1.0), moved(-1.0));
+            let col = i * pj + p;
+            let exact: Vec<f64> = [&s.d_phi, &s.d_pos, &s.d_ee_pos]
+                .iter()
+                .flat_map(|j| j.column(col).iter().copied().collect::<Vec<_>>())
+                .collect();
+            let fd: Vec<f64> = fp
+                .iter()
+                .zip(&fm)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect();
+            for (r, (a, b)) in exact.iter().zip(&fd).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-6 * size[r / 3],
+                    "joint {i}, parameter {p}, output {r}: exact {a:e}, central {b:e}"
+                );
+            }
+        }
+    }
+}
