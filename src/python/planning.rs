@@ -448,8 +448,9 @@ impl PyProblem {
         self.inner.shape_terms()
     }
 
-    /// ``x`` of the same family with ``k`` shape terms per joint, in this problem's layout
-    /// (zero coefficients added: the same trajectory).
+    /// ``x`` of the same family with ``k`` shape terms per joint, in this problem's layout:
+    /// the same trajectory (monomials: zero coefficients added; splines: ``k + 1`` segments,
+    /// which must divide this problem's, refined by knot insertion).
     fn lift<'py>(
         &self,
         py: Python<'py>,
