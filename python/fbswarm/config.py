@@ -7,7 +7,8 @@ A config has four tables, all optional::
                             #   max_velocity, max_acceleration, limits, missing_meshes
                             #   (Robot.from_urdf); max_torque (N·m, one value or one per
                             #   joint) with any of them, or alone for the default robot
-    [scenario]              # problem, family, theta0, thetaf, tf, shape_terms, steps, bounds,
+    [scenario]              # problem, family (joint, spline, paper), segments (spline), theta0,
+                            #   thetaf, tf, shape_terms, steps, bounds,
                             #   objective, final_rotation, max_rotation (degrees),
                             #   clearance (m; default 0.05 with collision geometry),
     [scenario.target]       #   position, quat or rotation (3×3) (cartesian; default: the pose thetaf reaches
@@ -53,7 +54,7 @@ OBJECTIVE = "final"
 DEFAULT_OBJECTIVE = "peak"
 
 PROBLEMS = ("paper", "joint", "cartesian")
-FAMILIES = ("joint", "paper")
+FAMILIES = ("joint", "paper", "spline")
 #: The swarm methods; ``local`` (a multi-start local solve) is a planning method too.
 METHODS = ("pso", "qpso", "iqpso", "sapso")
 WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "ee_attitude", "path",
@@ -64,8 +65,8 @@ WEIGHTS = ("attitude", "position", "velocity", "acceleration", "ee_position", "e
 _SCHEMA = {
     "robot": None,  # validated by Robot.from_dict
     "scenario": {
-        "problem", "family", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds", "target",
-        "weights", "objective", "final_rotation", "max_rotation", "clearance",
+        "problem", "family", "segments", "theta0", "thetaf", "tf", "shape_terms", "steps", "bounds",
+        "target", "weights", "objective", "final_rotation", "max_rotation", "clearance",
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
                   "options"},
@@ -88,6 +89,7 @@ class Config:
     thetaf: list[float] | None = field(default_factory=lambda: list(THETAF))
     tf: float = TF
     shape_terms: int | None = None  # None: the problem's default (SHAPE_TERMS; paper: none)
+    segments: int | None = None  # the spline family's M (K = M - 1); None: its default
     steps: int | None = None
     bounds: list[list[float]] | None = None
     target_position: list[float] | None = None
@@ -213,8 +215,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
                             f"expected a torque (N·m) or one per joint, got {max_torque!r}") from None
 
     sc = checked["scenario"]
-    for key in ("problem", "family", "theta0", "tf", "shape_terms", "steps", "bounds", "weights",
-                "objective", "final_rotation", "max_rotation", "clearance"):
+    for key in ("problem", "family", "segments", "theta0", "tf", "shape_terms", "steps", "bounds",
+                "weights", "objective", "final_rotation", "max_rotation", "clearance"):
         if key in sc:
             setattr(cfg, key, sc[key])
     if "thetaf" in sc:
@@ -291,6 +293,8 @@ def to_dict(cfg: Config) -> dict[str, Any]:
         "theta0": list(cfg.theta0),
         "tf": cfg.tf,
     }
+    if cfg.segments is not None:
+        scenario["segments"] = cfg.segments
     if cfg.shape_terms is not None:
         scenario["shape_terms"] = cfg.shape_terms
     if cfg.thetaf is not None:

@@ -73,7 +73,9 @@ class PlanningProblem:
     any objective. ``clearance`` (m) is the least distance held between the robot's bodies
     that may not touch, over the whole motion: by default 0.05 for the ``joint`` and
     ``cartesian`` problems of a robot with collision geometry, none for the ``paper`` problem;
-    0 holds none.
+    0 holds none. ``family="spline"`` with ``segments=M`` (default 8) shapes the ``joint`` or
+    ``cartesian`` problem's path with the M − 1 quintic B-splines per joint of M uniform
+    segments instead of the monomial shape terms (``shape_terms`` then follows from M).
 
     Build it from keyword arguments, ``PlanningProblem(problem="joint", thetaf=...)``, or
     from a config, ``PlanningProblem.from_config("plan.toml")``. Calling it on a decision
@@ -97,6 +99,7 @@ class PlanningProblem:
         final_rotation: float | None = None,
         max_rotation: float | None = None,
         clearance: float | None = None,
+        segments: int | None = None,
         *,
         _where: tuple[tuple[Any, ...], str | None] = ((), None),
     ) -> None:
@@ -105,7 +108,7 @@ class PlanningProblem:
                       "target": target, "tf": tf, "shape_terms": shape_terms, "weights": weights,
                       "steps": steps, "bounds": bounds, "family": family, "objective": objective,
                       "final_rotation": final_rotation, "max_rotation": max_rotation,
-                      "clearance": clearance}
+                      "clearance": clearance, "segments": segments}
         if not isinstance(objective, str):
             raise FbswarmError("objective", f"expected a string, got {objective!r}")
         #: What the problem was given that it does not use, located (``final_rotation: ...``);
@@ -162,6 +165,7 @@ class PlanningProblem:
             final_rotation=final_rotation,
             max_rotation=max_rotation,
             clearance=clearance,
+            segments=segments,
         )
         self._last: tuple[bytes, dict[str, np.ndarray]] | None = None
 
@@ -197,6 +201,7 @@ class PlanningProblem:
                 final_rotation=cfg.final_rotation,
                 max_rotation=cfg.max_rotation,
                 clearance=cfg.clearance,
+                segments=cfg.segments,
                 _where=(("scenario",), cfg.source or None),
             )
         except _config.ConfigError:
@@ -225,6 +230,8 @@ class PlanningProblem:
     #: Metres, or None when no clearance is held.
     clearance = property(lambda self: self.core.clearance)
     shape_terms = property(lambda self: self.core.shape_terms)
+    #: The spline family's segments M (K = M - 1), None for the other families.
+    segments = property(lambda self: self.core.segments)
 
     def __call__(self, x: Any) -> float:
         return self.core(x)
@@ -314,7 +321,8 @@ class PlanningProblem:
 
 #: The arguments of a PlanningProblem, the fields of a config's [scenario] they come from.
 _PROBLEM_ARGS = ("problem", "robot", "theta0", "thetaf", "target", "tf", "shape_terms", "weights",
-                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation", "clearance")
+                 "steps", "bounds", "family", "objective", "final_rotation", "max_rotation", "clearance",
+                 "segments")
 
 
 def _rebuild_problem(args: Any) -> PlanningProblem:
@@ -552,6 +560,7 @@ class PlanResult:
             "family": self.problem.family,
             "objective": self.problem.objective,
             "shape_terms": self.problem.shape_terms,
+            "segments": self.problem.segments,
             "final_rotation_held_deg": (self.problem.final_rotation if self.problem.objective != "final"
                                         else None),
             "max_rotation_deg": self.problem.max_rotation,
@@ -663,6 +672,8 @@ class PlanResult:
                         f"least found, {self.relaxed_final_rotation:.3g} deg")
         robot = self.problem.robot
         base_mass = float(robot.to_dict()["base"]["mass"])
+        m = self.problem.segments
+        shaping = f"K = {self.problem.shape_terms}" if m is None else f"spline, M = {m} segments, K = {m - 1}"
         lines = [
             f"{self.problem.kind} problem, {self.method.upper()} (seed {self.seed}): "
             f"{self.result.message}",
@@ -672,7 +683,7 @@ class PlanResult:
                else "no torque limits"),
             f"  rate limits            velocity {_rates(robot.max_velocity, 'rad/s')}, acceleration "
             f"{_rates(robot.max_acceleration, 'rad/s²')}",
-            f"  objective              {obj}: {what}{held} (K = {self.problem.shape_terms})",
+            f"  objective              {obj}: {what}{held} ({shaping})",
             f"  feasible               {'yes' if self.feasible else 'NO'}"
             f"  (the path needs t_f >= {self.tf_min:.4g} s; t_f = {self.problem.tf:g} s)",
             f"  base rotation          final {deg(self.final_rotation):.3g} deg, peak "
