@@ -493,7 +493,7 @@ impl Problem {
     }
 
     /// A local result at x, judged by this problem (its feasibility and objective measure).
-    fn local_result(
+    pub(crate) fn local_result(
         &self,
         start: Vec<f64>,
         x: Vec<f64>,
@@ -844,7 +844,7 @@ pub fn best_index(results: &[LocalResult]) -> Option<usize> {
 }
 
 /// Feasible before infeasible; then the least objective measure, or the least violation.
-fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
+pub(crate) fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
     let key = |r: &LocalResult| {
         if r.feasibility.feasible() {
             (0, r.value)

@@ -626,6 +626,39 @@ impl Problem {
         }
     }
 
+    /// The decision vector of this problem's family that runs the path of `x`, a plan of the
+    /// same family at duration `from_tf`, over this problem's t_f: the same geometric path
+    /// θ(τ), so the same base motion, with rates scaled by from_tf/t_f (accelerations by its
+    /// square). The joint family's parameters live in τ and carry over as they are; the
+    /// paper's β_i sweeps u by β_i·t_f⁵/6 and is scaled by (from_tf/t_f)⁵.
+    pub fn carry(&self, x: &[f64], from_tf: f64) -> Result<Vec<f64>> {
+        if x.len() != self.dim() {
+            return Err(Error::invalid(
+                "x",
+                format!("needs {} values, got {}", self.dim(), x.len()),
+            ));
+        }
+        if !(from_tf.is_finite() && from_tf > 0.0) {
+            return Err(Error::invalid(
+                "from_tf",
+                format!("must be a positive duration in s, got {from_tf}"),
+            ));
+        }
+        let sweeps = match &self.task {
+            Task::Paper
+            | Task::Cartesian {
+                family: CartesianFamily::Paper,
+                ..
+            } => self.robot.dof(),
+            _ => 0,
+        };
+        let scale = (from_tf / self.tf).powi(5);
+        Ok(x.iter()
+            .enumerate()
+            .map(|(j, v)| if j < sweeps { v * scale } else { *v })
+            .collect())
+    }
+
     /// A decision vector of this problem's family with `k` shape terms per joint, in this
     /// problem's layout: the family is nested (b_k gains the factor (2τ − 1)), so the K − k
     /// coefficients added per joint are zero and the trajectory is the same.

@@ -273,6 +273,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _cmd_front(args: argparse.Namespace) -> int:
     from fbswarm.front import front
+    from fbswarm.planning import count
 
     if args.scheduler is None and args.workers != 0:
         try:
@@ -283,17 +284,18 @@ def _cmd_front(args: argparse.Namespace) -> int:
     res = front(args.config, tf=args.tf, points=args.points, objective=args.objective,
                 workers=args.workers, scheduler=args.scheduler, out=args.out, progress=not args.quiet)
     print(f"{'t_f (s)':>8} {'feasible':>8} {'case':>8} {'peak (deg)':>11} {'final (deg)':>11} {'t_f,min (s)':>11} "
-          f"{'retimed (s)':>11}")
+          f"{'retimed (s)':>11} {'path from':>10}")
     for r in res.rows:
         fmt = (lambda v, f: "-" if v is None else format(v, f))
+        origin = "own" if r["path_from_tf_s"] is None else f"{r['path_from_tf_s']:g} s"
         print(f"{r['tf_s']:8.4g} {'yes' if r['feasible'] else 'NO':>8} {r['objective_case'] or '-':>8} "
               f"{fmt(r['peak_rotation_deg'], '11.4g')} "
               f"{fmt(r['final_rotation_deg'], '11.3g')} {fmt(r['tf_min_s'], '11.4g')} "
-              f"{fmt(r['retimed_duration_s'], '11.4g')}")
+              f"{fmt(r['retimed_duration_s'], '11.4g')} {origin:>10}")
+    print(f"path from: the duration whose plan the point's path came from by a warm start "
+          f"({count(res.passes, 'pass', 'passes')}, {res.warm_s:.1f} s); own: its own search's")
     print("wrote " + ", ".join(str(p) for p in res.files))
     if res.failed:
-        from fbswarm.planning import count
-
         print(f"{res.failed} of {count(len(res.rows), 'point')} failed: "
               f"{'its row holds' if res.failed == 1 else 'their rows hold'} the error", file=sys.stderr)
         return 4

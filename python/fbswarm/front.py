@@ -1,18 +1,29 @@
 """The disturbance–duration front: one scenario planned over a range of durations.
 
-Each point is the scenario at one t_f, planned by ``planning.plan`` exactly as
+Each point is first the scenario at one t_f, planned by ``planning.plan`` exactly as
 ``python -m fbswarm run`` plans it (the points are the items of a ``sweep`` over
-``scenario.tf``, so they run here or on Dask and a rerun resumes). The front is the table
-t_f, feasible, peak and final base rotation, t_f,min of each point's path and the duration of
-that path under its minimum-time law (``retime``: the same base motion, as fast as the limits
-allow), and one plot of the peak and final rotation against t_f with the infeasible durations
-marked: the curve a mission engineer reads to choose a duration.
+``scenario.tf``, so they run here or on Dask and a rerun resumes). Then the points warm-start
+each other: with zero momentum the base motion is a property of the path alone, so a plan's
+path run over a longer t_f turns the base exactly as before with lower rates. Each point is
+solved again from its better neighbours' paths, in both directions, keeps the better plan, and
+every plan better than the next longer point's is carried there as it is
+(``_core._front_pass``, passes until none changes). So among the feasible points the front never
+rises with t_f, whatever basins the fresh searches found.
+
+The front is the table t_f, feasible, peak and final base rotation, t_f,min of each point's
+path and the duration of that path under its minimum-time law (``retime``: the same base
+motion, as fast as the limits allow), the duration whose plan a point's path came from, and
+one plot of the peak and final rotation against t_f with the infeasible durations marked: the
+curve a mission engineer reads to choose a duration.
 """
 
 from __future__ import annotations
 
 import copy
+import json
 import os
+import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,18 +34,26 @@ from fbswarm import config as _config
 from fbswarm import output
 from fbswarm.errors import FbswarmError
 
-#: Columns of front.csv.
+#: Columns of front.csv. ``path_from_tf_s``: the duration whose plan the point's path came
+#: from by a warm start (empty: its own search's plan).
 COLUMNS = ("tf_s", "feasible", "objective_case", "peak_rotation_deg", "peak_time_s",
-           "final_rotation_deg", "tf_min_s", "retimed_duration_s", "elapsed_s", "error")
+           "final_rotation_deg", "tf_min_s", "retimed_duration_s", "path_from_tf_s", "elapsed_s", "error")
+#: Most warm-start passes over a front; each solves only the points next to a plan that changed.
+MAX_PASSES = 12
+#: The folder (under the front's) of the plans that came from warm starts, one per point.
+WARM = "warm"
 
 
 @dataclass
 class FrontResult:
-    """The front's rows (one dict per duration, by t_f), its folder and the files written."""
+    """The front's rows (one dict per duration, by t_f), its folder, the files written, the
+    warm-start passes run and their wall time (s)."""
 
     rows: list[dict[str, Any]]
     out: Path
     files: list[Path]
+    passes: int = 0
+    warm_s: float = 0.0
 
     @property
     def failed(self) -> int:
@@ -70,9 +89,10 @@ def front(
 ) -> FrontResult:
     """Plans ``cfg`` (a config, dict, TOML path or None for the default scenario) at
     ``points`` durations over ``tf`` and writes ``front.csv``, ``front.json`` and
-    ``front.png`` into ``out`` (the plans themselves under ``out/items``). ``objective``
-    overrides the config's. ``workers``/``scheduler`` as for ``sweep`` (``workers=0``: here,
-    one after another)."""
+    ``front.png`` into ``out`` (each point's own plan under ``out/items``, the plans that warm
+    starts put in their place under ``out/warm``). ``objective`` overrides the config's.
+    ``workers``/``scheduler`` as for ``sweep`` (``workers=0``: here, one after another); the
+    warm-start passes run here, on the local solver's threads."""
     from fbswarm.planning import PlanningProblem
     from fbswarm.sweep import from_dict, sweep
 
@@ -113,7 +133,10 @@ def front(
     folder = Path(out)
     res = sweep(spec, workers=workers, scheduler=scheduler, out=folder, progress=progress,
                        plots=False)
-    rows = [_row(r) for r in res.table]
+    t0 = time.perf_counter()
+    warm, passes = _warm_starts(spec, folder, progress, solve=bool(base["optimizer"].get("refine", True)))
+    warm_s = time.perf_counter() - t0
+    rows = [_row(warm.get(r["key"], r)) for r in res.table]
     rows.sort(key=lambda r: r["tf_s"])
     names = ["front.csv", "front.json"] + (["front.png"] if rows else [])
     # The three files as one set, as run writes its plan: a Ctrl-C or an error while they are
@@ -121,14 +144,96 @@ def front(
     with output.output_set(folder, remove=() if rows else ("front.png",)) as stage:
         output.atomic_write(stage / "front.csv",
                             output.csv_text(list(COLUMNS), ([_cell(r[c]) for c in COLUMNS] for r in rows)))
-        output.write_json(stage / "front.json", {"config": base, "rows": rows})
+        output.write_json(stage / "front.json", {"config": base, "rows": rows, "warm_passes": passes,
+                                                 "warm_s": warm_s})
         if rows:
             from fbswarm import plotting
 
             plotting.front_figure(rows, stage / "front.png",
                                   title=f"{base['scenario']['problem']} problem, objective "
                                         f"{base['scenario'].get('objective', 'final')}")
-    return FrontResult(rows=rows, out=folder, files=[folder / n for n in names])
+    return FrontResult(rows=rows, out=folder, files=[folder / n for n in names], passes=passes, warm_s=warm_s)
+
+
+def _warm_starts(spec: Any, folder: Path, progress: bool, solve: bool) -> tuple[dict[str, dict[str, Any]], int]:
+    """The warm-start passes over the points that planned: their plans in ``folder/items``,
+    their problems from the items' configs. Returns the sweep rows of the points whose plan
+    came from a neighbour (by key; their records are written to ``folder/warm``, the others'
+    stale ones removed) and the passes run. Without ``solve`` (``refine = false``: the
+    swarm's plans) the paths are only carried, not solved again."""
+    from tqdm import tqdm
+
+    from fbswarm import _core
+    from fbswarm.planning import PlanningProblem, replanned
+    from fbswarm.sweep import item_config, read_record
+
+    points = []  # (tf, item, record, problem) of the items that planned, by t_f
+    for it in spec.items:
+        try:
+            rec = read_record(folder / "items" / f"{it.key}.json", it)
+        except FbswarmError:
+            continue
+        if rec.get("error") is not None:
+            continue
+        with warnings.catch_warnings():  # issued when the item was planned
+            warnings.simplefilter("ignore")
+            cfg = _config.from_dict(item_config(spec.base, it.params), source=f"item {it.key}")
+            prob = PlanningProblem.from_config(cfg)
+        points.append((float(it.params["scenario.tf"]), it, rec, prob, cfg))
+    points.sort(key=lambda p: p[0])
+    warm_dir = folder / WARM
+    stale = set(warm_dir.glob("*.json")) if warm_dir.is_dir() else set()
+    n = len(points)
+    xs = [list(map(float, p[2]["x"])) for p in points]
+    changed = [True] * n
+    came: dict[int, tuple[int, bool, dict[str, Any]]] = {}
+    passes = 0
+    with tqdm(total=MAX_PASSES, desc="front warm starts", unit="pass", leave=False,
+              disable=not progress or n < 2 or None) as bar:
+        while n > 1 and any(changed) and passes < MAX_PASSES:
+            out = _core._front_pass([p[3].core for p in points], xs, changed, solve)
+            passes += 1
+            changed = [o is not None for o in out]
+            for j, o in enumerate(out):
+                if o is not None:
+                    came[j] = o
+                    xs[j] = list(map(float, o[2]["x"]))
+            bar.update(1)
+            bar.set_postfix_str(f"{sum(changed)} improved")
+    # The plans as recorded, from the shortest duration up; a recorded figure that rises over
+    # the shorter point's (the passes compare the problem's own nodes; the recorded rollout is
+    # refined between them) takes the shorter point's path as it is, so what the front shows
+    # cannot rise either.
+    key = {"peak": "base_peak_rotation_rad", "final": "base_final_rotation_rad"}
+    measure = key.get(str(spec.base["scenario"].get("objective", "final")))
+    records: list[dict[str, Any]] = []
+    rows: dict[str, dict[str, Any]] = {}
+    for j, (tf, it, rec, prob, cfg) in enumerate(points):
+        if j and measure is not None and rec["feasible"] and records[j - 1]["feasible"] and j not in came:
+            before = records[j - 1]
+            if before[measure] < rec[measure]:
+                x = prob.core.carry(before["x"], points[j - 1][0])
+                came[j] = (came[j - 1][0] if j - 1 in came else j - 1, False, {"x": x, "evaluations": 0})
+        if j not in came:
+            records.append(rec)
+            continue
+        src, refined, result = came[j]
+        origin = points[src][0]
+        how = "solved from" if refined else "carried from"
+        plan = replanned(prob, result["x"], rec, cfg, note=f"warm start: {how} the path of the plan at "
+                                                         f"t_f = {origin:g} s",
+                         evaluations=int(result["evaluations"]))
+        record = {"key": it.key, "params": it.params, "error": None, **plan.summary(),
+                  "path_from_tf_s": origin, "path_refined": refined}
+        path = warm_dir / f"{it.key}.json"
+        warm_dir.mkdir(parents=True, exist_ok=True)
+        output.atomic_write(path, json.dumps(record, indent=1) + "\n")
+        stale.discard(path)
+        rows[it.key] = {"scenario.tf": tf, **record}
+        records.append(record)
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return rows, passes
 
 
 def _row(rec: dict[str, Any]) -> dict[str, Any]:
@@ -142,8 +247,9 @@ def _row(rec: dict[str, Any]) -> dict[str, Any]:
             "objective_case": rec.get("objective_case"),
             "peak_rotation_deg": num("base_peak_rotation_rad", deg), "peak_time_s": num("base_peak_time_s"),
             "final_rotation_deg": num("base_final_rotation_rad", deg), "tf_min_s": num("tf_min_s"),
-            "retimed_duration_s": num("retimed_duration_s"),
-            "elapsed_s": num("elapsed_s"), "error": rec["error"], "key": rec["key"]}
+            "retimed_duration_s": num("retimed_duration_s"), "path_from_tf_s": num("path_from_tf_s"),
+            "elapsed_s": num("elapsed_s"), "error": rec["error"], "key": rec["key"],
+            "record": f"{WARM if rec.get('path_from_tf_s') is not None else 'items'}/{rec['key']}.json"}
 
 
 def _cell(v: Any) -> str:

@@ -1040,6 +1040,21 @@ def plan(
     return _recorded(prob, method, res, hold, local, record_steps, recorded, least, relaxed)
 
 
+def replanned(prob: PlanningProblem, x: Any, record: Mapping[str, Any], cfg: _config.Config | None, *,
+              note: str, evaluations: int = 0) -> PlanResult:
+    """The plan of ``prob`` at ``x``, a decision vector found after the search whose summary
+    is ``record`` (result.json's fields: its method, seed, counts, time and message), e.g. a
+    front's point solved from a neighbour's path. The plan records ``note`` in its message and
+    the ``evaluations`` spent on it; it has no local solves of its own."""
+    x = np.asarray(x, dtype=float)
+    res = OptimizeResult(x=x, fun=float(prob(x)), nit=int(record["nit"]),
+                         nfev=int(record["nfev"]) + int(evaluations), success=True, seed=int(record["seed"]),
+                         elapsed=float(record["elapsed_s"]), history={},
+                         message=f"{record['message']}; {note}", reason="warm")
+    res["swarm_fun"] = float(record.get("swarm_fitness", res.fun))
+    return _recorded(prob, str(record["method"]), res, None, [], None, cfg)
+
+
 def starts_text(starts: Mapping[str, int]) -> str:
     """The starts of the local stage in words, as the run message and the convergence plot
     give them: ``starts`` counts the swarm points, the straight path (0 or 1), the straight

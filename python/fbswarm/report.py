@@ -195,7 +195,10 @@ def _front_point(folder: Path, point: float | None) -> Shown:
     else:
         feasible = [r for r in done if r.get("feasible")]
         row = min(feasible or done, key=lambda r: float(r["tf_s"]))
-    item_file = folder / "items" / f"{row['key']}.json"
+    # The plan's record: its own search's, or the warm start's that took its place.
+    record_name = row.get("record")
+    item_file = folder / (record_name if isinstance(record_name, str) and record_name.startswith(("items/", "warm/"))
+                          else f"items/{row['key']}.json")
     record = _read_json(item_file)
     if not isinstance(record, dict) or not isinstance(record.get("x"), list):
         raise FbswarmError(("x",), "expected the plan's x", file=str(item_file))

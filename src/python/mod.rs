@@ -223,6 +223,9 @@ impl Expected for bool {
 impl Expected for Vec<f64> {
     const WHAT: &'static str = "a sequence of numbers";
 }
+impl Expected for Vec<bool> {
+    const WHAT: &'static str = "a sequence of True or False";
+}
 impl Expected for Vec<Vec<f64>> {
     const WHAT: &'static str = "a sequence of sequences of numbers";
 }

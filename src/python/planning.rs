@@ -632,25 +632,25 @@ impl PyProblem {
         let best = crate::local::best_index(&results).unwrap_or(0);
         let dicts = results
             .into_iter()
-            .map(|r| {
-                let d = PyDict::new(py);
-                d.set_item("start", r.start.into_pyarray(py))?;
-                d.set_item("x", r.x.into_pyarray(py))?;
-                d.set_item("attitude_error", r.attitude_error)?;
-                d.set_item("value", r.value)?;
-                d.set_item("peak_rotation", r.peak_rotation)?;
-                d.set_item("rotation_integral", r.rotation_integral)?;
-                d.set_item(
-                    "feasibility",
-                    feasibility_dict(py, &r.feasibility, &self.inner.robot)?,
-                )?;
-                d.set_item("status", r.status.name())?;
-                d.set_item("iterations", r.iterations)?;
-                d.set_item("evaluations", r.evaluations)?;
-                Ok(d)
-            })
+            .map(|r| local_dict(py, r, &self.inner.robot))
             .collect::<PyResult<Vec<_>>>()?;
         Ok((dicts, best))
+    }
+
+    /// ``x``, a plan of this problem's family at duration ``from_tf`` (s), as the decision
+    /// vector that runs the same path over this problem's t_f: the same base motion, the
+    /// rates scaled by from_tf / t_f.
+    fn carry<'py>(
+        &self,
+        py: Python<'py>,
+        x: super::Vector,
+        from_tf: super::Real,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = self
+            .inner
+            .carry(&x.get("x")?, from_tf.get("from_tf")?)
+            .map_err(to_py_err)?;
+        Ok(v.into_pyarray(py))
     }
 
     /// Up to ``count`` distinct starts from a swarm's personal bests ``points`` (M × D) and
@@ -745,6 +745,77 @@ impl PyProblem {
 }
 
 /// A (column-major) nalgebra matrix as a numpy array of the same shape.
+/// A local result as Python sees it (the dicts of ``Problem.refine``).
+fn local_dict<'py>(
+    py: Python<'py>,
+    r: crate::local::LocalResult,
+    robot: &crate::robot::Robot,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("start", r.start.into_pyarray(py))?;
+    d.set_item("x", r.x.into_pyarray(py))?;
+    d.set_item("attitude_error", r.attitude_error)?;
+    d.set_item("value", r.value)?;
+    d.set_item("peak_rotation", r.peak_rotation)?;
+    d.set_item("rotation_integral", r.rotation_integral)?;
+    d.set_item("feasibility", feasibility_dict(py, &r.feasibility, robot)?)?;
+    d.set_item("status", r.status.name())?;
+    d.set_item("iterations", r.iterations)?;
+    d.set_item("evaluations", r.evaluations)?;
+    Ok(d)
+}
+
+/// A point's new plan after a warm-start pass: the neighbour it came from, whether it was
+/// solved again, and the result.
+type WarmPoint<'py> = (usize, bool, Bound<'py, PyDict>);
+
+/// One pass of warm starts over a front (``fbswarm.front``): ``problems``, one scenario at
+/// non-decreasing durations, ``xs`` their plans, ``changed`` which plans are new since the
+/// last pass. Each point is solved from its better neighbours' paths (with ``solve``), then
+/// better plans are carried to longer durations as they are. Returns, per point, None (its plan stands) or
+/// ``(from, refined, result)``: the index of the neighbour whose path it came from, whether it
+/// was solved again (else carried as it is), and the result as ``Problem.refine`` gives it.
+#[pyfunction]
+#[pyo3(signature = (problems, xs, changed, solve=super::Arg::of(true)),
+    text_signature = "(problems, xs, changed, solve=True)")]
+fn _front_pass<'py>(
+    py: Python<'py>,
+    problems: Vec<PyRef<'py, PyProblem>>,
+    xs: super::Arg<Vec<Vec<f64>>>,
+    changed: super::Arg<Vec<bool>>,
+    solve: super::Arg<bool>,
+) -> PyResult<Vec<Option<WarmPoint<'py>>>> {
+    let (xs, changed, solve) = (xs.get("xs")?, changed.get("changed")?, solve.get("solve")?);
+    let problems: Vec<Problem> = problems.iter().map(|p| (*p.inner).clone()).collect();
+    if let Some(j) = (0..problems.len().min(xs.len())).find(|&j| xs[j].len() != problems[j].dim()) {
+        return Err(to_py_err(Error::invalid(
+            format!("xs[{j}]"),
+            format!("needs {} values, got {}", problems[j].dim(), xs[j].len()),
+        )));
+    }
+    let mut options = crate::nlp::Options::default();
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    options.cancel = Some(cancel.clone());
+    let pool = super::pool()?;
+    let out = super::detached_interruptible(py, &cancel, || {
+        pool.install(|| crate::front::warm_pass(&problems, &xs, &changed, solve, &options))
+    })?
+    .map_err(to_py_err)?;
+    out.into_iter()
+        .enumerate()
+        .map(|(j, w)| {
+            w.map(|w| {
+                Ok((
+                    w.from,
+                    w.refined,
+                    local_dict(py, w.result, &problems[j].robot)?,
+                ))
+            })
+            .transpose()
+        })
+        .collect()
+}
+
 fn matrix<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (rows, cols) = m.shape();
     let flat: Vec<f64> = (0..rows)
@@ -891,6 +962,7 @@ fn _inverse_kinematics<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_check_config, m)?)?;
     m.add_function(wrap_pyfunction!(_inverse_kinematics, m)?)?;
+    m.add_function(wrap_pyfunction!(_front_pass, m)?)?;
     m.add("IK_TOLERANCE", crate::ik::IK_TOLERANCE)?;
     m.add("FINAL_STARTS", crate::problem::FINAL_STARTS)?;
     // Feasibility tolerances: rate peaks (relative), end-effector position (m), attitude (rad).
