@@ -10,6 +10,7 @@ pub mod config;
 pub mod constraints;
 pub mod disturbance;
 pub mod error;
+pub mod fallback;
 pub mod front;
 pub mod functions;
 pub mod ik;

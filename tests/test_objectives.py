@@ -129,3 +129,30 @@ def test_an_unreachable_final_rotation_falls_back_to_the_least_one_and_says_so()
     assert np.degrees(res.final_rotation) <= res.relaxed_final_rotation + 1e-6
     assert "NOT held" in res.text() and "least found" in res.text()
     assert res.summary()["objective_case"] == "relaxed"
+
+
+#: A pose-only target that K = 2 cannot reach holding the final rotation (the default robot's
+#: end-effector pose at these angles, t_f = 30 s, no clearance): its least final rotation is
+#: multimodal over the target's 64 final configurations and the shaping.
+_POSE_ONLY_THETA = [-0.9757, 1.4713, 1.1754, -0.059, -0.3402, 1.0522, -0.4458]
+
+
+@pytest.mark.slow
+def test_the_fallback_finds_the_least_final_rotation_of_a_brute_force_multistart():
+    k = fb.kinematics(fb.Robot.default(), _POSE_ONLY_THETA)
+    prob = fb.PlanningProblem("cartesian", target=(k.ee_pos, k.ee_quat), shape_terms=2, objective="peak",
+                              clearance=0)
+    res = fb.plan(prob, seed=9)
+    assert res.objective_case == "relaxed"
+    least_found = (res.relaxed_final_rotation - planning.RELAX_ABS) / (1 + planning.RELAX_REL)
+    # Brute force: full final-objective solves (same limits and box) from the straight path to
+    # every final configuration of the target and from 48 uniform draws of another seed.
+    fin = prob.core.with_objective("final")
+    starts = [*fin.final_starts(len(prob.finals)), *fin.multistart_starts(48, 2027)]
+    runs, _ = fin.refine(starts)
+    brute = min(np.degrees(2 * np.arcsin(min(1.0, r["attitude_error"])))
+                for r in runs if r["feasibility"]["feasible"])
+    # Within the slack the fallback's second stage allows itself (measured: 14.081° against
+    # 14.077°; from the paths that did the task only, the stage found 14.112°).
+    assert least_found <= brute * (1 + planning.RELAX_REL), (least_found, brute)
+    assert np.degrees(res.final_rotation) <= res.relaxed_final_rotation + 1e-6

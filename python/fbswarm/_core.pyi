@@ -370,6 +370,9 @@ class Problem:
         max_iter: int | None = None,
         rates: bool = True,
     ) -> tuple[list[dict[str, Any]], int]: ...
+    def least_final(
+        self, given: Sequence[Sequence[float]], seed: int
+    ) -> tuple[list[dict[str, Any]], int]: ...
     def distinct_starts(
         self, points: ArrayLike, fitness: ArrayLike, count: int, min_distance: float = 0.05
     ) -> list[list[float]]: ...

@@ -980,7 +980,7 @@ def plan(
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % 2**63)
         local, best = prob.core.refine(prob.core.multistart_starts(starts, seed), FINALISTS, SCOUT_ITER)
-        x, least, spent, relaxed = _plan_point(prob, local, best)
+        x, least, spent, relaxed = _plan_point(prob, local, best, seed)
         res = OptimizeResult(
             x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local) + spent,
             success=True, seed=seed, elapsed=time.perf_counter() - t0, history={},
@@ -1024,7 +1024,7 @@ def plan(
             finals = len(prob.core.final_starts(max(0, min(_core.FINAL_STARTS, draws - 2)))) if draws else 0
             points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
             local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
-            x, least, spent, relaxed = _plan_point(prob, local, best)
+            x, least, spent, relaxed = _plan_point(prob, local, best, int(res.seed))
         except KeyboardInterrupt:
             # Ctrl-C in the local stage keeps the finished search: the swarm's best.
             local, least, relaxed = [], None, None
@@ -1102,19 +1102,19 @@ def _pose_reached(f: dict[str, Any]) -> bool:
 
 
 def _plan_point(prob: PlanningProblem, local: list[dict[str, Any]],
-                best: int) -> tuple[np.ndarray, dict[str, Any] | None, int, float | None]:
+                best: int, seed: int) -> tuple[np.ndarray, dict[str, Any] | None, int, float | None]:
     """The plan's decision vector from the local solves, when none is feasible the
     feasibility of the least violating one, and the evaluations spent here. Then a second local stage without the rate limits
     looks for paths that do the task at any speed: a rate violation, unlike a missed target,
     goes away with a longer t_f, so the plan becomes the path that does the task in the
     shortest duration, if any does. The last value is, for a path objective whose final
     rotation no path found keeps, the least final rotation found (degrees): the plan is then
-    the least path measure among paths within it (see ``_relaxed``)."""
+    the least path measure among paths within it (see ``_relaxed``; ``seed`` draws its starts)."""
     if local[best]["feasibility"]["feasible"]:
         return np.asarray(local[best]["x"]), None, 0, None
     doing = [r for r in local if r["feasibility"]["task_feasible"]]
     if prob.objective != "final" and doing:
-        return _relaxed(prob, doing)
+        return _relaxed(prob, doing, local, seed)
     free, _ = prob.core.refine([r["x"] for r in local], FINALISTS, SCOUT_ITER, rates=False)
     spent = sum(int(r["evaluations"]) for r in free)
     doing = [r for r in local + free if _pose_reached(r["feasibility"])]
@@ -1129,14 +1129,16 @@ def _plan_point(prob: PlanningProblem, local: list[dict[str, Any]],
 RELAX_REL, RELAX_ABS = 1e-3, 1e-7
 
 
-def _relaxed(prob: PlanningProblem,
-             doing: list[dict[str, Any]]) -> tuple[np.ndarray, dict[str, Any] | None, int, float | None]:
+def _relaxed(prob: PlanningProblem, doing: list[dict[str, Any]], local: list[dict[str, Any]],
+             seed: int) -> tuple[np.ndarray, dict[str, Any] | None, int, float | None]:
     """The lexicographic fallback of a path objective when no path found keeps the final
-    rotation: first the least final rotation (``final`` objective, from the paths that do the
-    task), then the least path measure that keeps the final rotation within that value
-    (slack RELAX_REL, RELAX_ABS)."""
-    fin = prob.core.with_objective("final")
-    first, b = fin.refine([r["x"] for r in doing])
+    rotation: first the least final rotation, a search of its own over several basins
+    (``Problem.least_final``: ``final`` solves from the paths that do the task, the local
+    stage's starts and ends, the straight paths to every final configuration of the target,
+    and uniform draws from ``seed``), then the least path measure that keeps the final
+    rotation within that value (slack RELAX_REL, RELAX_ABS)."""
+    given = [r["x"] for r in doing] + [r["x"] for r in local] + [r["start"] for r in local]
+    first, b = prob.core.least_final(given, seed)
     spent = sum(int(r["evaluations"]) for r in first)
     least = first[b]
     if not least["feasibility"]["feasible"]:

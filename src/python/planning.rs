@@ -637,6 +637,41 @@ impl PyProblem {
         Ok((dicts, best))
     }
 
+    /// The least final rotation found for this problem's task, limits and box: a race of
+    /// ``final`` solves from ``given`` (plans that do the task, a search's starts and ends),
+    /// the straight paths to every final configuration of a cartesian target, the straight
+    /// path and uniform draws from ``seed``. Returns one dict per start, as ``refine`` does, and
+    /// the index of the best.
+    fn least_final<'py>(
+        &self,
+        py: Python<'py>,
+        given: super::Arg<Vec<Vec<f64>>>,
+        seed: &Bound<'py, PyAny>,
+    ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
+        let given = given.get("given")?;
+        let seed = super::int_arg("seed", seed, 0, u64::MAX as i128)? as u64;
+        let dim = self.inner.dim();
+        if let Some(i) = given.iter().position(|s| s.len() != dim) {
+            return Err(to_py_err(Error::invalid(
+                format!("given[{i}]"),
+                format!("needs {dim} values, got {}", given[i].len()),
+            )));
+        }
+        let mut options = crate::nlp::Options::default();
+        let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        options.cancel = Some(cancel.clone());
+        let pool = super::pool()?;
+        let (results, best) = super::detached_interruptible(py, &cancel, || {
+            pool.install(|| self.inner.least_final(&given, seed, &options))
+        })?
+        .map_err(to_py_err)?;
+        let dicts = results
+            .into_iter()
+            .map(|r| local_dict(py, r, &self.inner.robot))
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok((dicts, best))
+    }
+
     /// ``x``, a plan of this problem's family at duration ``from_tf`` (s), as the decision
     /// vector that runs the same path over this problem's t_f: the same base motion, the
     /// rates scaled by from_tf / t_f.
