@@ -54,6 +54,11 @@ def test_the_front_never_rises_with_tf_where_a_fresh_search_would(tmp_path):
     prob = fb.PlanningProblem.from_config(config.from_dict(rec["config"]))
     assert prob.tf == 35.0 and prob.feasibility(rec["x"])["feasible"]
     assert "warm start" in rec["message"]
+    # The report of the front shows that plan at 35 s, not the fresh search's.
+    from fbswarm import report
+
+    shown = report._front_point(tmp_path, 35.0)
+    assert shown.summary["x"] == rec["x"]
 
 
 @pytest.mark.parametrize("kwargs, loc", [

@@ -208,29 +208,32 @@ def _warm_starts(spec: Any, folder: Path, progress: bool, solve: bool) -> tuple[
     measure = key.get(str(spec.base["scenario"].get("objective", "final")))
     records: list[dict[str, Any]] = []
     rows: dict[str, dict[str, Any]] = {}
-    for j, (tf, it, rec, prob, cfg) in enumerate(points):
-        if j and measure is not None and rec["feasible"] and records[j - 1]["feasible"] and j not in came:
-            before = records[j - 1]
-            if before[measure] < rec[measure]:
-                x = prob.core.carry(before["x"], points[j - 1][0])
-                came[j] = (came[j - 1][0] if j - 1 in came else j - 1, False, {"x": x, "evaluations": 0})
-        if j not in came:
-            records.append(rec)
-            continue
+
+    def record_of(j: int) -> dict[str, Any]:
+        tf, it, rec, prob, cfg = points[j]
         src, refined, result = came[j]
-        origin = points[src][0]
         how = "solved from" if refined else "carried from"
         plan = replanned(prob, result["x"], rec, cfg, note=f"warm start: {how} the path of the plan at "
-                                                         f"t_f = {origin:g} s",
+                                                         f"t_f = {points[src][0]:g} s",
                          evaluations=int(result["evaluations"]))
-        record = {"key": it.key, "params": it.params, "error": None, **plan.summary(),
-                  "path_from_tf_s": origin, "path_refined": refined}
-        path = warm_dir / f"{it.key}.json"
-        warm_dir.mkdir(parents=True, exist_ok=True)
-        output.atomic_write(path, json.dumps(record, indent=1) + "\n")
-        stale.discard(path)
-        rows[it.key] = {"scenario.tf": tf, **record}
+        return {"key": it.key, "params": it.params, "error": None, **plan.summary(),
+                "path_from_tf_s": points[src][0], "path_refined": refined}
+
+    for j, (tf, it, rec, prob, cfg) in enumerate(points):
+        record = record_of(j) if j in came else rec
+        before = records[j - 1] if j else None
+        if (before is not None and measure is not None and before["feasible"]
+                and (not record["feasible"] or before[measure] < record[measure])):
+            x = prob.core.carry(before["x"], points[j - 1][0])
+            came[j] = (came[j - 1][0] if j - 1 in came else j - 1, False, {"x": x, "evaluations": 0})
+            record = record_of(j)
         records.append(record)
+        if j in came:
+            path = warm_dir / f"{it.key}.json"
+            warm_dir.mkdir(parents=True, exist_ok=True)
+            output.atomic_write(path, json.dumps(record, indent=1) + "\n")
+            stale.discard(path)
+            rows[it.key] = {"scenario.tf": tf, **record}
     for path in stale:
         path.unlink(missing_ok=True)
     return rows, passes
