@@ -40,6 +40,7 @@ __all__ = [
     "Trajectory",
     "__version__",
     "_check_config",
+    "_front_pass",
     "_inverse_kinematics",
     "_lambda_schedule",
     "_minimize",
