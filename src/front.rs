@@ -12,13 +12,14 @@
 //! carried to it as it is, which makes the front non-increasing in t_f by construction.
 use rayon::prelude::*;
 
+use crate::disturbance::ROTATION_TOLERANCE;
 use crate::error::{Error, Result};
-use crate::local::{compare, LocalResult};
+use crate::local::LocalResult;
 use crate::nlp;
 use crate::problem::Problem;
 
-/// The least relative fall of the objective measure for which a warm start replaces a
-/// feasible plan: below it the two are the same plan, and the passes stop.
+/// The least relative fall of the objective measure for which a solve from a neighbour's path
+/// replaces a feasible plan: below it the two are the same plan, and the passes stop.
 pub const WARM_GAIN: f64 = 1e-6;
 
 /// A point's new plan after a pass: the neighbour whose path it came from (an index into the
@@ -31,21 +32,23 @@ pub struct Warm {
     pub result: LocalResult,
 }
 
-/// Whether a solve's result `new` replaces `old`: a feasible plan replaces an infeasible one,
-/// and a feasible one with a measure lower by more than [`WARM_GAIN`] (relative). (A carried
-/// plan replaces any worse one: the carry is exact.)
-fn better(new: &LocalResult, old: &LocalResult) -> bool {
+/// Whether `new` replaces `old`: a feasible plan replaces an infeasible one, and a feasible
+/// one whose measure is lower by more than `gain` (relative) and by more than the rotation
+/// limits' tolerance [`ROTATION_TOLERANCE`] (absolute: the final rotations of `final` plans
+/// differ by less, which is rounding, not a better plan).
+fn better(new: &LocalResult, old: &LocalResult, gain: f64) -> bool {
     new.feasibility.feasible()
         && (!old.feasibility.feasible()
-            || new.value < old.value - WARM_GAIN * old.value.abs().max(f64::MIN_POSITIVE))
+            || new.value < old.value - (gain * old.value.abs()).max(ROTATION_TOLERANCE))
 }
 
 /// One pass of warm starts over a front: `problems` are one scenario at durations in
 /// non-decreasing order, `xs` their plans, `changed` which plans are new since the last pass
-/// (all on the first). With `solve`, every point is solved ([`Problem::refine`], with the rate limits) from
-/// the path of each neighbour whose plan changed and is better at its own duration ([`compare`]:
-/// feasible first, then the least measure), carried to the point's duration; then, from the
-/// shortest duration up, a plan better than the next point's is carried there as it is.
+/// (all on the first). With `solve`, every point is solved ([`Problem::refine`], with the
+/// rate limits) from the path of each neighbour whose plan changed and is better at its own
+/// duration ([`better`]), carried to the point's duration; then, from the shortest duration
+/// up, a plan better than the next point's is carried there as it is, so the measure of the
+/// feasible plans never rises with t_f by more than [`ROTATION_TOLERANCE`].
 /// Returns, per point, its new plan if it has one (see [`better`]). The solves run in
 /// parallel and the result does not depend on the number of threads.
 pub fn warm_pass(
@@ -80,7 +83,7 @@ pub fn warm_pass(
     let pairs: Vec<(usize, usize)> = (0..n)
         .flat_map(|j| [j.checked_sub(1), (j + 1 < n).then_some(j + 1)].map(move |i| (j, i)))
         .filter_map(|(j, i)| i.map(|i| (j, i)))
-        .filter(|&(j, i)| solve && changed[i] && compare(&judged[i], &judged[j]).is_lt())
+        .filter(|&(j, i)| solve && changed[i] && better(&judged[i], &judged[j], 0.0))
         .collect();
     let solved: Vec<LocalResult> = pairs
         .par_iter()
@@ -92,7 +95,7 @@ pub fn warm_pass(
     let mut best: Vec<Option<Warm>> = vec![None; n];
     for (&(j, i), r) in pairs.iter().zip(solved) {
         let now = best[j].as_ref().map_or(&judged[j], |w| &w.result);
-        if better(&r, now) {
+        if better(&r, now, WARM_GAIN) {
             best[j] = Some(Warm {
                 from: i,
                 refined: true,
@@ -106,12 +109,12 @@ pub fn warm_pass(
             best[j - 1].as_ref().map_or(&judged[j - 1], |w| &w.result),
             best[j].as_ref().map_or(&judged[j], |w| &w.result),
         );
-        if !before.feasibility.feasible() || !compare(before, now).is_lt() {
+        if !better(before, now, 0.0) {
             continue;
         }
         let x = problems[j].carry(&before.x, problems[j - 1].tf)?;
         let r = problems[j].local_result(x.clone(), x, nlp::Status::Converged)?;
-        if r.feasibility.feasible() && compare(&r, now).is_lt() {
+        if better(&r, now, 0.0) {
             // The path's origin: the plan it was carried from, or where that came from.
             let from = best[j - 1].as_ref().map_or(j - 1, |w| w.from.min(j - 1));
             best[j] = Some(Warm {
@@ -230,7 +233,11 @@ mod tests {
                     .unwrap()
             });
             assert!(r.feasibility.feasible(), "point {j}");
-            assert!(r.value <= last + 1e-12, "point {j}: {} > {last}", r.value);
+            assert!(
+                r.value <= last + ROTATION_TOLERANCE,
+                "point {j}: {} > {last}",
+                r.value
+            );
             last = r.value;
         }
     }

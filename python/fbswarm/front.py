@@ -203,7 +203,8 @@ def _warm_starts(spec: Any, folder: Path, progress: bool, solve: bool) -> tuple[
     # The plans as recorded, from the shortest duration up; a recorded figure that rises over
     # the shorter point's (the passes compare the problem's own nodes; the recorded rollout is
     # refined between them) takes the shorter point's path as it is, so what the front shows
-    # cannot rise either.
+    # cannot rise either. A rise within the error of the problem's own rollout (what the
+    # optimizer cannot see: the final rotations of `final` plans, ~1e-9 rad) is not one.
     key = {"peak": "base_peak_rotation_rad", "final": "base_final_rotation_rad"}
     measure = key.get(str(spec.base["scenario"].get("objective", "final")))
     records: list[dict[str, Any]] = []
@@ -223,7 +224,9 @@ def _warm_starts(spec: Any, folder: Path, progress: bool, solve: bool) -> tuple[
         record = record_of(j) if j in came else rec
         before = records[j - 1] if j else None
         if (before is not None and measure is not None and before["feasible"]
-                and (not record["feasible"] or before[measure] < record[measure])):
+                and (not record["feasible"]
+                     or before[measure] + max(float(record["base_attitude_error_estimate_rad"]),
+                                              _core.ROTATION_TOLERANCE) < record[measure])):
             x = prob.core.carry(before["x"], points[j - 1][0])
             came[j] = (came[j - 1][0] if j - 1 in came else j - 1, False, {"x": x, "evaluations": 0})
             record = record_of(j)
