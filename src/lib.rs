@@ -11,6 +11,8 @@ pub mod constraints;
 pub mod disturbance;
 pub mod dynamics;
 pub mod error;
+pub mod fallback;
+pub mod front;
 pub mod functions;
 pub mod ik;
 pub mod kinematics;

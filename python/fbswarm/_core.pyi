@@ -41,6 +41,7 @@ __all__ = [
     "Trajectory",
     "__version__",
     "_check_config",
+    "_front_pass",
     "_inverse_kinematics",
     "_lambda_schedule",
     "_minimize",
@@ -346,6 +347,7 @@ class Problem:
     def nlp_bounds(self) -> tuple[_Array, _Array]: ...
     def nlp_start(self, x: ArrayLike) -> _Array: ...
     def lift(self, x: ArrayLike, k: int) -> _Array: ...
+    def carry(self, x: ArrayLike, from_tf: float) -> _Array: ...
     @property
     def kind(self) -> str: ...
     @property
@@ -393,6 +395,9 @@ class Problem:
         max_iter: int | None = None,
         rates: bool = True,
     ) -> tuple[list[dict[str, Any]], int]: ...
+    def least_final(
+        self, given: Sequence[Sequence[float]], seed: int
+    ) -> tuple[list[dict[str, Any]], int]: ...
     def distinct_starts(
         self, points: ArrayLike, fitness: ArrayLike, count: int, min_distance: float = 0.05
     ) -> list[list[float]]: ...
@@ -426,6 +431,10 @@ class Objective:
     def __call__(self, x: ArrayLike) -> Any: ...
 
 def _check_config(data: dict[str, Any]) -> dict[str, dict[str, Any]]: ...
+def _front_pass(
+    problems: Sequence[Problem], xs: Sequence[Sequence[float]], changed: Sequence[bool],
+    solve: bool = True,
+) -> list[tuple[int, bool, dict[str, Any]] | None]: ...
 def _inverse_kinematics(
     robot: Robot,
     position: Sequence[float],
