@@ -95,6 +95,20 @@ impl Trajectory {
         k: usize,
         tf: f64,
     ) -> Result<Trajectory> {
+        Self::point_to_point(robot, theta0, thetaf, coeffs, k, Shape::Monomial, tf)
+    }
+
+    /// The point-to-point family with `k` shape coefficients per joint of either shape (the
+    /// monomials here, the B-splines of [`Trajectory::spline`]).
+    pub(super) fn point_to_point(
+        robot: &Robot,
+        theta0: &[f64],
+        thetaf: &[f64],
+        coeffs: &[f64],
+        k: usize,
+        shape: Shape,
+        tf: f64,
+    ) -> Result<Trajectory> {
         let n = robot.dof();
         let (alpha1, alpha2, u0) = Self::base(robot, theta0, tf)?;
         check_len("thetaf", thetaf, n)?;
@@ -109,7 +123,7 @@ impl Trajectory {
             },
             coeffs: coeffs.to_vec(),
             k,
-            shape: Shape::Monomial,
+            shape,
             alpha1,
             alpha2,
             u0,

@@ -21,7 +21,7 @@
 //! Nesting: the knots j/M are among the knots j/(qM), so the family of M segments lies in
 //! that of qM exactly; [`refine`] gives the finer coefficients by knot insertion (Boehm), the
 //! same curve up to rounding (the insertion weights are not all dyadic, so not bit for bit).
-use super::{check_coeffs, check_len, sine_argument, Family, Shape, Trajectory};
+use super::{Shape, Trajectory};
 use crate::error::{Error, Result};
 use crate::robot::Robot;
 
@@ -233,27 +233,16 @@ impl Trajectory {
         tf: f64,
     ) -> Result<Trajectory> {
         check_segments(segments)?;
-        let n = robot.dof();
         let k = terms(segments);
-        let (alpha1, alpha2, u0) = Self::base(robot, theta0, tf)?;
-        check_len("thetaf", thetaf, n)?;
-        let uf = sine_argument(robot, "thetaf", thetaf)?;
-        check_coeffs(coeffs, n, k)?;
-        let du = (0..n).map(|i| uf[i] - u0[i]).collect();
-        Ok(Trajectory {
-            theta0: theta0.to_vec(),
-            tf,
-            family: Family::Joint {
-                thetaf: thetaf.to_vec(),
-            },
-            coeffs: coeffs.to_vec(),
+        Self::point_to_point(
+            robot,
+            theta0,
+            thetaf,
+            coeffs,
             k,
-            shape: Shape::Spline { segments },
-            alpha1,
-            alpha2,
-            u0,
-            du,
-        })
+            Shape::Spline { segments },
+            tf,
+        )
     }
 
     /// The same trajectory on `segments` segments (a multiple of its own), by knot insertion
