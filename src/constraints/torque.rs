@@ -88,7 +88,16 @@ pub fn grid(robot: &Robot, traj: &Trajectory, samples: usize) -> (Vec<f64>, Vec<
 /// refined by successive parabolic interpolation within its neighbours (kept in the bracket,
 /// and kept only when it is higher). Joints in `skip` (true) get their grid peak unrefined.
 pub fn peaks(robot: &Robot, traj: &Trajectory, samples: usize, skip: &[bool]) -> Vec<TorquePeak> {
-    let (times, torques) = grid(robot, traj, samples);
+    peaks_on(robot, traj, &grid(robot, traj, samples), skip)
+}
+
+/// [`peaks`] from the torques on a grid already computed ([`grid`]).
+fn peaks_on(
+    robot: &Robot,
+    traj: &Trajectory,
+    (times, torques): &(Vec<f64>, Vec<Vec<f64>>),
+    skip: &[bool],
+) -> Vec<TorquePeak> {
     let n = robot.dof();
     (0..n)
         .map(|i| {
@@ -182,14 +191,15 @@ impl Block for Torque {
             .filter(|&i| limit.limits[i].is_finite())
             .collect();
         // Grid peaks first: joints far from their limit are not refined.
-        let (_, torques) = grid(&p.robot, traj, limit.nodes);
+        let on_grid = grid(&p.robot, traj, limit.nodes);
+        let torques = &on_grid.1;
         let far: Vec<bool> = (0..limit.limits.len())
             .map(|i| {
                 let top = torques.iter().map(|t| t[i].abs()).fold(0.0, f64::max);
                 top.is_nan() || top < ROW_FLOOR * limit.limits[i] * (1.0 - 1e-3)
             })
             .collect();
-        let peaks = peaks(&p.robot, traj, limit.nodes, &far);
+        let peaks = peaks_on(&p.robot, traj, &on_grid, &far);
         let mut values = Vec::with_capacity(limited.len());
         let mut jac = DMatrix::zeros(limited.len(), at.v.len());
         for (row, &i) in limited.iter().enumerate() {
