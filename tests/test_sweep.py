@@ -459,6 +459,30 @@ def test_random_damage_to_item_records_never_breaks_a_resume(tmp_path_factory, p
         sweep.read_record(tmp_path / "out" / "items" / f"{it.key}.json", it)
 
 
+def test_an_error_written_into_a_plans_record_is_damage_planned_again(tmp_path_factory, planned_twice):
+    """A planned item's record whose error field was overwritten (found by the test above):
+    it holds a plan's fields beside an error, so it is damaged and planned again, not counted
+    as a failed item."""
+    import shutil
+
+    tmp_path = tmp_path_factory.mktemp("error_field")
+    shutil.copytree(planned_twice, tmp_path, dirs_exist_ok=True)
+    spec = sweep.load(tmp_path / "sweep.toml")
+    path = tmp_path / "out" / "items" / f"{spec.items[1].key}.json"
+    rec = json.loads(path.read_text())
+    rec["error"] = "0"
+    path.write_text(json.dumps(rec))
+    with pytest.raises(fb.FbswarmError, match="records only its error") as e:
+        sweep.read_record(path, spec.items[1])
+    assert e.value.loc == ("error",)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fb.FbswarmWarning)
+        again = fb.sweep(spec, workers=0, out=tmp_path / "out", progress=False, plots=False)
+    assert again.ran == 1 and again.failed == 0
+
+
 def test_equal_numbers_on_an_axis_are_one_value(tmp_path):
     for values in ("[10, 10.0]", "[10.0, 12.0, 10]"):
         with pytest.raises(sweep.SweepError, match=r"given twice"):

@@ -597,6 +597,12 @@ def read_record(path: Path, item: Item) -> dict[str, Any]:
     if error is not None:
         if not isinstance(error, str) or not error:
             raise FbswarmError(("error",), f"expected the error's text or null, got {error!r}", file=where)
+        # An item that failed records its key, its axis values and its error, nothing else: an
+        # error beside a plan's fields is a damaged record, planned again.
+        extra = sorted(set(rec) - {"key", "params", "error"})
+        if extra:
+            raise FbswarmError(("error",), f"an item that failed records only its error, but this one "
+                               f"also has {extra[0]!r}", file=where)
         return rec
     if not isinstance(rec.get("feasible"), bool):
         raise FbswarmError(("feasible",), f"expected true or false, got {rec.get('feasible')!r}", file=where)
