@@ -282,16 +282,7 @@ impl Trajectory {
                     du += c[j] * b[1][r];
                     ddu += c[j] * b[2][r];
                 }
-                let (du, ddu) = if inside {
-                    (du * inv, ddu * inv * inv)
-                } else {
-                    (0.0, 0.0)
-                };
-                let (su, cu) = u.sin_cos();
-                let a1 = self.alpha1[i];
-                q[i] = a1 * su + self.alpha2[i];
-                dq[i] = a1 * cu * du;
-                ddq[i] = a1 * (cu * ddu - su * du * du);
+                self.sine_point(i, (u, du, ddu), inside.then_some(inv), (q, dq, ddq));
             }
             return;
         }
@@ -316,17 +307,29 @@ impl Trajectory {
                 du += c * db;
                 ddu += c * ddb;
             }
-            let (du, ddu) = if inside {
-                (du * inv, ddu * inv * inv)
-            } else {
-                (0.0, 0.0)
-            };
-            let (su, cu) = u.sin_cos();
-            let a1 = self.alpha1[i];
-            q[i] = a1 * su + self.alpha2[i];
-            dq[i] = a1 * cu * du;
-            ddq[i] = a1 * (cu * ddu - su * du * du);
+            self.sine_point(i, (u, du, ddu), inside.then_some(inv), (q, dq, ddq));
         }
+    }
+
+    /// Joint i's θ, θ̇, θ̈ from its sine argument u and u's τ-derivatives: θ = α₁ sin u + α₂,
+    /// with the rates scaled by `inv` = 1/t_f (inside the motion) or zero (at rest outside).
+    #[inline(always)]
+    fn sine_point(
+        &self,
+        i: usize,
+        (u, du, ddu): (f64, f64, f64),
+        inv: Option<f64>,
+        (q, dq, ddq): (&mut [f64], &mut [f64], &mut [f64]),
+    ) {
+        let (du, ddu) = match inv {
+            Some(inv) => (du * inv, ddu * inv * inv),
+            None => (0.0, 0.0),
+        };
+        let (su, cu) = u.sin_cos();
+        let a1 = self.alpha1[i];
+        q[i] = a1 * su + self.alpha2[i];
+        dq[i] = a1 * cu * du;
+        ddq[i] = a1 * (cu * ddu - su * du * du);
     }
 
     /// Largest |θ̇_i| and |θ̈_i| over [0, t_f], sampled on `samples` + 1 evenly spaced times
