@@ -43,6 +43,8 @@ pub const ATTITUDE_TOLERANCE: f64 = 1e-6;
 
 /// The shape terms of the continuation start of a path objective with more terms.
 pub const CONTINUE_FROM: usize = 2;
+/// Iterations at most of [`Problem::restore`]'s solve.
+pub const RESTORE_ITER: usize = 50;
 
 /// Most iterations of a path objective's local solve (its convergence is linear).
 pub const PATH_MAX_ITER: usize = 200;
@@ -432,6 +434,31 @@ impl Problem {
         Ok(result)
     }
 
+    /// The nearest point to `x0` (clipped into the local box) that meets the constraints,
+    /// rates included, by a short solve of min ½‖v − v₀‖² (v₀: x0 with, for `peak`, its own
+    /// peak as z); where that solve reaches no feasible point, the least violating it found.
+    /// A start near a good plan of another family (a fit, [`Problem::lift_monomials`]) is
+    /// made feasible this way before it is refined, so that the refined plan, never worse
+    /// than a feasible start, keeps what the fit carried over.
+    /// Returns the point and the evaluations spent.
+    pub fn restore(&self, x0: &[f64], options: &nlp::Options) -> Result<(Vec<f64>, usize)> {
+        let start: Vec<f64> = x0
+            .iter()
+            .zip(self.local_lower.iter().zip(&self.local_upper))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect();
+        let v0 = self.nlp_start(&start)?;
+        let nlp = ProblemNlp(self, true, options.cancel.as_deref());
+        let mut near = options.clone();
+        near.max_iter = RESTORE_ITER;
+        near.max_eval = 3 * RESTORE_ITER;
+        near.acceptable = None;
+        let sol = nlp::solve(&Nearest(&nlp, v0.clone()), &v0, &near);
+        let mut x = sol.x;
+        x.truncate(self.dim());
+        Ok((x, sol.evaluations))
+    }
+
     /// One local solve of [`Self::refine`], at the problem's own nodes.
     fn refine_once(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
         let start: Vec<f64> = x0
@@ -728,6 +755,25 @@ impl Problem {
         starts
             .par_iter()
             .map(|x0| self.refine(x0, options, rates))
+            .collect()
+    }
+
+    /// [`Self::refine_all`] from each start [`Self::restore`]d first (its evaluations
+    /// counted in the result's).
+    pub fn refine_all_restored(
+        &self,
+        starts: &[Vec<f64>],
+        options: &nlp::Options,
+        rates: bool,
+    ) -> Result<Vec<LocalResult>> {
+        starts
+            .par_iter()
+            .map(|x0| {
+                let (x, spent) = self.restore(x0, options)?;
+                let mut r = self.refine(&x, options, rates)?;
+                r.evaluations += spent;
+                Ok(r)
+            })
             .collect()
     }
 

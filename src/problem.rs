@@ -378,6 +378,10 @@ fn max_bump_rate() -> f64 {
 /// the first (b_1's), as the swarm's box did before it had per-term widths: measured on the
 /// default task, the path solves from the straight path end at a peak of 15.17° in it and at
 /// 18.47° in the wider box (on 8 other targets the two were about even; see docs/guide/planning.md).
+/// The spline family's path objectives scale the swarm's box too (each coefficient up to where
+/// its own sweep of u reaches π/2): the joint family's K = 4 plan of the default task, fitted
+/// by 16 segments, lies up to 1.9 times outside the swarm's box, and refined in the scaled box
+/// it ends at 13.54° (15.18° in the swarm's).
 pub const LOCAL_BOX_SCALE: f64 = 4.0;
 
 impl Problem {
@@ -703,6 +707,14 @@ impl Problem {
             let widen = |v: &[f64], j: usize| {
                 if j < shaped {
                     v[j]
+                } else if let (true, Some(e)) = (path, &spline_extrema) {
+                    // B-splines overlap: neighbours of one sign shift u with little slope, so
+                    // a box sized by one spline's own rate (∝ 1/M) is too narrow for shapes
+                    // the monomials reach (see LOCAL_BOX_SCALE).
+                    let amplitude = e[(j - shaped) % k.max(1)][0];
+                    v[j].signum()
+                        * (v[j].abs() * LOCAL_BOX_SCALE)
+                            .min(std::f64::consts::FRAC_PI_2 / amplitude)
                 } else if path {
                     // The half-width of this joint's first term.
                     let first = (j - shaped) / k.max(1) * k;
@@ -835,6 +847,38 @@ impl Problem {
         for i in 0..n {
             out.extend_from_slice(&x[head + i * k..head + (i + 1) * k]);
             out.extend(std::iter::repeat_n(0.0, big - k));
+        }
+        Ok(out)
+    }
+
+    /// A decision vector of this spline problem from one of the `joint` family's with `k`
+    /// monomial shape terms per joint (same task, same head: final angles where free): each
+    /// joint's shaping fitted by this problem's splines ([`spline::from_monomials`]), so the
+    /// trajectory is the same up to the fit error. Refused for the monomials.
+    pub fn lift_monomials(&self, x: &[f64], k: usize) -> Result<Vec<f64>> {
+        let Shape::Spline { segments } = self.shape else {
+            return Err(Error::invalid(
+                "family",
+                "only a spline problem takes a monomial plan",
+            ));
+        };
+        let n = self.robot.dof();
+        let head = self.dim() - n * self.shape_terms();
+        if x.len() != head + n * k {
+            return Err(Error::invalid(
+                "x",
+                format!(
+                    "needs {} values for {k} shape terms, got {}",
+                    head + n * k,
+                    x.len()
+                ),
+            ));
+        }
+        let fit = spline::from_monomials(k, segments)?;
+        let mut out = x[..head].to_vec();
+        for i in 0..n {
+            let c = nalgebra::DVector::from_column_slice(&x[head + i * k..head + (i + 1) * k]);
+            out.extend((&fit * c).iter());
         }
         Ok(out)
     }

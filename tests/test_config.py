@@ -25,7 +25,8 @@ def small(path, tmp_path, popsize=8, maxiter=5):
 def test_every_example_plans_on_a_small_budget(example, tmp_path):
     cfg = config.from_dict(small(EXAMPLES / example, tmp_path), source=example, base_dir=EXAMPLES)
     res = fb.plan(cfg)
-    local = sum(r["evaluations"] for r in res.local)
+    # A spline plan of a path objective also spent the joint family's local solves.
+    local = sum(r["evaluations"] for r in res.local) + res.result.get("coarse_nfev", 0)
     swarm = 8 + 8 * 5 if cfg.method != "local" else 0
     if res.local and not res.feasible:  # then local solves without the rate limits follow
         assert res.result.nfev > swarm + local

@@ -117,3 +117,35 @@ def test_spline_paths_rest_at_both_ends_and_keep_the_joint_limits():
     with pytest.raises(fb.FbswarmError) as info:
         _core.JointTrajectory(robot, th0, thf, c, 20.0, segments=8)
     assert info.value.loc == ("coeffs",)
+
+
+def test_a_path_objective_spline_plan_starts_from_the_joint_familys_plans_lifted():
+    prob = fb.PlanningProblem("joint", family="spline", segments=4, objective="peak", clearance=0)
+    plan = fb.plan(prob, seed=2, maxiter=30)
+    starts = plan.result["starts"]
+    assert 1 <= starts["lifted"] <= 3
+    assert "joint-family plan" in plan.result.message and "(K = 4) fitted by the splines" in plan.result.message
+    assert plan.result["coarse_nfev"] > 0
+    assert plan.feasible
+    # The plan is of the spline problem and at least as good as its straight path.
+    assert plan.x.shape == (prob.dim,)
+    assert plan.peak_rotation <= np.degrees(prob.terms(prob.straight())["peak_rotation_rad"]) + 1e-9
+    # The final objective and an explicit box search the family itself.
+    final = fb.plan(fb.PlanningProblem("joint", family="spline", segments=4, clearance=0), seed=2, maxiter=5)
+    assert "lifted" not in final.result["starts"]
+
+
+def test_lifting_a_monomial_plan_and_restoring_refuse_bad_input_by_name():
+    spl = fb.PlanningProblem("cartesian", family="spline", segments=8, objective="peak", clearance=0)
+    mono = fb.PlanningProblem("cartesian", objective="peak", clearance=0)
+    x = mono.straight()
+    assert spl.core.lift_monomials(x, mono.shape_terms).shape == (spl.dim,)
+    with pytest.raises(fb.FbswarmError) as info:
+        spl.core.lift_monomials(x[:-1], mono.shape_terms)
+    assert info.value.loc == ("x",)
+    with pytest.raises(fb.FbswarmError) as info:
+        mono.core.lift_monomials(x, mono.shape_terms)
+    assert info.value.loc == ("family",)
+    with pytest.raises(fb.FbswarmError) as info:
+        spl.core.refine([spl.straight()], 3, restore=True)
+    assert info.value.loc == ("restore",)

@@ -1102,12 +1102,23 @@ def plan(
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
         t0 = time.perf_counter()
         try:
-            points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
-            draws = starts - len(points)
-            # The straight path, straight paths to other final configurations, uniform draws.
-            finals = len(prob.core.final_starts(max(0, min(_core.FINAL_STARTS, draws - 2)))) if draws else 0
-            points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
-            local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
+            local, best, used = _local_stage(prob, res, starts)
+            # A spline problem of a path objective also searches the joint family, whose best
+            # plans, fitted by the splines, join the local results (_monomial_counterpart).
+            coarse = _monomial_counterpart(prob)
+            if coarse is not None:
+                cres = minimize(coarse.core.objective, coarse.bounds, method=method, popsize=popsize,
+                                maxiter=maxiter, seed=res.seed, options=opts or None,
+                                init=init or cfg.init, boundary=cfg.boundary)
+                clocal, _, _ = _local_stage(coarse, cres, starts)
+                chosen = _best_distinct(clocal, FINALISTS)
+                lifted, _ = prob.core.refine([prob.core.lift_monomials(clocal[i]["x"], coarse.shape_terms)
+                                              for i in chosen], restore=True)
+                res["coarse_nfev"] = int(cres.nfev) + sum(int(r["evaluations"]) for r in clocal)
+                res["nfev"] = int(res.nfev) + res["coarse_nfev"]
+                local = local + lifted
+                best = _best_distinct(local, 1)[0]
+                used["lifted"] = len(lifted)
             x, least, spent, relaxed = _plan_point(prob, local, best, int(res.seed))
         except KeyboardInterrupt:
             # Ctrl-C in the local stage keeps the finished search: the swarm's best.
@@ -1117,8 +1128,7 @@ def plan(
         else:
             res["x"], res["fun"] = x, float(prob(x))
             res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local) + spent
-            res["starts"] = {"swarm": len(points) - draws, "straight": 1 if draws else 0,
-                             "finals": finals, "uniform": max(draws - 1 - finals, 0)}
+            res["starts"] = used
             res["message"] = f"{res.message}; refined by SQP from {starts_text(res['starts'])}"
         res["elapsed"] = float(res.elapsed) + time.perf_counter() - t0
     return _recorded(prob, method, res, hold, local, record_steps, recorded, least, relaxed)
@@ -1139,10 +1149,66 @@ def replanned(prob: PlanningProblem, x: Any, record: Mapping[str, Any], cfg: _co
     return _recorded(prob, str(record["method"]), res, None, [], None, cfg)
 
 
+def _local_stage(prob: PlanningProblem, res: OptimizeResult,
+                 starts: int) -> tuple[list[dict[str, Any]], int, dict[str, int]]:
+    """The hybrid plan's local stage after the swarm ``res``: short solves from up to half the
+    ``starts`` distinct swarm points, the straight path, straight paths to other final
+    configurations and uniform draws (from the swarm's seed), then the ``FINALISTS`` most
+    promising to the end. Returns the local results, the best's index and the starts' counts."""
+    points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
+    draws = starts - len(points)
+    finals = len(prob.core.final_starts(max(0, min(_core.FINAL_STARTS, draws - 2)))) if draws else 0
+    points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
+    local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
+    used = {"swarm": len(points) - draws, "straight": 1 if draws else 0, "finals": finals,
+            "uniform": max(draws - 1 - finals, 0)}
+    return local, best, used
+
+
+#: Shape terms of the joint-family search that a spline problem of a path objective adds
+#: (the default scenario's K; see ``_monomial_counterpart``).
+LIFT_FROM_TERMS = 4
+
+
+def _monomial_counterpart(prob: PlanningProblem) -> PlanningProblem | None:
+    """For a spline problem of a path objective in its default box, the same task in the joint
+    family with ``LIFT_FROM_TERMS`` monomial terms, which the hybrid plan searches too, after
+    the splines' own search: the same swarm and local stage, whose best distinct plans are
+    fitted by the splines (``lift_monomials``), moved onto the constraints and solved again
+    beside the splines' own results. Neither search finds the better basin on every task
+    (docs/guide/planning.md measures both). None for every other problem."""
+    if prob.segments is None or prob.objective == "final" or prob._args.get("bounds") is not None:
+        return None
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its notes are the spline problem's, issued once
+        return PlanningProblem(**{**prob._args, "family": "joint", "segments": None,
+                                  "shape_terms": LIFT_FROM_TERMS})
+
+
+def _best_distinct(local: list[dict[str, Any]], count_: int) -> list[int]:
+    """Indices of up to ``count_`` local results, best first (feasible, then the least
+    objective value, else the least violation), that differ from those taken."""
+    def key(i: int) -> tuple[int, float]:
+        r = local[i]
+        feasible = r["feasibility"]["feasible"]
+        return (0 if feasible else 1, float(r["value"]) if feasible else float(r["feasibility"]["violation"]))
+    taken: list[int] = []
+    for i in sorted(range(len(local)), key=key):
+        x = np.asarray(local[i]["x"])
+        if all(np.max(np.abs(x - np.asarray(local[j]["x"]))) > 1e-6 for j in taken):
+            taken.append(i)
+        if len(taken) == count_:
+            break
+    return taken
+
+
 def starts_text(starts: Mapping[str, int]) -> str:
     """The starts of the local stage in words, as the run message and the convergence plot
     give them: ``starts`` counts the swarm points, the straight path (0 or 1), the straight
-    paths to other final configurations of the target and the uniform draws
+    paths to other final configurations of the target, the uniform draws and, for a spline
+    plan of a path objective, the joint-family plans fitted by the splines
     (``result["starts"]``)."""
     parts = []
     if starts.get("swarm"):
@@ -1154,6 +1220,9 @@ def starts_text(starts: Mapping[str, int]) -> str:
                            "other final configurations of the target"))
     if starts.get("uniform"):
         parts.append(count(int(starts["uniform"]), "uniform draw"))
+    if starts.get("lifted"):
+        parts.append(count(int(starts["lifted"]), "joint-family plan", "joint-family plans")
+                     + f" (K = {LIFT_FROM_TERMS}) fitted by the splines")
     if not parts:
         return "no starts"
     return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]

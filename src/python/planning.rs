@@ -462,6 +462,22 @@ impl PyProblem {
         Ok(v.into_pyarray(py))
     }
 
+    /// ``x`` of this spline problem from a ``joint``-family plan with ``k`` monomial shape
+    /// terms per joint: the shaping fitted by the splines (the same path up to the fit error).
+    fn lift_monomials<'py>(
+        &self,
+        py: Python<'py>,
+        x: super::Vector,
+        k: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let k = super::usize_arg("k", k, 0, MAX_SHAPE_TERMS)?;
+        let v = self
+            .inner
+            .lift_monomials(&x.get("x")?, k)
+            .map_err(to_py_err)?;
+        Ok(v.into_pyarray(py))
+    }
+
     /// Target end-effector (position, quaternion) of the cartesian problem, else None.
     #[getter]
     fn target<'py>(
@@ -604,9 +620,11 @@ impl PyProblem {
     /// Returns one dict per start, in order, and the index of the best result (feasible
     /// first, then the least base attitude error, else the least violation). ``rates=False``
     /// leaves the rate limits out: paths that reach the task at any speed, whose ``tf_min``
-    /// says how long they need.
-    #[pyo3(signature = (starts, finalists=None, scout_iter=None, max_iter=None, rates=super::Arg::of(true)),
-        text_signature = "(self, starts, finalists=None, scout_iter=15, max_iter=None, rates=True)")]
+    /// says how long they need. ``restore=True`` first moves each start to the nearest point
+    /// that meets the constraints (for starts near a good plan, such as a fit of another
+    /// family's), and solves every start to the end.
+    #[pyo3(signature = (starts, finalists=None, scout_iter=None, max_iter=None, rates=super::Arg::of(true), restore=super::Arg::of(false)),
+        text_signature = "(self, starts, finalists=None, scout_iter=15, max_iter=None, rates=True, restore=False)")]
     fn refine<'py>(
         &self,
         py: Python<'py>,
@@ -615,8 +633,10 @@ impl PyProblem {
         scout_iter: Option<&Bound<'py, PyAny>>,
         max_iter: Option<&Bound<'py, PyAny>>,
         rates: super::Arg<bool>,
+        restore: super::Arg<bool>,
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
         let (starts, rates) = (starts.get("starts")?, rates.get("rates")?);
+        let restore = restore.get("restore")?;
         // Iterations at most per solve.
         const MAX_ITER: usize = 1_000_000;
         let finalists = finalists
@@ -630,6 +650,12 @@ impl PyProblem {
             .map(|m| super::usize_arg("max_iter", m, 0, MAX_ITER))
             .transpose()?;
         let dim = self.inner.dim();
+        if restore && finalists.is_some() {
+            return Err(to_py_err(Error::invalid(
+                "restore",
+                "solves every start to the end: give no finalists with it",
+            )));
+        }
         if starts.is_empty() {
             return Err(to_py_err(Error::invalid(
                 "starts",
@@ -650,11 +676,12 @@ impl PyProblem {
         options.cancel = Some(cancel.clone());
         let pool = super::pool()?;
         let results = super::detached_interruptible(py, &cancel, || {
-            pool.install(|| match finalists {
-                Some(k) => self
+            pool.install(|| match (finalists, restore) {
+                (_, true) => self.inner.refine_all_restored(&starts, &options, rates),
+                (Some(k), false) => self
                     .inner
                     .refine_race(&starts, scout_iter, k, &options, rates),
-                None => self.inner.refine_all(&starts, &options, rates),
+                (None, false) => self.inner.refine_all(&starts, &options, rates),
             })
         })?
         .map_err(to_py_err)?;

@@ -199,6 +199,49 @@ pub fn refine(coeffs: &[f64], coarse: usize, fine: usize) -> Result<Vec<f64>> {
     Ok(points[CLAMPED..CLAMPED + terms(fine)].to_vec())
 }
 
+/// Samples per segment of [`from_monomials`]'s least-squares fit.
+const FIT_SAMPLES: usize = 64;
+
+/// The (M − 1) × K matrix P that takes a joint's monomial shape coefficients c (the `joint`
+/// family's b_1..b_K, [`super::sine`]) to the spline coefficients P c on M segments whose
+/// curve is nearest in least squares over τ ∈ [0, 1] (values, slopes and curvatures, each
+/// scaled by its largest basis value, on [`FIT_SAMPLES`] points per segment). Not exact: b_k
+/// has degree 5 + k, so it is a quintic spline only up to the fit error, which falls like
+/// M⁻⁶; the shaping is linear in the sine argument, so the same P serves every joint.
+pub fn from_monomials(k: usize, m: usize) -> Result<nalgebra::DMatrix<f64>> {
+    check_segments(m)?;
+    if k > super::MAX_SHAPE_TERMS {
+        return Err(Error::invalid(
+            "k",
+            format!("must be at most {}, got {k}", super::MAX_SHAPE_TERMS),
+        ));
+    }
+    let samples = FIT_SAMPLES * m + 1;
+    let terms = terms(m);
+    let weights = [1.0, 1.0 / m as f64, 1.0 / (m * m) as f64];
+    let mut a = nalgebra::DMatrix::zeros(3 * samples, terms);
+    let mut b = nalgebra::DMatrix::zeros(3 * samples, k);
+    let mut mono = vec![(0.0, 0.0, 0.0); k];
+    for s in 0..samples {
+        let tau = s as f64 / (samples - 1) as f64;
+        let (first, d) = basis(m, tau, 2);
+        for (r, j) in kept(m, first) {
+            for o in 0..3 {
+                a[(3 * s + o, j)] = d[o][r] * weights[o];
+            }
+        }
+        super::sine::shapes(tau, &mut mono);
+        for (c, v) in mono.iter().enumerate() {
+            b[(3 * s, c)] = v.0 * weights[0];
+            b[(3 * s + 1, c)] = v.1 * weights[1];
+            b[(3 * s + 2, c)] = v.2 * weights[2];
+        }
+    }
+    a.svd(true, true)
+        .solve(&b, 1e-12)
+        .map_err(|e| Error::invalid("segments", format!("least-squares fit failed: {e}")))
+}
+
 /// max |N_j(τ)| and max |N_j'(τ)| over τ ∈ [0, 1] of each kept basis function of M segments
 /// (index j), sampled on 4096 points of its support: what the default search box is sized
 /// from, as [`super::shape_extrema`] is for the monomials.

@@ -462,3 +462,122 @@ fn rollout_jacobians_of_a_spline_path_match_central_differences() {
         }
     }
 }
+
+/// Largest |θ_a(t) − θ_b(t)| over `samples` uniform times of two trajectories of one joint set.
+fn largest_gap(a: &Trajectory, b: &Trajectory, tf: f64, samples: usize) -> f64 {
+    let n = a.dof();
+    let (mut qa, mut qb, mut d) = (vec![0.0; n], vec![0.0; n], (vec![0.0; n], vec![0.0; n]));
+    let mut gap = 0.0f64;
+    for s in 0..=samples {
+        let t = tf * s as f64 / samples as f64;
+        a.evaluate(t, &mut qa, &mut d.0, &mut d.1);
+        b.evaluate(t, &mut qb, &mut d.0, &mut d.1);
+        for i in 0..n {
+            gap = gap.max((qa[i] - qb[i]).abs());
+        }
+    }
+    gap
+}
+
+#[test]
+fn a_monomial_plan_fitted_by_splines_converges_at_sixth_order() {
+    // The fit of the joint family's shaping (b_k of degree 5 + k) by quintic splines: its
+    // error falls like M⁻⁶, so each doubling of the segments divides it by about 64.
+    let robot = Robot::default_robot();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+    let n = robot.dof();
+    let k = 4;
+    let (th0, thf, _, tf) = random(&robot, &mut rng, 2, 1.0);
+    let c: Vec<f64> = (0..n * k).map(|_| rng.random_range(-0.3..0.3)).collect();
+    let mono = Trajectory::joint(&robot, &th0, &thf, &c, k, tf).unwrap();
+    let mut gaps = Vec::new();
+    for m in [4, 8, 16, 32] {
+        let p = spline::from_monomials(k, m).unwrap();
+        assert_eq!(p.shape(), (m - 1, k));
+        let mut d = Vec::with_capacity(n * (m - 1));
+        for i in 0..n {
+            let ci = nalgebra::DVector::from_column_slice(&c[i * k..(i + 1) * k]);
+            d.extend((&p * ci).iter());
+        }
+        let fit = Trajectory::spline(&robot, &th0, &thf, &d, m, tf).unwrap();
+        gaps.push(largest_gap(&mono, &fit, tf, 4000));
+    }
+    for w in gaps.windows(2) {
+        assert!(
+            w[1] < w[0] / 32.0,
+            "the fit error does not fall at sixth order: {gaps:?}"
+        );
+    }
+    assert!(gaps[3] < 2e-7, "{gaps:?}");
+    // No shaping fits to no shaping; too many terms are refused by name.
+    let zero = spline::from_monomials(0, 8).unwrap();
+    assert_eq!(zero.shape(), (7, 0));
+    assert!(spline::from_monomials(65, 8)
+        .unwrap_err()
+        .to_string()
+        .contains('k'));
+    assert!(spline::from_monomials(4, 1)
+        .unwrap_err()
+        .to_string()
+        .contains("segments"));
+}
+
+#[test]
+fn a_fitted_plan_is_restored_to_feasibility_next_to_itself() {
+    use fbswarm::disturbance::{Disturbance, Objective};
+    use fbswarm::problem::{CartesianFamily, Kind, Problem, Weights};
+    // The joint family's plan (K = 4) of the joint problem, fitted by 8 segments, misses
+    // the final-rotation limit (1e-4°) by its fit error; restore moves it onto the
+    // constraints without losing the plan: the peak stays within 0.1° of the coarse plan's.
+    let d = Disturbance {
+        objective: Objective::Peak,
+        ..Disturbance::default()
+    };
+    let coarse = Problem::new_shaped(
+        std::sync::Arc::new(Robot::default_robot()),
+        Kind::Joint,
+        vec![0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0],
+        Some(vec![0.8, 0.9, -0.5, 1.4, 0.6, 0.9, 0.4]),
+        None,
+        4,
+        CartesianFamily::Joint,
+        Shape::Monomial,
+        30.0,
+        Weights::defaults(Kind::Joint, d.objective),
+        Some(32),
+        None,
+        d,
+    )
+    .unwrap();
+    let options = fbswarm::nlp::Options::default();
+    let plan = coarse.refine(&coarse.straight(), &options, true).unwrap();
+    assert!(plan.feasibility.feasible(), "{:?}", plan.feasibility);
+    let fine = joint_problem(Kind::Joint, CartesianFamily::Joint, 7, 8).unwrap();
+    let start = fine.lift_monomials(&plan.x, 4).unwrap();
+    assert_eq!(start.len(), fine.dim());
+    let near = fine.terms(&start).unwrap().peak_rotation;
+    assert!((near - plan.peak_rotation).abs() < 0.1f64.to_radians());
+    assert!(!fine.feasibility(&start).unwrap().feasible());
+    let (restored, spent) = fine.restore(&start, &options).unwrap();
+    assert!(spent > 0);
+    let f = fine.feasibility(&restored).unwrap();
+    assert!(f.feasible(), "{f:?}");
+    let peak = fine.terms(&restored).unwrap().peak_rotation;
+    assert!(
+        (peak - plan.peak_rotation).abs() < 0.1f64.to_radians(),
+        "{} vs {}",
+        peak.to_degrees(),
+        plan.peak_rotation.to_degrees()
+    );
+    // Refused by name: a wrong length, and a problem of the monomials.
+    assert!(fine
+        .lift_monomials(&plan.x[..5], 4)
+        .unwrap_err()
+        .to_string()
+        .contains('x'));
+    assert!(coarse
+        .lift_monomials(&plan.x, 4)
+        .unwrap_err()
+        .to_string()
+        .contains("family"));
+}
