@@ -24,8 +24,12 @@ What is reported
     minutes per target); fbswarm's ``final`` plans of the same targets are set beside it, and
     the count of targets where fbswarm is worse than IPOPT's best by more than 1e-6° is printed.
 
+``--family spline --segments M`` plans every target in the spline family instead (the joint
+family's plans lifted into it, see docs/guide/planning.md), ``--clearance`` sets the clearance.
+
 Usage: python benches/targets.py [--n 50] [--panda 20] [--objective peak|final] [--ipopt 10]
-       [--spread 1.2] [--json FILE] [--quick]
+       [--spread 1.2] [--family joint|spline] [--segments M] [--clearance C] [--json FILE]
+       [--quick]
 """
 from __future__ import annotations
 
@@ -152,6 +156,11 @@ def main(argv=None):
     ap.add_argument("--spread", type=float, default=1.2)
     ap.add_argument("--modes", default="theta,pose")
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--family", choices=("joint", "spline"), default="joint",
+                    help="the path family of every plan (spline: --segments M)")
+    ap.add_argument("--segments", type=int, default=None, help="the spline family's segments M")
+    ap.add_argument("--clearance", type=float, default=None,
+                    help="the clearance held (m); default: the problem's (0.05 m on the default robot)")
     ap.add_argument("--quick", action="store_true", help="5 + 2 targets, no IPOPT")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args(argv)
@@ -161,7 +170,8 @@ def main(argv=None):
     report = {"args": vars(args), "rows": [], "summary": {}}
     cfg = fbconfig.default()
     theta0 = list(cfg.theta0)
-    base = {"problem": "cartesian", "theta0": theta0, "tf": cfg.tf, "objective": args.objective}
+    shape = {"family": args.family, "segments": args.segments, "clearance": args.clearance}
+    base = {"problem": "cartesian", "theta0": theta0, "tf": cfg.tf, "objective": args.objective, **shape}
     robot = fb.Robot.default()
     tl = targets(robot, theta0, args.n, args.spread, args.seed)
     if args.n:
@@ -170,7 +180,7 @@ def main(argv=None):
         pc = fbconfig.load(ROOT / "examples" / "panda.toml")
         probe = fb.PlanningProblem.from_config(pc)
         pbase = {"problem": "cartesian", "robot": probe.robot, "theta0": list(pc.theta0), "tf": pc.tf,
-                 "objective": args.objective}
+                 "objective": args.objective, **shape}
         run_robot("panda", pbase, targets(probe.robot, pc.theta0, args.panda, args.spread, args.seed + 1),
                   modes, report)
     if args.ipopt:

@@ -379,9 +379,9 @@ fn max_bump_rate() -> f64 {
 /// default task, the path solves from the straight path end at a peak of 15.17° in it and at
 /// 18.47° in the wider box (on 8 other targets the two were about even; see docs/guide/planning.md).
 /// The spline family's path objectives scale the swarm's box too (each coefficient up to where
-/// its own sweep of u reaches π/2): the joint family's K = 4 plan of the default task, fitted
-/// by 16 segments, lies up to 1.9 times outside the swarm's box, and refined in the scaled box
-/// it ends at 13.54° (15.18° in the swarm's).
+/// its own sweep of u reaches π/2): a box sized by one B-spline's rate shrinks like 1/M, and
+/// the joint family's K = 4 plan of the default task (15.20°), fitted by 16 segments
+/// ([`Problem::lift_monomials`]), lies up to 1.37 times outside the swarm's box.
 pub const LOCAL_BOX_SCALE: f64 = 4.0;
 
 impl Problem {
