@@ -215,41 +215,115 @@ class Arm:
 
 
 # ---------------------------------------------------------------- the problem in CasADi
+def magnus_step(arm: Arm, h: float):
+    """One 6th-order Magnus step of length h in τ on 3 Gauss nodes (Blanes, Casas & Ros), for the
+    right multiplication dQ/dτ = Q ⊗ A, A = (0, ω/2): the left-form formula with every
+    commutator negated; [a, b] of pure quaternions is 2 a × b. Inputs Q, then (θ, θ') at the
+    three nodes."""
+    n = arm.n
+    Q = ca.SX.sym("Q", 4)
+    tq = [ca.SX.sym(f"t{j}", n) for j in range(3)]
+    dq = [ca.SX.sym(f"d{j}", n) for j in range(3)]
+    a = [arm.omega(tq[j], dq[j]) / 2 for j in range(3)]
+    br = lambda u, v: -2 * ca.cross(u, v)
+    b1, b2, b3 = h * a[1], math.sqrt(15) * h / 3 * (a[2] - a[0]), 10 * h / 3 * (a[2] - 2 * a[1] + a[0])
+    c1 = br(b1, b2)
+    c2 = -br(b1, 2 * b3 + c1) / 60
+    v = b1 + b3 / 12 + br(-20 * b1 - b3 + c1, b2 + c2) / 240
+    ins = [Q] + [z for j in range(3) for z in (tq[j], dq[j])]
+    return ca.Function("step", ins, [qmul(Q, qexp(v))])
+
+
+GAUSS = 0.5 - math.sqrt(15) / 10  # the first of the 3 Gauss–Legendre nodes on [0, 1]
+
+
+def gauss_nodes(steps: int) -> np.ndarray:
+    """The 3 Gauss nodes of each of ``steps`` uniform steps of [0, 1], in order."""
+    h = 1.0 / steps
+    return np.array([[(k + GAUSS) * h, (k + 0.5) * h, (k + 1 - GAUSS) * h] for k in range(steps)]).ravel()
+
+
+def blend(taus):
+    """s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its first two derivatives."""
+    t = np.asarray(taus, dtype=float)
+    return (10 * t ** 3 - 15 * t ** 4 + 6 * t ** 5, 30 * t ** 2 - 60 * t ** 3 + 30 * t ** 4,
+            60 * t - 180 * t ** 2 + 120 * t ** 3)
+
+
+def monomial_basis(K: int):
+    """The joint family's shape terms b_k = 64 τ³(1−τ)³(2τ−1)^(k−1), k = 1..K: a function of
+    numeric τ giving (B, B', B''), each (len τ) × K."""
+    P = np.polynomial.Polynomial
+    polys = [64 * P([0, 0, 0, 1]) * P([1, -1]) ** 3 * P([-1, 2]) ** k for k in range(K)]
+
+    def basis(taus):
+        t = np.asarray(taus, dtype=float)
+        return tuple(np.column_stack([p.deriv(o)(t) if o else p(t) for p in polys]) for o in range(3))
+    return basis
+
+
+def spline_basis(M: int):
+    """fbswarm's spline shape terms (src/trajectory/spline.rs): the quintic B-splines on the
+    clamped knots 0 (×6), 1/M, …, (M−1)/M, 1 (×6), less the three at each end, so M − 1 per
+    joint; (B, B', B'') at numeric τ by the Cox–de Boor recurrence and its derivative rule."""
+    p = 5
+    knots = np.clip(np.arange(M + 2 * p + 1) - p, 0, M) / M
+
+    def basis(taus):
+        t = np.asarray(taus, dtype=float)
+        # degree 0: the span t_i <= τ < t_{i+1}; τ = 1 takes the last nonempty span
+        tab = [np.array([(knots[i] <= t) & (t < knots[i + 1]) for i in range(len(knots) - 1)], dtype=float)]
+        tab[0][p + M - 1, t >= 1] = 1.0
+        gap = lambda i, d: knots[i + d] - knots[i]
+        div = lambda x, g: x / g if g > 0 else 0.0 * x
+        for d in range(1, p + 1):  # values of degree d, rows i = 0..len(knots) − 2 − d
+            prev = tab[-1]
+            tab.append(np.array([div((t - knots[i]) * prev[i], gap(i, d))
+                                 + div((knots[i + d + 1] - t) * prev[i + 1], gap(i + 1, d))
+                                 for i in range(len(knots) - 1 - d)]))
+        out = [tab[p]]
+        low = tab  # derivatives of order o − 1 by degree, lifted one order per pass
+        for o in (1, 2):
+            nxt = [None] * (p + 1)
+            for d in range(o, p + 1):
+                nxt[d] = np.array([d * (div(low[d - 1][i], gap(i, d)) - div(low[d - 1][i + 1], gap(i + 1, d)))
+                                   for i in range(len(knots) - 1 - d)])
+            out.append(nxt[p])
+            low = nxt
+        return tuple(b[3:3 + M - 1].T for b in out)
+    return basis
+
+
 class CasadiProblem:
     def __init__(self, arm: Arm, theta0, target, K: int, steps: int, grid: int, tf: float = TF,
-                 margin: float = 0.0):
+                 margin: float = 0.0, basis=None):
+        """The family with free final angles; ``basis`` (default: the K monomial terms) gives the
+        shape terms' values and τ-derivatives at numeric τ (see ``monomial_basis``)."""
+        basis = basis or monomial_basis(K)
+        K = basis(np.array([0.5]))[0].shape[1]
         self.arm, self.K, self.N, self.tf = arm, K, steps, tf
         n = arm.n
         self.dim = n + n * K
         a1, a2 = (arm.hi - arm.lo) / 2, (arm.hi + arm.lo) / 2
-        tau, x = ca.SX.sym("tau"), ca.SX.sym("x", self.dim)
+        x = ca.SX.sym("x", self.dim)
         u0 = np.arcsin((np.asarray(theta0) - a2) / a1)
         uf = ca.asin((x[:n] - a2) / a1)
-        s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
-        u = u0 + (uf - u0) * s
-        for k in range(K):
-            bk = 64 * tau ** 3 * (1 - tau) ** 3 * (2 * tau - 1) ** k
-            u = u + ca.vertcat(*[x[n + i * K + k] for i in range(n)]) * bk
-        th = a1 * ca.sin(u) + a2
-        dth = ca.jacobian(th, tau)
-        ddth = ca.jacobian(dth, tau)
-        self.traj = ca.Function("traj", [tau, x], [th, dth, ddth])  # τ-derivatives
+        C = ca.reshape(x[n:], K, n).T  # row i: joint i's K coefficients
 
-        # One 6th-order Magnus step in τ on 3 Gauss nodes (Blanes, Casas & Ros), for the right
-        # multiplication dQ/dτ = Q ⊗ A, A = (0, ω/2): the left-form formula with every
-        # commutator negated; [a, b] of pure quaternions is 2 a × b.
-        h = 1.0 / steps
-        Q = ca.SX.sym("Q", 4)
-        tq = [ca.SX.sym(f"t{j}", n) for j in range(3)]
-        dq = [ca.SX.sym(f"d{j}", n) for j in range(3)]
-        a = [arm.omega(tq[j], dq[j]) / 2 for j in range(3)]
-        br = lambda u, v: -2 * ca.cross(u, v)
-        b1, b2, b3 = h * a[1], math.sqrt(15) * h / 3 * (a[2] - a[0]), 10 * h / 3 * (a[2] - 2 * a[1] + a[0])
-        c1 = br(b1, b2)
-        c2 = -br(b1, 2 * b3 + c1) / 60
-        v = b1 + b3 / 12 + br(-20 * b1 - b3 + c1, b2 + c2) / 240
-        ins = [Q] + [z for j in range(3) for z in (tq[j], dq[j])]
-        self.step = ca.Function("step", ins, [qmul(Q, qexp(v))])
+        def at(taus):
+            """(θ, θ', θ'') at numeric τ, each n × len(τ), as SX of x (τ-derivatives)."""
+            L = len(taus)
+            s = blend(taus)
+            B = basis(taus)
+            rep = lambda v: ca.repmat(v, 1, L)
+            d = rep(uf - u0)
+            u, du, ddu = (d * ca.repmat(ca.DM(s[o]).T, n, 1) + C @ ca.DM(B[o]).T for o in range(3))
+            u = u + rep(ca.DM(u0))
+            A1, A2 = ca.repmat(ca.DM(a1), 1, L), ca.repmat(ca.DM(a2), 1, L)
+            return (A1 * ca.sin(u) + A2, A1 * ca.cos(u) * du, A1 * (ca.cos(u) * ddu - ca.sin(u) * du ** 2))
+        self.at = lambda taus: ca.Function("at", [x], list(at(np.asarray(taus, dtype=float))))
+
+        self.step = magnus_step(arm, 1.0 / steps)
         thq = ca.SX.sym("th", n)
         _, _, pe, qe = arm.frames(thq)
         self.pose = ca.Function("pose", [thq], [pe, qe, arm.mass_moment(thq)])
@@ -258,10 +332,7 @@ class CasadiProblem:
 
         # The trajectory at the Gauss nodes and on the rate grid: one SX function of x (sparse,
         # cheap derivatives); the attitude chain on top of it is an MX graph of step calls.
-        g1 = 0.5 - math.sqrt(15) / 10
-        nodes = np.array([[(k + g1) * h, (k + 0.5) * h, (k + 1 - g1) * h] for k in range(steps)]).ravel()
-        at = lambda taus: [ca.horzcat(*c) for c in zip(*(self.traj(t, x) for t in taus))]
-        th_n, dth_n, _ = at(nodes)
+        th_n, dth_n, _ = at(gauss_nodes(steps))
         _, d1, d2 = at(np.arange(1, grid + 1) / (grid + 1))
         rates = ca.vertcat(ca.vec(d1) / tf, ca.vec(d2) / tf ** 2)
         self.samples = ca.Function("samples", [x], [th_n, dth_n, rates])
@@ -307,11 +378,258 @@ class CasadiProblem:
                 np.concatenate(lbg), np.concatenate(ubg))
 
 
+# ---------------------------------------------------------------- the free path
+_P = np.polynomial.Polynomial
+# Quintic Hermite basis on s ∈ [0, 1], in the order of the data (p0, p0', p0'', p1, p1', p1'').
+HERMITE = [_P([1, 0, 0, -10, 15, -6]), _P([0, 1, 0, -6, 8, -3]), _P([0, 0, 0.5, -1.5, 1.5, -0.5]),
+           _P([0, 0, 0, 10, -15, 6]), _P([0, 0, 0, -4, 7, -3]), _P([0, 0, 0, 0.5, -1, 0.5])]
+
+
+def bernstein_weights(order):
+    """(6 × d+1): the Bernstein coefficients (degree d = 5 − order, on s ∈ [0, 1]) of the
+    order-th s-derivative of each Hermite basis function: the curve lies in their hull."""
+    d = 5 - order
+    out = np.zeros((6, d + 1))
+    for m, hb in enumerate(HERMITE):
+        a = np.zeros(d + 1)
+        c = (hb.deriv(order) if order else hb).coef
+        a[:len(c)] = c
+        out[m] = [sum(math.comb(k, i) / math.comb(d, i) * a[i] for i in range(k + 1)) for k in range(d + 1)]
+    return out
+
+
+def hermite_weights(s, order):
+    """(6 × len s): the order-th s-derivative of each Hermite basis function at s."""
+    s = np.asarray(s, dtype=float)
+    return np.array([hb.deriv(order)(s) if order else hb(s) for hb in HERMITE])
+
+
+class FreePath:
+    """The cartesian task over free joint paths: θ(τ) piecewise quintic Hermite on N uniform
+    segments of τ, attitude by multiple shooting.
+
+    Decision w = (θf, knots, Q, [y]): θf the free final angles (n); at each interior knot
+    j = 1..N−1 the values θ_j, v_j, a_j (θ'_j = θ̇max·t_f·v_j, θ''_j = θ̈max·t_f²·a_j, so both are
+    O(1) and the knots' rate limits are the bounds |v|, |a| <= 1); Q_1..Q_N the base
+    quaternion at each segment end (Q_0 = identity); y the peak epigraph variable. Segment j
+    carries z_j = (θ, hθ', h²θ'') at both its knots (h = 1/N) and θ(τ_j + h s) =
+    Σ_m H_m(s) z_j,m, continuous with θ', θ'' across the knots; θ0, θ'(0) = θ''(0) = 0 and
+    θ(1) = θf, θ'(1) = θ''(1) = 0 are fixed. ``per_seg`` Magnus-6 steps per segment from
+    Q_{j−1} give the segment's step-end quaternions; the last must equal Q_j."""
+
+    def __init__(self, arm: Arm, theta0, target, segments: int, per_seg: int, grid: int,
+                 tf: float = TF, margin: float = 0.0, rates: str = "sampled"):
+        self.arm, self.N, self.per_seg, self.tf = arm, segments, per_seg, tf
+        n, N = arm.n, segments
+        self.theta0 = np.asarray(theta0, dtype=float)
+        self.h = h = 1.0 / N
+        self.d1s, self.d2s = arm.vmax * tf, arm.amax * tf ** 2  # knot scales of θ' and θ''
+        self.nk = 3 * n * (N - 1)
+        self.dim = n + self.nk + 4 * N
+
+        # One segment: (Q_a, z) -> step-end quaternions (4 × per_seg); z = 6n data, n × 6 as Z.
+        z = ca.SX.sym("z", 6 * n)
+        Z = ca.reshape(z, n, 6)
+        step = magnus_step(arm, h / per_seg)
+        sn = gauss_nodes(per_seg)
+        th, dth = Z @ ca.DM(hermite_weights(sn, 0)), Z @ ca.DM(hermite_weights(sn, 1)) / h
+        Qa = ca.SX.sym("Qa", 4)
+        Qk, ends = Qa, []
+        for k in range(per_seg):
+            Qk = step(Qk, *[v for j in range(3 * k, 3 * k + 3) for v in (th[:, j], dth[:, j])])
+            ends.append(Qk)
+        self.segment = ca.Function("segment", [Qa, z], [ca.horzcat(*ends)])
+        # Joint limits and rates inside a segment (the knots are bounds on w): on r samples
+        # (``rates="sampled"``), or on the Bernstein coefficients of θ, θ', θ'' per segment
+        # (``"hull"``: sufficient, so the limits then hold everywhere, at some cost in freedom).
+        if rates == "hull":
+            wts = [bernstein_weights(o) for o in range(3)]
+        else:
+            r = max(2, -(-grid // N))
+            wts = [hermite_weights(np.arange(1, r + 1) / (r + 1), o) for o in range(3)]
+        cnt = [w_.shape[1] for w_ in wts]
+        self.inner = ca.Function("inner", [z], [ca.vertcat(
+            ca.vec(Z @ ca.DM(wts[0])),
+            ca.vec(Z @ ca.DM(wts[1])) / (h * tf),
+            ca.vec(Z @ ca.DM(wts[2])) / (h * h * tf * tf))])
+        lim = 1 - margin
+        self.inner_lo = np.tile(np.concatenate([np.tile(arm.lo, cnt[0]), -lim * np.tile(arm.vmax, cnt[1]),
+                                                -lim * np.tile(arm.amax, cnt[2])]), N)
+        self.inner_hi = np.tile(np.concatenate([np.tile(arm.hi, cnt[0]), lim * np.tile(arm.vmax, cnt[1]),
+                                                lim * np.tile(arm.amax, cnt[2])]), N)
+        self.lim = lim
+
+        thq = ca.SX.sym("th", n)
+        _, _, pe, qe = arm.frames(thq)
+        self.pose = ca.Function("pose", [thq], [pe, qe, arm.mass_moment(thq)])
+        self.c0 = np.array(self.pose(ca.DM(theta0))[2]).ravel()
+        self.target_p, self.target_q = (np.asarray(v_, dtype=float) for v_ in target)
+
+        W = ca.MX.sym("w", self.dim)
+        thf = W[:n]
+        kn = ca.reshape(W[n:n + self.nk], 3 * n, N - 1)
+        Qv = ca.reshape(W[n + self.nk:], 4, N)
+        D = self.data(thf, kn)
+        za = ca.vertcat(D[:, :N], D[:, 1:])  # segment j: its left then its right knot
+        Qa = ca.horzcat(ca.DM([1, 0, 0, 0]), Qv[:, :N - 1])
+        ends = self.segment.map(N)(Qa, za)  # 4 × (N·per_seg)
+        self.W, self.Qs, Qf = W, ends, Qv[:, N - 1]
+        self.cont = ca.vec(ends[:, per_seg - 1::per_seg] - Qv)
+        self.inner_g = ca.vec(self.inner.map(N)(za))
+        pe_f, qe_f, c_f = self.pose(thf)
+        base_p = self.c0 / arm.M - qrot(Qf) @ c_f / arm.M
+        ee_p, ee_q = base_p + qrot(Qf) @ pe_f, qmul(Qf, qe_f)
+        self.Qf = Qf
+        self.pose_err = ca.vertcat(ee_p - self.target_p, qmul(qconj(ca.DM(self.target_q)), ee_q)[1:4])
+        self.ends = ca.Function("ends", [W], [ends])
+
+    def data(self, thf, kn):
+        """The knot data (θ; hθ'; h²θ''), 3n × (N + 1), from θf and the interior knots."""
+        n, h = self.arm.n, self.h
+        rest = lambda th: ca.vertcat(th, ca.DM.zeros(2 * n))
+        scale = ca.DM(np.concatenate([np.ones(n), h * self.d1s, h * h * self.d2s]))
+        inner = kn * ca.repmat(scale, 1, self.N - 1)
+        return ca.horzcat(rest(ca.DM(self.theta0)), inner, rest(thf))
+
+    def bounds(self):
+        n, arm, N = self.arm.n, self.arm, self.N
+        k_lo = np.tile(np.concatenate([arm.lo, -self.lim * np.ones(2 * n)]), N - 1)
+        k_hi = np.tile(np.concatenate([arm.hi, self.lim * np.ones(2 * n)]), N - 1)
+        q = np.full(4 * N, 1.5)
+        return np.concatenate([arm.lo, k_lo, -q]), np.concatenate([arm.hi, k_hi, q])
+
+    def solver(self, objective: str, opts: dict):
+        """(nlpsol, lbx, ubx, lbg, ubg) of the ``final`` or ``peak`` problem."""
+        vq = self.Qf[1:4]
+        g = [self.pose_err, self.cont, self.inner_g]
+        lbg = [np.zeros(6), np.zeros(4 * self.N), self.inner_lo]
+        ubg = [np.zeros(6), np.zeros(4 * self.N), self.inner_hi]
+        lbx, ubx = self.bounds()
+        if objective == "final":
+            w, f = self.W, 0.5 * ca.dot(vq, vq)
+        else:  # as CasadiProblem.solver: y = sin²(z/2) over every step end, the final as a box
+            y = ca.MX.sym("y")
+            w, f = ca.vertcat(self.W, y), y
+            sf = math.sin(math.radians(FINAL_ROTATION_DEG) / 2) / math.sqrt(3)
+            m = self.Qs.shape[1]
+            g += [ca.sum1(self.Qs[1:4, :] ** 2).T - y, vq / sf]
+            lbg += [np.full(m, -np.inf), -np.ones(3)]
+            ubg += [np.zeros(m), np.ones(3)]
+            lbx, ubx = np.append(lbx, 0.0), np.append(ubx, 1.0)
+        nlp = {"x": w, "f": f, "g": ca.vertcat(*g)}
+        return (ca.nlpsol("free_" + objective, "ipopt", nlp, opts), lbx, ubx,
+                np.concatenate(lbg), np.concatenate(ubg))
+
+    # ---- numeric side
+    def start(self, thetaf, coeffs=None, path=None):
+        """w of the path θ0 + (θf − θ0) s(τ) + Σ_k c_ik b_k(τ) (the straight path for c = 0, a
+        quintic, so exact in this family), or of ``path`` (τ ↦ θ, θ', θ'', each n × len τ)
+        interpolated at the knots; the knots clipped into the bounds, and Q by a forward sweep
+        of the segments (continuity holds at the start)."""
+        thetaf = np.asarray(thetaf, dtype=float)
+        t = np.arange(1, self.N) / self.N
+        if path is None:
+            s = blend(t)
+            vals = [self.theta0[:, None] * (o == 0) + (thetaf - self.theta0)[:, None] * s[o][None, :]
+                    for o in range(3)]
+            if coeffs is not None:
+                B = monomial_basis(coeffs.shape[1])(t)
+                vals = [v + coeffs @ B[o].T for o, v in enumerate(vals)]
+        else:
+            vals = path(t)
+        kn = np.vstack([np.clip(vals[0], self.arm.lo[:, None], self.arm.hi[:, None]),
+                        np.clip(vals[1] / self.d1s[:, None], -self.lim, self.lim),
+                        np.clip(vals[2] / self.d2s[:, None], -self.lim, self.lim)])
+        return self.sweep(thetaf, kn)
+
+    def sweep(self, thetaf, kn):
+        """w with the Q_j of a forward sweep of the segments for θf and the knots (3n × N−1)."""
+        D = np.array(self.data(ca.DM(thetaf), ca.DM(kn)))
+        Q, Qs = np.array([1.0, 0, 0, 0]), []
+        for j in range(self.N):
+            Q = np.array(self.segment(Q, np.concatenate([D[:, j], D[:, j + 1]])))[:, -1]
+            Qs.append(Q)
+        return np.concatenate([thetaf, kn.T.ravel(), np.concatenate(Qs)])
+
+    def unpack(self, w):
+        n = self.arm.n
+        thf = np.asarray(w[:n])
+        kn = np.asarray(w[n:n + self.nk]).reshape(self.N - 1, 3 * n).T
+        return thf, kn, np.array(self.data(ca.DM(thf), ca.DM(kn)))
+
+    def curve(self, D, taus, order):
+        """θ^(order)(τ) (τ-derivatives) of the knot data D at numeric τ, n × len τ (numpy)."""
+        taus = np.asarray(taus, dtype=float)
+        j = np.minimum((taus * self.N).astype(int), self.N - 1)
+        s = taus * self.N - j
+        Wt = hermite_weights(s, order)  # 6 × L
+        n = self.arm.n
+        out = np.zeros((n, len(taus)))
+        for m in range(6):
+            col = j + (1 if m >= 3 else 0)
+            out += D[(m % 3) * n:(m % 3 + 1) * n, col] * Wt[m]
+        return out / self.h ** order
+
+
+def magnus6_numpy(omega, h, q, taus3):
+    """One numpy Magnus-6 step (same formula as ``magnus_step``) with ω(τ) given at 3 nodes."""
+    a = [omega(t) / 2 for t in taus3]
+    br = lambda u, v: -2 * np.cross(u, v)
+    b1, b2, b3 = h * a[1], math.sqrt(15) * h / 3 * (a[2] - a[0]), 10 * h / 3 * (a[2] - 2 * a[1] + a[0])
+    c1 = br(b1, b2)
+    c2 = -br(b1, 2 * b3 + c1) / 60
+    v = b1 + b3 / 12 + br(-20 * b1 - b3 + c1, b2 + c2) / 240
+    ang = np.linalg.norm(v)
+    e = np.concatenate([[math.cos(ang)], (math.sin(ang) / ang if ang > 0 else 1.0) * v])
+    pw, pv, qw, qv = q[0], q[1:], e[0], e[1:]
+    return np.concatenate([[pw * qw - pv @ qv], pw * qv + qw * pv + np.cross(pv, qv)])
+
+
+def dense_free_check(fp: FreePath, w, prob, per_seg: int = 40):
+    """The free path's numbers by fbswarm's physics, independently of the NLP: a numpy Magnus-6
+    rollout with ``per_seg`` steps per segment (steps aligned with the knots, where θ''' jumps)
+    on fbswarm's momentum map (``fb.base_twist``, base frame), the end-effector pose by
+    ``fb.kinematics`` with the base placed by the fixed system CoM, and the limits on a dense
+    sample of the curve."""
+    robot = prob.robot
+    thf, _, D = fp.unpack(w)
+    omega = lambda t: np.asarray(fb.base_twist(robot, fp.curve(D, [t], 0)[:, 0], fp.curve(D, [t], 1)[:, 0]))[3:]
+    steps = fp.N * per_seg
+    h = 1.0 / steps
+    q, qs = np.array([1.0, 0, 0, 0]), []
+    for k in range(steps):
+        q = magnus6_numpy(omega, h, q, [(k + GAUSS) * h, (k + 0.5) * h, (k + 1 - GAUSS) * h])
+        qs.append(q)
+    qs = np.array(qs)
+    g0 = np.asarray(fb.kinematics(robot, fp.theta0).system_com)
+    g1 = np.asarray(fb.kinematics(robot, thf, base_quat=q).system_com)
+    kin = fb.kinematics(robot, thf, base_quat=q, base_pos=g0 - g1)
+    tp, tq = (np.asarray(v, dtype=float) for v in prob.target)
+    eq = np.asarray(kin.ee_quat)
+    tc = np.concatenate([[tq[0]], -tq[1:]])
+    dq = np.concatenate([[tc[0] * eq[0] - tc[1:] @ eq[1:]], tc[0] * eq[1:] + eq[0] * tc[1:] + np.cross(tc[1:], eq[1:])])
+    taus = np.linspace(0, 1, 100 * fp.N + 1)
+    th, d1, d2 = (fp.curve(D, taus, o) for o in range(3))
+    arm = fp.arm
+    exc = max((np.abs(d1).max(axis=1) / (arm.vmax * fp.tf)).max(), (np.abs(d2).max(axis=1) / (arm.amax * fp.tf ** 2)).max()) - 1
+    lim = max((th - arm.hi[:, None]).max(), (arm.lo[:, None] - th).max())
+    return {"peak_deg": math.degrees(float(rot_angle(qs).max())), "final_deg": math.degrees(float(rot_angle(q)[0])),
+            "ee_m": float(np.linalg.norm(np.asarray(kin.ee_pos) - tp)),
+            "ee_rad": float(2 * math.asin(min(1.0, np.linalg.norm(dq[1:])))),
+            "rate_exc": float(max(exc, 0.0)), "limit_exc_rad": float(max(lim, 0.0)), "dense_steps": steps}
+
+
 # ---------------------------------------------------------------- evaluation by fbswarm
-def make_problem(theta0, thetaf, K, objective="final"):
+def make_problem(theta0, thetaf, K, objective="final", segments=None, clearance=None):
+    """fbswarm's cartesian problem: the joint family with K terms, or with ``segments`` the
+    spline family of M = segments; ``clearance`` None is fbswarm's default (0.05 m)."""
     kw = dict(problem="cartesian", theta0=list(theta0), thetaf=list(thetaf), shape_terms=K, tf=TF)
+    if segments is not None:
+        kw.update(family="spline", segments=segments, shape_terms=None)
     if objective == "peak":
         kw.update(objective="peak", final_rotation=FINAL_ROTATION_DEG)
+    if clearance is not None:
+        kw.update(clearance=clearance)
     return fb.PlanningProblem(**kw)
 
 
@@ -367,28 +685,38 @@ def run_ipopt(cp, prob, objective, starts, args):
     return results, setup
 
 
-def scenario(name, objective, args, arm, report):
+def scenario(name, objective, args, arm, report, path="family", size=None):
+    """IPOPT over the joint family (K = ``size``, default the scenario's) or over fbswarm's
+    spline family (M = ``size``), from fbswarm's multistart points, beside fbswarm's plans;
+    every plan judged by fbswarm. Returns the rows it added to ``report``."""
     th0, thf, K = SCENARIOS[name]
-    K = args.K or K
+    M = None
+    if path == "spline":
+        M = size or 8
+        K, label = M - 1, f"M={M}"
+    else:
+        K = size or args.K or K
+        label = f"K={K}"
     fb_side = True
     try:
-        prob = make_problem(th0, thf, K, objective)
+        prob = make_problem(th0, thf, K, objective, M, args.clearance)
     except TypeError:
         if objective != "peak":
             raise
         print(f"[{name}/{objective}] fbswarm peak objective not available")
-        prob, fb_side = make_problem(th0, thf, K), False  # IPOPT still runs; fbswarm does not
+        prob, fb_side = make_problem(th0, thf, K, segments=M, clearance=args.clearance), False
     t0 = time.perf_counter()
-    cp = CasadiProblem(arm, th0, prob.target, K, args.steps, args.grid, margin=args.margin)
+    cp = CasadiProblem(arm, th0, prob.target, K, args.steps, args.grid, margin=args.margin,
+                       basis=spline_basis(M) if M else None)
     built = time.perf_counter() - t0
     starts = prob.core.multistart_starts(args.starts, args.seed)
     res, setup = run_ipopt(cp, prob, objective, starts, args)
     rows = []
     for r in res:
         rw = row(name, objective, f"ipopt#{r['start']}", r["x"], prob, args.peak_steps, r["secs"],
-                 {k: r[k] for k in ("status", "iter", "node_peak_deg", "hess_share")})
+                 {k: r[k] for k in ("status", "iter", "node_peak_deg", "hess_share")} | {"K": K, "path": label})
         rows.append(rw)
-        print(f"  [{name}/{objective} K={K}] start {r['start']}: {r['status']}, {r['iter']} it, "
+        print(f"  [{name}/{objective} {label}] start {r['start']}: {r['status']}, {r['iter']} it, "
               f"{r['secs']:.2f} s ({100 * r['hess_share']:.0f}% in the Hessian), objective "
               f"{rw['obj_deg']:.4g} deg (final {rw['final_deg']:.3g}, "
               f"peak {rw['peak_deg']:.4g}), exact rate excess {rw['rate_exc']:.1e}, ee {rw['ee_m']:.1e} m",
@@ -396,8 +724,8 @@ def scenario(name, objective, args, arm, report):
     total = sum(r["secs"] for r in res)
     # IPOPT's own pick: a solve it reports as solved, then the least objective.
     best = dict(min(rows, key=lambda r: (r["status"] not in SOLVED, r["obj_deg"])),
-                solver=f"ipopt best/{len(res)}", time_s=total, setup_s=built + setup, K=K)
-    print(f"  [{name}/{objective} K={K}] IPOPT: {total:.1f} s over {len(res)} starts "
+                solver=f"ipopt best/{len(res)}", time_s=total, setup_s=built + setup)
+    print(f"  [{name}/{objective} {label}] IPOPT: {total:.1f} s over {len(res)} starts "
           f"(+ {built + setup:.1f} s to build the NLP and its derivatives)", flush=True)
     out = [best] + (rows if args.per_start else [])
     if fb_side:
@@ -406,12 +734,97 @@ def scenario(name, objective, args, arm, report):
             t0 = time.perf_counter()
             pr = fb.plan(prob, seed=args.seed, starts=args.starts, **kw)
             rw = row(name, objective, label, pr.x, prob, args.peak_steps, float(pr.result.elapsed),
-                     {"wall_s": time.perf_counter() - t0, "K": K})
+                     {"wall_s": time.perf_counter() - t0, "K": K, "path": label})
             if hasattr(pr, "peak_rotation"):
                 rw["fb_recorded_peak_deg"] = math.degrees(pr.peak_rotation)
             rw["ratio"] = total / rw["time_s"]
             out.append(rw)
     report.extend(out)
+    return out
+
+
+def free_scenario(name, objective, args, arm, report):
+    """IPOPT over free paths (``FreePath``, N = ``args.segments``) from the straight path and
+    ``args.free_starts`` − 1 perturbed ones; each result checked by ``dense_free_check``."""
+    th0, thf, _ = SCENARIOS[name]
+    N = args.segments or 30
+    label = f"free N={N}" + ("h" if args.free_rates == "hull" else "")
+    prob = make_problem(th0, thf, 2, objective, clearance=args.clearance)  # the target and robot
+    t0 = time.perf_counter()
+    fp = FreePath(arm, th0, prob.target, N, args.per_segment, args.grid, margin=args.margin,
+                  rates=args.free_rates)
+    opts = {"print_time": False, "ipopt": {"print_level": 0, "max_iter": args.max_iter,
+                                           "tol": args.tol, "sb": "yes"}}
+    if args.hessian == "lbfgs":
+        opts["ipopt"]["hessian_approximation"] = "limited-memory"
+    solver, lbx, ubx, lbg, ubg = fp.solver(objective, opts)
+    built = time.perf_counter() - t0
+    rng = np.random.default_rng(args.seed)
+    starts = [fp.start(thf)] + [fp.start(thf, rng.normal(0.0, args.perturb, (arm.n, 2)))
+                                for _ in range(args.free_starts - 1)]
+    rows = []
+    for i, w0 in enumerate(starts):
+        if objective == "peak":
+            q = np.array(fp.ends(w0))
+            w0 = np.append(w0, min(1.0, np.sum(q[1:] ** 2, axis=0).max() + 1e-4))
+        t0 = time.perf_counter()
+        sol = solver(x0=w0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        secs = time.perf_counter() - t0
+        st = solver.stats()
+        w = np.array(sol["x"]).ravel()
+        q = np.array(fp.ends(w[:fp.dim])).T
+        node_peak = math.degrees(float(rot_angle(q).max()))
+        node_final = math.degrees(float(rot_angle(q[-1])[0]))
+        g = np.array(sol["g"]).ravel()
+        viol = float(max(np.max(lbg - g), np.max(g - ubg), 0.0))
+        d = dense_free_check(fp, w[:fp.dim], prob, args.dense_per_segment)
+        tol = FINAL_ROTATION_DEG * (1 + 1e-6) if objective == "peak" else math.inf
+        feas = (d["ee_m"] <= 1e-6 and d["ee_rad"] <= 1e-6 and d["rate_exc"] <= 1e-6
+                and d["limit_exc_rad"] <= 1e-9 and d["final_deg"] <= tol)
+        rw = {"scenario": name, "objective": objective, "solver": f"ipopt#{i}", "path": label, "K": "",
+              "time_s": secs, "status": st["return_status"], "iter": int(st["iter_count"]),
+              "node_peak_deg": node_peak, "node_final_deg": node_final, "nlp_viol": viol, **d,
+              "feas": feas, "feas_by": "dense check", "w": [float(v) for v in w]}
+        rw["obj_deg"] = rw["final_deg"] if objective == "final" else rw["peak_deg"]
+        rows.append(rw)
+        print(f"  [{name}/{objective} {label}] start {i}: {rw['status']}, {rw['iter']} it, {secs:.2f} s; "
+              f"nodes: peak {node_peak:.4g} deg, final {node_final:.3g} deg, NLP violation {viol:.1e}; "
+              f"dense ({d['dense_steps']} steps, fbswarm's momentum map): peak {d['peak_deg']:.4g} deg, "
+              f"final {d['final_deg']:.3g} deg, ee {d['ee_m']:.1e} m / {d['ee_rad']:.1e} rad, "
+              f"rate excess {d['rate_exc']:.1e}, limit excess {d['limit_exc_rad']:.1e} rad", flush=True)
+    total = sum(r["time_s"] for r in rows)
+    node_obj = lambda r: r["node_final_deg"] if objective == "final" else r["node_peak_deg"]
+    best = dict(min(rows, key=lambda r: (r["status"] not in SOLVED, node_obj(r))),
+                solver=f"ipopt best/{len(rows)}", time_s=total, setup_s=built)
+    print(f"  [{name}/{objective} {label}] IPOPT: {total:.1f} s over {len(rows)} starts "
+          f"(+ {built:.1f} s to build the NLP and its derivatives; {fp.dim + (objective == 'peak')} "
+          f"variables, {N * args.per_segment} Magnus steps)", flush=True)
+    out = [best] + (rows if args.per_start else [])
+    report.extend(out)
+    return out
+
+
+def side_by_side(args, arm, report):
+    """The default task, peak objective, no clearance: IPOPT free path, IPOPT spline M = 8 and
+    16, IPOPT family K = 4, and fbswarm's ``fb.plan`` on the same spline and family problems."""
+    args.clearance = 0.0
+    rows = []
+    free = free_scenario("default", "peak", args, arm, report)[0]
+    rows.append(free)
+    for path, size in (("spline", 8), ("spline", 16), ("family", 4)):
+        got = scenario("default", "peak", args, arm, report, path, size)
+        rows.append(got[0])
+        fbs = [r for r in got if r["solver"].startswith("fbswarm")]
+        rows.append(fbs[-1])  # the hybrid fb.plan (the local stage alone with --quick)
+    rows = rows[:1] + [r for r in rows[1:] if r["solver"].startswith("ipopt")] + \
+        [r for r in rows[1:] if r["solver"].startswith("fbswarm")]
+    return rows
+
+
+SIDE = [("path", "path", 10, "{}"), ("solver", "solver", 14, "{}"), ("peak_deg", "peak deg", 8, "{:.3f}"),
+        ("node_peak_deg", "node peak", 9, "{:.3f}"), ("final_deg", "final deg", 9, "{:.2e}"),
+        ("feas", "feas", 5, "{}"), ("ee_m", "ee err m", 8, "{:.1e}"), ("rate_exc", "rate exc", 8, "{:.1e}"),
+        ("time_s", "time s", 7, "{:.2f}"), ("setup_s", "build s", 7, "{:.1f}"), ("status", "ipopt status", 12, "{}")]
 
 
 def check(arm, args):
@@ -427,7 +840,7 @@ def check(arm, args):
     worst = worst_traj = 0.0
     for label, x in xs.items():
         t = np.linspace(0, TF, 301)
-        mine = [np.array(v).T for v in cp.traj.map(len(t))(ca.DM(t / TF).T, x)]
+        mine = [np.array(v).T for v in cp.at(t / TF)(x)]
         mine[1], mine[2] = mine[1] / TF, mine[2] / TF ** 2
         ref = prob.trajectory(x).evaluate(t)
         dtraj = max(np.abs(m - np.asarray(r)).max() for m, r in zip(mine, ref))
@@ -459,6 +872,35 @@ def check(arm, args):
         q = np.array(c2.outputs(x)[0]).ravel()
         err = min(np.abs(q - q_ref).max(), np.abs(q + q_ref).max())
         print(f"  {n_steps:4d} steps: max |Q_f - Q_f,ref| {err:.2e}")
+    # The spline family: our Cox–de Boor basis under the sine map against fbswarm's trajectory.
+    for M in (8, 16):
+        sp = make_problem(THETA0, THETAF, M - 1, segments=M)
+        cs = CasadiProblem(arm, THETA0, sp.target, M - 1, args.steps, 4, basis=spline_basis(M))
+        lo, hi = sp.bounds
+        x = lo + (hi - lo) * rng.random(len(lo))
+        t = np.linspace(0, TF, 1001)
+        mine = [np.array(v).T / TF ** o for o, v in enumerate(cs.at(t / TF)(x))]
+        dtraj = max(np.abs(m - np.asarray(r)).max() for m, r in zip(mine, sp.trajectory(x).evaluate(t)))
+        worst_traj = max(worst_traj, dtraj)
+        print(f"spline M={M:2d}, random x: max |θ, θ̇, θ̈ − fbswarm's| {dtraj:.1e}")
+    # The free path: fbswarm's straight path (the sine map of the quintic blend, not a
+    # polynomial) interpolated by the Hermite knots, N = 30; the NLP's own 60 steps and the
+    # dense check (numpy Magnus6 on fbswarm's momentum map) against fbswarm's rollout.
+    fp = FreePath(arm, THETA0, prob.target, 30, 2, 60)
+    traj = prob.trajectory(xs["straight"])
+    path = lambda taus: [np.asarray(v).T * TF ** o for o, v in enumerate(traj.evaluate(taus * TF))]
+    w = fp.start(THETAF, path=path)
+    d = dense_free_check(fp, w, prob, 10)
+    roll = fb.rollout(prob.robot, traj, steps=4000)
+    q_nlp = np.array(fp.ends(w))[:, -1]
+    dq = min(np.abs(q_nlp - roll.base_quat[-1]).max(), np.abs(q_nlp + roll.base_quat[-1]).max())
+    fb_final = math.degrees(prob.terms(xs["straight"])["attitude_change_rad"])
+    fb_peak = math.degrees(float(rot_angle(roll.base_quat).max()))
+    print(f"free path N=30 (60 steps), fbswarm's straight path at the knots: |Q_f − fbswarm's| {dq:.1e}; "
+          f"dense check (300 steps): peak {d['peak_deg']:.9f} deg (fbswarm {fb_peak:.9f}), final "
+          f"{d['final_deg']:.9f} deg (fbswarm {fb_final:.9f}), ee {d['ee_m']:.1e} m (fbswarm "
+          f"{prob.feasibility(xs['straight'])['ee_position_m']:.1e} m)")
+    worst = max(worst, dq, math.radians(abs(d["final_deg"] - fb_final)))
     ok = worst < 1e-6 and worst_traj < 1e-12
     print(f"check: worst physics difference {worst:.1e} (at most 1e-6), trajectory {worst_traj:.1e} "
           f"(at most 1e-12): {'OK' if ok else 'FAILED'}")
@@ -466,7 +908,7 @@ def check(arm, args):
 
 
 COLUMNS = [  # key, header, width, format
-    ("scenario", "scenario", 8, "{}"), ("K", "K", 2, "{}"), ("objective", "obj", 5, "{}"),
+    ("scenario", "scenario", 8, "{}"), ("path", "path", 10, "{}"), ("objective", "obj", 5, "{}"),
     ("solver", "solver", 14, "{}"), ("obj_deg", "obj deg", 9, "{:.3e}"),
     ("final_deg", "final deg", 9, "{:.2e}"), ("peak_deg", "peak deg", 8, "{:.3f}"),
     ("feas", "feas", 5, "{}"), ("ee_m", "ee err m", 8, "{:.1e}"), ("rate_exc", "rate exc", 8, "{:.1e}"),
@@ -477,12 +919,12 @@ STATUS = {"Solve_Succeeded": "solved", "Solved_To_Acceptable_Level": "acceptable
           "Infeasible_Problem_Detected": "infeasible", "Maximum_Iterations_Exceeded": "max_iter"}
 
 
-def table(report):
-    print(" ".join(f"{h:>{w}s}" for _, h, w, _ in COLUMNS))
+def table(report, columns=COLUMNS):
+    print(" ".join(f"{h:>{w}s}" for _, h, w, _ in columns))
     for r in report:
-        cells = ["" if r.get(k) is None else fmt.format(r[k]) for k, _, _, fmt in COLUMNS]
+        cells = ["" if r.get(k) is None else fmt.format(r[k]) for k, _, _, fmt in columns]
         cells[-1] = STATUS.get(cells[-1], cells[-1])
-        print(" ".join(f"{c:>{w}s}" for c, (_, _, w, _) in zip(cells, COLUMNS)))
+        print(" ".join(f"{c:>{w}s}" for c, (_, _, w, _) in zip(cells, columns)))
 
 
 def main(argv=None):
@@ -504,6 +946,25 @@ def main(argv=None):
     ap.add_argument("--per-start", action="store_true", help="a table row per IPOPT start")
     ap.add_argument("--quick", action="store_true", help="default scenario, 2 starts, no hybrid")
     ap.add_argument("--check", action="store_true", help="only check the CasADi physics against fbswarm")
+    ap.add_argument("--path", choices=("family", "spline", "free"), default="family",
+                    help="IPOPT's path: the joint family (K terms), fbswarm's spline family (M = "
+                         "--segments) or free piecewise quintic Hermite paths (N = --segments)")
+    ap.add_argument("--segments", type=int, default=None,
+                    help="spline segments M (default 8) or free-path segments N (default 30)")
+    ap.add_argument("--per-segment", type=int, default=2, help="free path: Magnus6 steps per segment")
+    ap.add_argument("--dense-per-segment", type=int, default=40,
+                    help="free path: steps per segment of the independent dense check")
+    ap.add_argument("--free-starts", type=int, default=4,
+                    help="free path: the straight path and this many − 1 perturbed ones")
+    ap.add_argument("--perturb", type=float, default=0.2,
+                    help="free path: std (rad) of the perturbed starts' two shape coefficients per joint")
+    ap.add_argument("--free-rates", choices=("sampled", "hull"), default="sampled",
+                    help="free path: limits on ceil(grid/N) samples per segment, or on the Bernstein "
+                         "hull of θ, θ', θ'' per segment (holds everywhere)")
+    ap.add_argument("--clearance", type=float, default=None,
+                    help="fbswarm's clearance (m) in its problems; default fbswarm's (0.05); --side uses 0")
+    ap.add_argument("--side", action="store_true",
+                    help="the default task, peak: IPOPT free N, spline M = 8, 16, family K = 4 beside fb.plan")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args(argv)
     arm = Arm(fb.Robot.default().to_dict())
@@ -511,6 +972,7 @@ def main(argv=None):
         return 0 if check(arm, args) else 1
     if args.quick:
         args.scenarios, args.starts = "default", min(args.starts, 2)
+        args.free_starts = min(args.free_starts, 2)
     names = args.scenarios.split(",")
     for nm in names:
         if nm not in SCENARIOS:
@@ -518,15 +980,33 @@ def main(argv=None):
     objectives = ("final", "peak") if args.objective == "both" else (args.objective,)
     report: list[dict] = []
     t0 = time.perf_counter()
-    for nm in names:
-        for obj in objectives:
-            scenario(nm, obj, args, arm, report)
-    print()
-    table(report)
-    print(f"\nIPOPT 'best/N' rows: time = the sum of the N solves (building the NLP apart), status of the "
-          f"best start; ratio = IPOPT time / that fbswarm plan's time. feas, rate exc (relative, exact "
-          f"peaks), final and peak (fine rollout) are all fbswarm's evaluation of each plan.\n"
-          f"total run time {time.perf_counter() - t0:.1f} s")
+    if args.side:
+        side = side_by_side(args, arm, report)
+        print()
+        table(side, SIDE)
+        print(f"\nThe default task (cartesian, t_f = {TF:g} s), peak objective, final <= {FINAL_ROTATION_DEG:g} deg, "
+              f"target exact, rate limits, no clearance. IPOPT rows: the best of its starts (time = the sum "
+              f"of the solves; build s apart); fbswarm rows: fb.plan{' (local stage, --quick)' if args.quick else ''} "
+              f"with starts = {args.starts}, time = its own elapsed. peak: a fine fbswarm rollout "
+              f"({args.peak_steps} steps), or for the free path a dense rollout on fbswarm's momentum map "
+              f"({args.dense_per_segment} steps per segment); node peak: at the NLP's Magnus step ends. feas: "
+              f"fbswarm's check of the plan, or for the free path the dense check (pose 1e-6, rates 1e-6 "
+              f"relative on 100 samples per segment, final limit).\ntotal run time {time.perf_counter() - t0:.1f} s")
+    else:
+        for nm in names:
+            for obj in objectives:
+                if args.path == "free":
+                    free_scenario(nm, obj, args, arm, report)
+                else:
+                    scenario(nm, obj, args, arm, report, args.path, args.segments)
+        print()
+        table(report)
+        print(f"\nIPOPT 'best/N' rows: time = the sum of the N solves (building the NLP apart), status of the "
+              f"best start; ratio = IPOPT time / that fbswarm plan's time. feas, rate exc (relative, exact "
+              f"peaks), final and peak (fine rollout) are all fbswarm's evaluation of each plan"
+              + ("" if args.path != "free" else "; for the free path they come from the dense check "
+                 "(a numpy Magnus6 rollout on fbswarm's momentum map, fb.kinematics for the pose)")
+              + f".\ntotal run time {time.perf_counter() - t0:.1f} s")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"args": vars(args), "rows": report}, fh, indent=1)
