@@ -12,6 +12,40 @@ What is compared
     set beside ``fb.plan(method="local")`` and the default hybrid ``fb.plan``. Every plan, from
     either side, is then judged by fbswarm's checks: ``prob.feasibility`` (exact rate peaks,
     end-effector error), ``prob.terms`` (final rotation) and a fine fbswarm rollout (peak φ).
+    ``--path spline --segments M``: the same over fbswarm's spline family (``family="spline"``,
+    M uniform segments, default 8): the b_k become the M − 1 quintic B-splines N_j per joint of
+    src/trajectory/spline.rs, evaluated here by Cox–de Boor at the (fixed) Gauss and rate nodes,
+    so u is a linear map of the coefficients; same starts, same judging.
+    ``--path free --segments N``: IPOPT over free joint paths (below, default N = 30), which no
+    fbswarm family holds; started from the straight path and perturbed ones, each result
+    judged by an independent dense check instead (fbswarm's checks need one of its families).
+    ``--side``: the default task, ``peak``, no clearance: IPOPT on the free path (N), the spline
+    family (M = 8, 16) and the joint family (K = 4), beside ``fb.plan`` on the same spline and
+    joint-family problems, in one table.
+
+The free path
+    θ(τ) is piecewise quintic Hermite on N uniform segments of τ (h = 1/N): on segment j,
+    θ(τ_j + h s) = Σ_m H_m(s) z_m with z = (θ_j, hθ'_j, h²θ''_j, θ_{j+1}, hθ'_{j+1}, h²θ''_{j+1}),
+    so θ, θ', θ'' are continuous at the knots (the third derivative jumps there). The decision
+    variables are θ, θ', θ'' per joint at the N − 1 interior knots (θ' and θ'' in units of
+    θ̇max·t_f and θ̈max·t_f², so the knots' rate limits are bounds |·| <= 1), and the final angles
+    θf (free, as in the family mode); θ(0) = θ0 and θ' = θ'' = 0 at both ends are fixed. Joint
+    limits are bounds at the knots plus ceil(``--grid``/N) samples inside each segment, the rate
+    limits likewise (``--free-rates hull`` imposes all three on the Bernstein coefficients of θ,
+    θ', θ'' per segment instead, which bounds the whole curve). Attitude by multiple shooting: a
+    quaternion Q_j per segment end is a variable, ``--per-segment`` (default 2) Magnus-6 steps
+    from Q_{j−1} give the segment's step ends, and the last must equal Q_j (4N equalities; the
+    segments are one SX function, mapped). ``peak``: min y with ‖vec Q_k‖² <= y at every step end
+    and the final limit as a box, as in the family mode. Starts: the straight path
+    θ0 + (θf − θ0) s(τ) (a quintic, exact in the family) and ``--free-starts`` − 1 ones perturbed
+    by two random monomial shape terms per joint (``--perturb`` rad), their Q by a forward sweep.
+    The dense check (``dense_free_check``) rolls the resulting θ(τ) out again with a numpy
+    Magnus-6 of ``--dense-per-segment`` (40) steps per segment on fbswarm's own momentum map
+    (``fb.base_twist``), places the base by the fixed system CoM and takes the end-effector pose
+    from ``fb.kinematics``; rates and joint limits on 100 samples per segment. Its verdict
+    ``feas``: fbswarm's tolerances (pose 1e-6 m / rad, rates 1e-9 relative on those samples, the
+    final limit + 1e-9 rad) and the joint limits within 1e-7 rad (IPOPT's bound relaxation). (``--check``: fbswarm's straight path written as knots, N = 30, ends within
+    1.5e-13 of fbswarm's 4000-step rollout, in the NLP's 60 steps and in the dense check.)
 
 How the physics is written (independently of fbswarm's Rust code; only the robot's numbers are
 read, from ``fb.Robot.default().to_dict()``)
@@ -53,10 +87,15 @@ Derivatives and timing
     all starts, then the 3 best to convergence; rayon may use both cores).
 
 Usage: python benches/ipopt_compare.py [--objective final|peak|both] [--scenarios default,k4,other]
-       [--K K] [--starts 6] [--seed 1] [--margin 0] [--per-start] [--quick] [--check] [--json FILE]
+       [--path family|spline|free] [--segments M|N] [--K K] [--starts 6] [--seed 1] [--margin 0]
+       [--clearance C] [--per-start] [--quick] [--check] [--json FILE]
+       python benches/ipopt_compare.py --side [--segments N] [--free-starts 4] [--quick]
 Scenarios: ``default`` (DESIGN §3, K = 2), ``k4`` (the same task, K = 4) and ``other``
 (θ0 = (0.3, 0.2, −0.4, 0.8, 0.2, 0.3, −0.2), target reached by θf = (−0.6, 1.1, 0.5, 1.5, −0.3,
 0.6, 0.9) with the base fixed, K = 2), all at t_f = 30 s with fbswarm's default box.
+``--clearance`` is passed to fbswarm's problems (default: fbswarm's, 0.05 m; IPOPT models no
+clearance, so 0 makes the two sides' problems the same; ``--side`` uses 0). ``--quick``: the
+default scenario, 2 starts (IPOPT and fbswarm), 2 free-path starts, no hybrid fb.plan.
 """
 from __future__ import annotations
 
@@ -730,10 +769,10 @@ def scenario(name, objective, args, arm, report, path="family", size=None):
     out = [best] + (rows if args.per_start else [])
     if fb_side:
         methods = [("fbswarm local", {"method": "local"})] + ([] if args.quick else [("fbswarm hybrid", {})])
-        for label, kw in methods:
+        for who, kw in methods:
             t0 = time.perf_counter()
             pr = fb.plan(prob, seed=args.seed, starts=args.starts, **kw)
-            rw = row(name, objective, label, pr.x, prob, args.peak_steps, float(pr.result.elapsed),
+            rw = row(name, objective, who, pr.x, prob, args.peak_steps, float(pr.result.elapsed),
                      {"wall_s": time.perf_counter() - t0, "K": K, "path": label})
             if hasattr(pr, "peak_rotation"):
                 rw["fb_recorded_peak_deg"] = math.degrees(pr.peak_rotation)
@@ -778,9 +817,11 @@ def free_scenario(name, objective, args, arm, report):
         g = np.array(sol["g"]).ravel()
         viol = float(max(np.max(lbg - g), np.max(g - ubg), 0.0))
         d = dense_free_check(fp, w[:fp.dim], prob, args.dense_per_segment)
-        tol = FINAL_ROTATION_DEG * (1 + 1e-6) if objective == "peak" else math.inf
-        feas = (d["ee_m"] <= 1e-6 and d["ee_rad"] <= 1e-6 and d["rate_exc"] <= 1e-6
-                and d["limit_exc_rad"] <= 1e-9 and d["final_deg"] <= tol)
+        # fbswarm's tolerances (rates 1e-9 relative, pose 1e-6, final limit + 1e-9 rad); joint
+        # limits 1e-7 rad (IPOPT relaxes bounds by 1e-8·|bound|; fbswarm's families hold them exactly).
+        tol = FINAL_ROTATION_DEG + math.degrees(1e-9) if objective == "peak" else math.inf
+        feas = (d["ee_m"] <= 1e-6 and d["ee_rad"] <= 1e-6 and d["rate_exc"] <= 1e-9
+                and d["limit_exc_rad"] <= 1e-7 and d["final_deg"] <= tol)
         rw = {"scenario": name, "objective": objective, "solver": f"ipopt#{i}", "path": label, "K": "",
               "time_s": secs, "status": st["return_status"], "iter": int(st["iter_count"]),
               "node_peak_deg": node_peak, "node_final_deg": node_final, "nlp_viol": viol, **d,
@@ -790,7 +831,7 @@ def free_scenario(name, objective, args, arm, report):
         print(f"  [{name}/{objective} {label}] start {i}: {rw['status']}, {rw['iter']} it, {secs:.2f} s; "
               f"nodes: peak {node_peak:.4g} deg, final {node_final:.3g} deg, NLP violation {viol:.1e}; "
               f"dense ({d['dense_steps']} steps, fbswarm's momentum map): peak {d['peak_deg']:.4g} deg, "
-              f"final {d['final_deg']:.3g} deg, ee {d['ee_m']:.1e} m / {d['ee_rad']:.1e} rad, "
+              f"final {d['final_deg']:.5e} deg, ee {d['ee_m']:.1e} m / {d['ee_rad']:.1e} rad, "
               f"rate excess {d['rate_exc']:.1e}, limit excess {d['limit_exc_rad']:.1e} rad", flush=True)
     total = sum(r["time_s"] for r in rows)
     node_obj = lambda r: r["node_final_deg"] if objective == "final" else r["node_peak_deg"]
@@ -990,8 +1031,8 @@ def main(argv=None):
               f"with starts = {args.starts}, time = its own elapsed. peak: a fine fbswarm rollout "
               f"({args.peak_steps} steps), or for the free path a dense rollout on fbswarm's momentum map "
               f"({args.dense_per_segment} steps per segment); node peak: at the NLP's Magnus step ends. feas: "
-              f"fbswarm's check of the plan, or for the free path the dense check (pose 1e-6, rates 1e-6 "
-              f"relative on 100 samples per segment, final limit).\ntotal run time {time.perf_counter() - t0:.1f} s")
+              f"fbswarm's check of the plan, or for the free path the dense check (fbswarm's tolerances, "
+              f"rates on 100 samples per segment).\ntotal run time {time.perf_counter() - t0:.1f} s")
     else:
         for nm in names:
             for obj in objectives:
