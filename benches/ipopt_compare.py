@@ -89,7 +89,8 @@ Derivatives and timing
 Usage: python benches/ipopt_compare.py [--objective final|peak|both] [--scenarios default,k4,other]
        [--path family|spline|free] [--segments M|N] [--K K] [--starts 6] [--seed 1] [--margin 0]
        [--clearance C] [--per-start] [--quick] [--check] [--json FILE]
-       python benches/ipopt_compare.py --side [--segments N] [--free-starts 4] [--quick]
+       python benches/ipopt_compare.py --side [--segments N] [--free-starts 4] [--free-rates sampled|hull]
+       [--per-segment 2] [--quick]
 Scenarios: ``default`` (DESIGN §3, K = 2), ``k4`` (the same task, K = 4) and ``other``
 (θ0 = (0.3, 0.2, −0.4, 0.8, 0.2, 0.3, −0.2), target reached by θf = (−0.6, 1.1, 0.5, 1.5, −0.3,
 0.6, 0.9) with the base fixed, K = 2), all at t_f = 30 s with fbswarm's default box.
