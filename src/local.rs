@@ -33,7 +33,7 @@ use crate::nlp::{self, Eval, Nlp};
 use crate::problem::{CartesianFamily, Problem, Task};
 use crate::quat;
 use crate::sensitivity::{rollout_sensitivity_with, Sensitivity};
-use crate::trajectory::{spline, Shape, Trajectory};
+use crate::trajectory::{spline, Shape, Trajectory, RATE_MAXIMA};
 
 /// A plan is feasible when no rate peak exceeds its limit by more than this (relative).
 pub const RATE_TOLERANCE: f64 = 1e-9;
@@ -155,6 +155,11 @@ pub struct Outputs {
     pub ee_attitude_error: Option<(Vector3<f64>, DMatrix<f64>)>,
     pub velocity_peaks: (Vec<f64>, DMatrix<f64>),
     pub acceleration_peaks: (Vec<f64>, DMatrix<f64>),
+    /// The [`RATE_MAXIMA`] largest local maxima of |θ̇_i| and of |θ̈_i| per joint (n ·
+    /// RATE_MAXIMA rows, joint by joint, largest first; [`Trajectory::rate_maxima`]), whose
+    /// first are the peaks: the rate limits' rows.
+    pub velocity_maxima: (Vec<f64>, DMatrix<f64>),
+    pub acceleration_maxima: (Vec<f64>, DMatrix<f64>),
     /// With nodes: the base attitude at every step's end k = 1..=steps and its right
     /// tangent (3 × dim); else empty.
     pub nodes: Vec<(Quaternion<f64>, DMatrix<f64>)>,
@@ -215,20 +220,30 @@ impl Problem {
     }
 
     /// The peaks of |θ̇_i| and |θ̈_i| (per joint) and their gradients in x's layout (n × dim).
-    fn peaks(&self, traj: &Trajectory) -> [(Vec<f64>, DMatrix<f64>); 2] {
-        let (vpeaks, apeaks) = traj.rate_peaks();
+    fn peaks(&self, traj: &Trajectory) -> [[(Vec<f64>, DMatrix<f64>); 2]; 2] {
+        let (vmax, amax) = traj.rate_maxima();
         let mut grad = vec![0.0; 1 + traj.k];
-        [(false, vpeaks), (true, apeaks)].map(|(acc, peaks)| {
-            let mut jac = DMatrix::zeros(peaks.len(), self.dim());
-            for (i, p) in peaks.iter().enumerate() {
-                traj.peak_gradient(i, p, acc, &mut grad);
-                for (m, d) in grad.iter().enumerate() {
-                    if let Some(j) = self.x_index(i, m) {
-                        jac[(i, j)] = *d;
+        [(false, vmax), (true, amax)].map(|(acc, maxima)| {
+            let rows = maxima.len() * RATE_MAXIMA;
+            let mut jac = DMatrix::zeros(rows, self.dim());
+            for (i, m) in maxima.iter().enumerate() {
+                for (h, p) in m.iter().enumerate() {
+                    traj.peak_gradient(i, p, acc, &mut grad);
+                    for (c, d) in grad.iter().enumerate() {
+                        if let Some(j) = self.x_index(i, c) {
+                            jac[(i * RATE_MAXIMA + h, j)] = *d;
+                        }
                     }
                 }
             }
-            (peaks.iter().map(|p| p.value).collect(), jac)
+            let values: Vec<f64> = maxima.iter().flatten().map(|p| p.value).collect();
+            // The peak of each joint: its first maximum.
+            let first: Vec<usize> = (0..maxima.len()).map(|i| i * RATE_MAXIMA).collect();
+            let peaks = (
+                first.iter().map(|&r| values[r]).collect(),
+                jac.select_rows(first.iter()),
+            );
+            [peaks, (values, jac)]
         })
     }
 
@@ -252,11 +267,12 @@ impl Problem {
             .ee_quat_error(&sens)
             .map(|dq| (dq.imag(), self.to_x(&half(&dq), &sens.d_ee_rot, pj)));
         let none = || (Vec::new(), DMatrix::zeros(0, self.dim()));
-        let [velocity_peaks, acceleration_peaks] = if peaks {
-            self.peaks(&traj)
-        } else {
-            [none(), none()]
-        };
+        let [[velocity_peaks, velocity_maxima], [acceleration_peaks, acceleration_maxima]] =
+            if peaks {
+                self.peaks(&traj)
+            } else {
+                [[none(), none()], [none(), none()]]
+            };
         Ok(Outputs {
             attitude_error: (q.imag(), self.to_x(&half(&q), &sens.d_phi, pj)),
             base_position: (sens.pos, self.to_x(&identity, &sens.d_pos, pj)),
@@ -264,6 +280,8 @@ impl Problem {
             ee_attitude_error,
             velocity_peaks,
             acceleration_peaks,
+            velocity_maxima,
+            acceleration_maxima,
             nodes: sens
                 .nodes
                 .iter()
@@ -390,7 +408,9 @@ impl Problem {
     ///
     /// With a clearance held, a plan that keeps it at the NLP's nodes but dips below it
     /// between them (the dense check) is solved again from where it ended with the dips as
-    /// extra nodes, up to [`CLEARANCE_ROUNDS`] times; the better of the two is kept each time.
+    /// extra nodes, up to [`CLEARANCE_ROUNDS`] times; when that re-solve dips too, the nearest
+    /// point to the plan that keeps the clearance at the dips ([`Self::restore`]) is tried as
+    /// well; the best is kept each time.
     pub fn refine(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
         let mut result = self.refine_once(x0, options, rates)?;
         let Some(limit) = &self.clearance else {
@@ -418,11 +438,21 @@ impl Problem {
             if let Some(c) = p.clearance.as_mut() {
                 c.extra.extend(dips);
             }
-            let again = p.refine_once(&result.x, &short, rates)?;
-            let spent = (
+            let mut again = p.refine_once(&result.x, &short, rates)?;
+            let mut spent = (
                 result.iterations + again.iterations,
                 result.evaluations + again.evaluations,
             );
+            if again.feasibility.clearance > CLEARANCE_TOLERANCE {
+                // The re-solve moved on and dips elsewhere: the nearest point to the plan
+                // that keeps the clearance at the dips moves the path the least.
+                let (x, used) = p.restore_with(&result.x, &short, rates)?;
+                spent.1 += used;
+                let near = p.local_result(result.start.clone(), x, again.status)?;
+                if compare(&near, &again).is_lt() {
+                    again = near;
+                }
+            }
             if compare(&again, &result).is_lt() {
                 result = LocalResult {
                     start: result.start,
@@ -442,13 +472,23 @@ impl Problem {
     /// than a feasible start, keeps what the fit carried over.
     /// Returns the point and the evaluations spent.
     pub fn restore(&self, x0: &[f64], options: &nlp::Options) -> Result<(Vec<f64>, usize)> {
+        self.restore_with(x0, options, true)
+    }
+
+    /// [`Self::restore`], with or without the rate limits.
+    fn restore_with(
+        &self,
+        x0: &[f64],
+        options: &nlp::Options,
+        rates: bool,
+    ) -> Result<(Vec<f64>, usize)> {
         let start: Vec<f64> = x0
             .iter()
             .zip(self.local_lower.iter().zip(&self.local_upper))
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect();
         let v0 = self.nlp_start(&start)?;
-        let nlp = ProblemNlp(self, true, options.cancel.as_deref());
+        let nlp = ProblemNlp(self, rates, options.cancel.as_deref());
         let mut near = options.clone();
         near.max_iter = RESTORE_ITER;
         near.max_eval = 3 * RESTORE_ITER;

@@ -32,9 +32,9 @@ def test_each_point_of_the_front_is_the_plan_at_its_duration(tmp_path):
 
 
 #: A case built to tempt the front to rise: with this small search the fresh plan at 35 s
-#: (41.7 deg) is worse than the one at 30 s (30.6 deg), both feasible.
-TEMPTING = {"scenario": {"problem": "joint", "shape_terms": 2, "objective": "peak"},
-            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 2, "seed": 1}}
+#: (25.2 deg) is worse than the one at 30 s (23.0 deg), both feasible.
+TEMPTING = {"scenario": {"problem": "joint", "shape_terms": 3, "objective": "peak"},
+            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 2, "seed": 3}}
 
 
 @pytest.mark.slow

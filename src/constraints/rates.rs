@@ -1,9 +1,12 @@
 //! The joint-rate limits: |θ̇_i| ≤ θ̇max_i and |θ̈_i| ≤ θ̈max_i over the motion, for every finite
 //! limit.
 //!
-//! - NLP: 1 − max_t |θ̇_i| / θ̇max_i ≥ 0 and likewise for θ̈, at the true peaks of the
-//!   closed-form trajectory ([`Trajectory::rate_peaks`]), whose derivatives follow by the
-//!   envelope theorem; left out of NLPs that plan the path at any speed.
+//! - NLP: 1 − |θ̇_i(t_h)| / θ̇max_i ≥ 0 and likewise for θ̈, at each of the
+//!   [`RATE_MAXIMA`] largest local maxima t_h of the closed-form trajectory's rate
+//!   ([`Trajectory::rate_maxima`], exact; the first is the peak), whose derivatives follow by
+//!   the envelope theorem; left out of NLPs that plan the path at any speed. One row per hump
+//!   keeps the rows smooth where a plan meets a limit at several humps of one joint (the
+//!   default task's plans do), where the peak alone has a kink.
 //! - Swarm: L_θ̇ = Σ_i max(0, max_t |θ̇_i| − θ̇max_i) and likewise L_θ̈ (eq 25's L terms),
 //!   the maxima taken at the times the rollout evaluates the momentum map, weighed by
 //!   `weights.velocity` and `weights.acceleration`.
@@ -15,7 +18,7 @@ use crate::local::Feasibility;
 use crate::problem::Problem;
 use crate::robot::Robot;
 use crate::rollout::Summary;
-use crate::trajectory::Peak;
+use crate::trajectory::{Peak, RATE_MAXIMA};
 
 pub struct Rates;
 
@@ -45,13 +48,16 @@ impl Block for Rates {
         }
         let robot = &at.problem.robot;
         let (vmax, amax) = (robot.max_velocity(), robot.max_acceleration());
+        // One row per local maximum of each joint's rate: a limit met at several humps is
+        // a kink of the peak alone, which the solver's linearisation cannot follow.
         for ((values, jac), limits) in [
-            (&at.out.velocity_peaks, &vmax),
-            (&at.out.acceleration_peaks, &amax),
+            (&at.out.velocity_maxima, &vmax),
+            (&at.out.acceleration_maxima, &amax),
         ] {
-            for (i, (val, l)) in values.iter().zip(limits).enumerate() {
+            for (row, val) in values.iter().enumerate() {
+                let l = limits[row / RATE_MAXIMA];
                 if l.is_finite() {
-                    ineq.push([1.0 - val / l], at.wide(&(jac.rows(i, 1) / -*l)));
+                    ineq.push([1.0 - val / l], at.wide(&(jac.rows(row, 1) / -l)));
                 }
             }
         }

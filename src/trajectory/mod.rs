@@ -28,8 +28,8 @@ pub mod spline;
 mod tests;
 
 use paper::sweep_per_beta;
-pub use peaks::Peak;
 use peaks::Point;
+pub use peaks::{Peak, RATE_MAXIMA};
 pub use sine::shape_extrema;
 use sine::shapes;
 

@@ -21,12 +21,6 @@ impl Peak {
             sign: if x < 0.0 { -1.0 } else { 1.0 },
         }
     }
-
-    fn keep_larger(&mut self, t: f64, x: f64) {
-        if x.abs() > self.value {
-            *self = Peak::at(t, x);
-        }
-    }
 }
 
 /// One joint's motion at τ: u', u'' and the τ-derivatives θ', θ'', θ''', θ'''' as `d`.
@@ -83,23 +77,74 @@ struct Bracket {
     bound: f64,
 }
 
-/// One peak search in progress: the best of the ends and the roots refined so far, the largest
-/// |x| at the grid points (a lower bound on the peak), and the brackets still to refine.
+/// Most local maxima of |θ̇_i| (and of |θ̈_i|) per joint that [`Trajectory::rate_maxima`] keeps.
+pub const RATE_MAXIMA: usize = 2;
+
+/// One peak search in progress: the largest `keep` of the ends and the roots refined so far
+/// (largest first; unfilled places hold |x| = 0 at τ = 0), the largest |x| at the grid points
+/// (a lower bound on the peak), and the brackets still to refine.
 struct Search {
-    peak: Peak,
+    peaks: [Peak; RATE_MAXIMA],
+    keep: usize,
     floor: f64,
     brackets: [Bracket; MAX_BRACKETS],
     len: usize,
 }
 
 impl Search {
-    fn new(tau: f64, x: f64) -> Search {
+    fn new(tau: f64, x: f64, keep: usize) -> Search {
+        let mut peaks = [Peak::at(0.0, 0.0); RATE_MAXIMA];
+        peaks[0] = Peak::at(tau, x);
         Search {
-            peak: Peak::at(tau, x),
+            peaks,
+            keep: keep.clamp(1, RATE_MAXIMA),
             floor: x.abs(),
             brackets: [Bracket::default(); MAX_BRACKETS],
             len: 0,
         }
+    }
+
+    /// The least |x| a new candidate must beat: the peak's (one kept), else the last kept.
+    fn least(&self) -> f64 {
+        self.peaks[self.keep - 1].value
+    }
+
+    /// Below this bound a cell's root cannot be kept: the grid's largest |x| when only the
+    /// peak is kept, else the last kept value.
+    fn cutoff(&self) -> f64 {
+        if self.keep == 1 {
+            self.floor
+        } else {
+            self.least()
+        }
+    }
+
+    /// Offers the point p (an end, or a root of f = θ⁽ʳ⁺²⁾) as a peak of |x| = |θ⁽ʳ⁺¹⁾|.
+    /// When more than one is kept, a root is taken only where |x| has a local maximum
+    /// (x f' < 0), so the kept ones are distinct local maxima.
+    fn offer(&mut self, p: &Point, r: usize) {
+        let x = p.x(r);
+        if self.keep > 1 && p.f(r) == 0.0 && p.tau > 0.0 && p.tau < 1.0 && x * p.df(r) >= 0.0 {
+            return;
+        }
+        self.offer_root(p, r);
+    }
+
+    /// [`Self::offer`] for a refined root (f is zero only to rounding there).
+    fn offer_root(&mut self, p: &Point, r: usize) {
+        let x = p.x(r);
+        if self.keep > 1 && p.tau > 0.0 && p.tau < 1.0 && x * p.df(r) >= 0.0 {
+            return;
+        }
+        if x.abs() <= self.least() {
+            return;
+        }
+        let mut at = self.keep - 1;
+        while at > 0 && self.peaks[at - 1].value < x.abs() {
+            self.peaks[at] = self.peaks[at - 1];
+            at -= 1;
+        }
+        self.peaks[at] = Peak::at(p.tau, x);
     }
 }
 
@@ -145,10 +190,18 @@ impl Trajectory {
     /// in every part, each with a bound on |x| there; after the pass the brackets are refined
     /// from the highest bound down while it exceeds the peak found so far.
     pub(super) fn joint_peaks(&self, i: usize) -> [Peak; 2] {
+        self.joint_maxima(i, 1).map(|m| m[0])
+    }
+
+    /// [`Self::joint_peaks`] keeping the `keep` (at most [`RATE_MAXIMA`]) largest local maxima
+    /// of |θ'_i| and of |θ''_i| (the ends included), largest first; places left over hold 0
+    /// at τ = 0. With more than one kept, no root is pruned by the grid's largest value, only
+    /// by the last kept.
+    pub(super) fn joint_maxima(&self, i: usize, keep: usize) -> [[Peak; RATE_MAXIMA]; 2] {
         let c = &self.coeffs[i * self.k..(i + 1) * self.k];
         if self.du[i] == 0.0 && c.iter().all(|&c| c == 0.0) {
             // At rest: θ' and θ'' vanish everywhere (and so would the f searched).
-            return [Peak::at(0.0, 0.0); 2];
+            return [[Peak::at(0.0, 0.0); RATE_MAXIMA]; 2];
         }
         // Splines: uniform cells, the knots among their ends (u_i is one quintic per segment).
         let segments = self.shape.segments();
@@ -159,7 +212,10 @@ impl Trajectory {
         let (sd, cd) = (std::f64::consts::FRAC_PI_2 / cells as f64).sin_cos();
         let (mut sj, mut cj) = (0.0f64, 1.0f64);
         let mut a = self.point(i, 0.0);
-        let mut searches = [Search::new(0.0, a.x(0)), Search::new(0.0, a.x(1))];
+        let mut searches = [
+            Search::new(0.0, a.x(0), keep),
+            Search::new(0.0, a.x(1), keep),
+        ];
         for j in 1..=cells {
             (sj, cj) = (sj * cd + cj * sd, cj * cd - sj * sd);
             let tb = if j == cells {
@@ -184,7 +240,7 @@ impl Trajectory {
                     search.floor = search.floor.max(cur.x(r).abs());
                     self.scan(i, r, &prev, &cur, 0, search);
                     if cur.f(r) == 0.0 || cur.tau == 1.0 {
-                        search.peak.keep_larger(cur.tau, cur.x(r));
+                        search.offer(&cur, r);
                     }
                 }
                 prev = cur;
@@ -192,17 +248,18 @@ impl Trajectory {
             a = b;
         }
         for (r, search) in searches.iter_mut().enumerate() {
-            let brackets = &mut search.brackets[..search.len];
-            brackets.sort_unstable_by(|p, q| q.bound.total_cmp(&p.bound));
-            for bracket in brackets.iter() {
-                if bracket.bound <= search.peak.value {
+            let len = search.len;
+            search.brackets[..len].sort_unstable_by(|p, q| q.bound.total_cmp(&p.bound));
+            let brackets = search.brackets;
+            for bracket in &brackets[..len] {
+                if bracket.bound <= search.least() {
                     break;
                 }
                 let root = self.refine(i, r, bracket);
-                search.peak.keep_larger(root.tau, root.x(r));
+                search.offer_root(&root, r);
             }
         }
-        searches.map(|s| s.peak)
+        searches.map(|s| s.peaks)
     }
 
     /// Finds the roots of f = θ⁽ʳ⁺²⁾ inside the cell (a, b) for `search`.
@@ -244,7 +301,7 @@ impl Trajectory {
             let m = self.point(i, a.tau + 0.5 * h);
             search.floor = search.floor.max(m.x(r).abs());
             if m.f(r) == 0.0 {
-                search.peak.keep_larger(m.tau, m.x(r));
+                search.offer(&m, r);
             }
             self.scan(i, r, a, &m, depth + 1, search);
             self.scan(i, r, &m, b, depth + 1, search);
@@ -254,7 +311,7 @@ impl Trajectory {
             } else {
                 (a.x(r).abs() + 2.0 * fa.abs() * h).min(b.x(r).abs() + 2.0 * fb.abs() * h)
             };
-            if bound < search.floor {
+            if bound < search.cutoff() {
                 return;
             }
             let bracket = Bracket {
@@ -269,7 +326,7 @@ impl Trajectory {
                 search.len += 1;
             } else {
                 let root = self.refine(i, r, &bracket);
-                search.peak.keep_larger(root.tau, root.x(r));
+                search.offer_root(&root, r);
             }
         }
     }
@@ -334,6 +391,28 @@ impl Trajectory {
             });
         }
         (v, a)
+    }
+
+    /// The [`RATE_MAXIMA`] largest local maxima of |θ̇_i| and of |θ̈_i| per joint over
+    /// [0, t_f] (the ends included), largest first, each exact like [`Self::rate_peaks`]
+    /// (whose peak is the first); places left over hold 0 at t = 0. A limit held at several
+    /// humps of one joint's rate is smooth only as one constraint per hump.
+    pub fn rate_maxima(&self) -> (Vec<[Peak; RATE_MAXIMA]>, Vec<[Peak; RATE_MAXIMA]>) {
+        let n = self.dof();
+        let inv = 1.0 / self.tf;
+        let scaled = |m: [Peak; RATE_MAXIMA], s: f64| {
+            m.map(|p| Peak {
+                value: p.value * s,
+                t: p.t * self.tf,
+                sign: p.sign,
+            })
+        };
+        (0..n)
+            .map(|i| {
+                let [v, a] = self.joint_maxima(i, RATE_MAXIMA);
+                (scaled(v, inv), scaled(a, inv * inv))
+            })
+            .unzip()
     }
 
     /// The shortest duration at which this path (the same u_i(τ)) keeps the limits:

@@ -610,3 +610,93 @@ fn the_spline_basis_stays_well_conditioned_where_the_monomials_do_not() {
     assert!(m8 > 1e6 && m16 > 1e11, "monomials: {m8:e}, {m16:e}");
     assert!(s8 < 100.0 && s16 < 120.0, "splines: {s8}, {s16}");
 }
+
+/// The largest `keep` local maxima of |x| among `samples` + 1 evenly spaced values of one
+/// joint's rate (order 1: velocity, 2: acceleration), largest first, as (τ, |x|).
+fn dense_maxima(
+    traj: &Trajectory,
+    i: usize,
+    order: usize,
+    samples: usize,
+    keep: usize,
+) -> Vec<(f64, f64)> {
+    let n = traj.dof();
+    let (mut q, mut dq, mut ddq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let x: Vec<f64> = (0..=samples)
+        .map(|s| {
+            traj.evaluate(
+                traj.tf * s as f64 / samples as f64,
+                &mut q,
+                &mut dq,
+                &mut ddq,
+            );
+            if order == 1 {
+                dq[i].abs()
+            } else {
+                ddq[i].abs()
+            }
+        })
+        .collect();
+    let mut maxima: Vec<(f64, f64)> = (0..=samples)
+        .filter(|&s| (s == 0 || x[s] > x[s - 1]) && (s == samples || x[s] >= x[s + 1]))
+        .map(|s| (s as f64 / samples as f64, x[s]))
+        .collect();
+    maxima.sort_by(|a, b| b.1.total_cmp(&a.1));
+    maxima.truncate(keep);
+    maxima
+}
+
+#[test]
+fn rate_maxima_match_dense_sampling_and_begin_with_the_peak() {
+    use super::RATE_MAXIMA;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(14);
+    for (r, robot) in robots().iter().enumerate() {
+        for k in [2, 4] {
+            let case = Case::random(robot, &mut rng, false, k);
+            let traj = case.build(robot);
+            let (pv, pa) = traj.rate_peaks();
+            let (mv, ma) = traj.rate_maxima();
+            for i in 0..traj.dof() {
+                // The first is the peak (to rounding: the searches refine other brackets).
+                for (m, p) in [(mv[i][0], pv[i]), (ma[i][0], pa[i])] {
+                    assert!(
+                        (m.value - p.value).abs() <= 1e-12 * p.value,
+                        "robot {r} K {k} joint {i}"
+                    );
+                    assert!((m.t - p.t).abs() <= 1e-9 * traj.tf && m.sign == p.sign);
+                }
+                for (order, found) in [(1, &mv[i]), (2, &ma[i])] {
+                    let dense = dense_maxima(&traj, i, order, 200_000, RATE_MAXIMA);
+                    for (h, p) in found.iter().enumerate() {
+                        let what = format!("robot {r} K {k} joint {i} order {order} max {h}");
+                        match dense.get(h) {
+                            // A local maximum found where the samples have one, and as high.
+                            Some(&(tau, v)) if v > 1e-6 * found[0].value => {
+                                assert!(
+                                    (p.value - v).abs() <= 1e-6 * found[0].value,
+                                    "{what}: {} vs {v}",
+                                    p.value
+                                );
+                                assert!(
+                                    (p.t / traj.tf - tau).abs() < 1e-3,
+                                    "{what}: at {} vs {tau}",
+                                    p.t / traj.tf
+                                );
+                                assert!(
+                                    h == 0 || found[h - 1].value >= p.value,
+                                    "{what}: not sorted"
+                                );
+                            }
+                            // None left: the place holds 0 at t = 0.
+                            _ => assert!(
+                                p.value <= 1e-6 * found[0].value,
+                                "{what}: {} has no sampled maximum",
+                                p.value
+                            ),
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
