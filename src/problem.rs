@@ -815,16 +815,7 @@ impl Problem {
             ));
         }
         let head = self.dim() - n * big;
-        if x.len() != head + n * k {
-            return Err(Error::invalid(
-                "x",
-                format!(
-                    "needs {} values for {k} shape terms, got {}",
-                    head + n * k,
-                    x.len()
-                ),
-            ));
-        }
+        Self::check_shaped_len(x, head, n, k)?;
         let mut out = x[..head].to_vec();
         if let Shape::Spline { segments } = self.shape {
             // k terms are k + 1 segments, whose knots must be among this problem's.
@@ -851,6 +842,21 @@ impl Problem {
         Ok(out)
     }
 
+    /// Checks that `x` holds `head` values and `k` shape terms for each of `n` joints.
+    fn check_shaped_len(x: &[f64], head: usize, n: usize, k: usize) -> Result<()> {
+        if x.len() != head + n * k {
+            return Err(Error::invalid(
+                "x",
+                format!(
+                    "needs {} values for {k} shape terms, got {}",
+                    head + n * k,
+                    x.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// A decision vector of this spline problem from one of the `joint` family's with `k`
     /// monomial shape terms per joint (same task, same head: final angles where free): each
     /// joint's shaping fitted by this problem's splines ([`spline::from_monomials`]), so the
@@ -864,16 +870,7 @@ impl Problem {
         };
         let n = self.robot.dof();
         let head = self.dim() - n * self.shape_terms();
-        if x.len() != head + n * k {
-            return Err(Error::invalid(
-                "x",
-                format!(
-                    "needs {} values for {k} shape terms, got {}",
-                    head + n * k,
-                    x.len()
-                ),
-            ));
-        }
+        Self::check_shaped_len(x, head, n, k)?;
         let fit = spline::from_monomials(k, segments)?;
         let mut out = x[..head].to_vec();
         for i in 0..n {
