@@ -45,6 +45,9 @@ pub const ATTITUDE_TOLERANCE: f64 = 1e-6;
 pub const CONTINUE_FROM: usize = 2;
 /// Iterations at most of [`Problem::restore`]'s solve.
 pub const RESTORE_ITER: usize = 50;
+/// Iterations and evaluations at most of the projection that ends a path objective's
+/// unconverged solve.
+const NEAREST_BUDGET: (usize, usize) = (30, 60);
 
 /// Most iterations of a path objective's local solve (its convergence is linear).
 pub const PATH_MAX_ITER: usize = 200;
@@ -482,30 +485,26 @@ impl Problem {
         options: &nlp::Options,
         rates: bool,
     ) -> Result<(Vec<f64>, usize)> {
-        let start: Vec<f64> = x0
-            .iter()
-            .zip(self.local_lower.iter().zip(&self.local_upper))
-            .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect();
+        let start = self.clipped(x0);
         let v0 = self.nlp_start(&start)?;
         let nlp = ProblemNlp(self, rates, options.cancel.as_deref());
-        let mut near = options.clone();
-        near.max_iter = RESTORE_ITER;
-        near.max_eval = 3 * RESTORE_ITER;
-        near.acceptable = None;
-        let sol = nlp::solve(&Nearest(&nlp, v0.clone()), &v0, &near);
+        let sol = nearest(&nlp, &v0, options, (RESTORE_ITER, 3 * RESTORE_ITER));
         let mut x = sol.x;
         x.truncate(self.dim());
         Ok((x, sol.evaluations))
     }
 
-    /// One local solve of [`Self::refine`], at the problem's own nodes.
-    fn refine_once(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
-        let start: Vec<f64> = x0
-            .iter()
+    /// `x0` clipped into the local box.
+    fn clipped(&self, x0: &[f64]) -> Vec<f64> {
+        x0.iter()
             .zip(self.local_lower.iter().zip(&self.local_upper))
             .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect();
+            .collect()
+    }
+
+    /// One local solve of [`Self::refine`], at the problem's own nodes.
+    fn refine_once(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
+        let start = self.clipped(x0);
         let nlp = ProblemNlp(self, rates, options.cancel.as_deref());
         let sol = nlp::solve(&nlp, &self.nlp_start(&start)?, &self.solve_options(options));
         let moved_on = sol.last != sol.x;
@@ -521,11 +520,7 @@ impl Problem {
             && sol.status != nlp::Status::Converged
             && moved_on
         {
-            let mut near = options.clone();
-            near.max_iter = 30;
-            near.max_eval = 60;
-            near.acceptable = None;
-            let proj = nlp::solve(&Nearest(&nlp, sol.last.clone()), &sol.last, &near);
+            let proj = nearest(&nlp, &sol.last, options, NEAREST_BUDGET);
             let mut x = proj.x;
             x.truncate(self.dim());
             let r = self.local_result(result.start.clone(), x, sol.status)?;
@@ -975,6 +970,20 @@ pub(crate) fn compare(a: &LocalResult, b: &LocalResult) -> std::cmp::Ordering {
 
 /// The nearest point to `.1` that meets the constraints of `.0`: min ½‖v − v₀‖².
 struct Nearest<'a>(&'a ProblemNlp<'a>, Vec<f64>);
+
+/// A solve of [`Nearest`] to `v0`, from `v0`, within `budget` (iterations, evaluations),
+/// with `options`' other settings and no `acceptable` stop.
+fn nearest(
+    nlp: &ProblemNlp,
+    v0: &[f64],
+    options: &nlp::Options,
+    budget: (usize, usize),
+) -> nlp::Solution {
+    let mut near = options.clone();
+    (near.max_iter, near.max_eval) = budget;
+    near.acceptable = None;
+    nlp::solve(&Nearest(nlp, v0.to_vec()), v0, &near)
+}
 
 impl Nlp for Nearest<'_> {
     fn dim(&self) -> usize {

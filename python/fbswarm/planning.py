@@ -1188,8 +1188,10 @@ def _monomial_counterpart(prob: PlanningProblem) -> PlanningProblem | None:
 
 
 def _best_distinct(local: list[dict[str, Any]], count_: int) -> list[int]:
-    """Indices of up to ``count_`` local results, best first (feasible, then the least
-    objective value, else the least violation), that differ from those taken."""
+    """Indices of up to ``count_`` local results, best first, that differ from those taken
+    (some coordinate by more than 1e-6). The order is the core's (``local::compare``, which
+    also gives ``refine``'s best): feasible first, then the least objective value
+    (``value``), else the least violation, the first of equals."""
     def key(i: int) -> tuple[int, float]:
         r = local[i]
         feasible = r["feasibility"]["feasible"]
