@@ -617,6 +617,16 @@ def read_record(path: Path, item: Item) -> dict[str, Any]:
     warns = rec.get("warnings", [])
     if not isinstance(warns, list) or not all(isinstance(w, str) for w in warns):
         raise FbswarmError(("warnings",), "expected a list of strings", file=where)
+    # The plan's decision vector, which a front's warm starts solve from: as long as its
+    # problem's (θf where free, then K shape terms per joint; the record's own fields say).
+    theta, k, x = rec.get("final_theta"), rec.get("shape_terms"), rec.get("x")
+    if not isinstance(theta, list) or not theta or not all(_number(v) for v in theta):
+        raise FbswarmError(("final_theta",), "expected a list of numbers", file=where)
+    if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+        raise FbswarmError(("shape_terms",), f"expected a count, got {k!r}", file=where)
+    dim = (0 if rec.get("problem") == "joint" else len(theta)) + len(theta) * k
+    if not isinstance(x, list) or len(x) != dim or not all(_number(v) and math.isfinite(v) for v in x):
+        raise FbswarmError(("x",), f"expected {dim} finite numbers", file=where)
     return rec
 
 
