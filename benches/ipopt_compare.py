@@ -5,7 +5,11 @@ What is compared
     angles (DESIGN §2 item 3, §5): decision x = (θf_1..θf_n, c_11..c_1K, c_21..c_2K, ...),
     θ_i(τ) = α1_i sin u_i(τ) + α2_i, u_i = u0_i + (uf_i − u0_i) s(τ) + Σ_k c_ik b_k(τ).
     Constraints: end-effector position and attitude (vector part of q_target⁻¹ ⊗ q_ee) at t_f
-    equal the target; joint rate limits; fbswarm's search box. Objectives: ``final``
+    equal the target; joint rate limits; the box of fbswarm's local stage (``--box local``, the
+    default: ``prob.core.nlp_bounds``, the search box with the shape coefficients' half-widths
+    scaled as the local solves have them) or its swarm's search box (``--box swarm``; on the
+    spline family of 16 segments the swarm box holds IPOPT at 11.62° where the local box lets it
+    reach 10.17°). Objectives: ``final``
     (½‖vec Q(t_f)‖², eq 4) and ``peak`` (min z with φ(t_k) ≤ z at every integration node and
     φ(t_f) ≤ 1e-4°, φ = 2 atan2(‖vec Q‖, |w|)). IPOPT (exact Hessian by CasADi's AD) is started
     from fbswarm's own multistart points (``multistart_starts(starts, seed)``), and the result is
@@ -697,6 +701,14 @@ def row(scen, obj, solver, x, prob, peak_steps, secs, extra=None):
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
+def box(prob, args):
+    """IPOPT's bounds on x: the local stage's box (``--box local``) or the swarm's."""
+    if getattr(args, "box", "local") == "swarm":
+        return prob.bounds
+    lo, hi = prob.core.nlp_bounds
+    return np.asarray(lo[:prob.core.dim]), np.asarray(hi[:prob.core.dim])
+
+
 def run_ipopt(cp, prob, objective, starts, args):
     """One IPOPT solve per start; the NLP (and its derivatives) is built once, timed apart."""
     opts = {"print_time": False, "ipopt": {"print_level": 0, "max_iter": args.max_iter,
@@ -704,7 +716,7 @@ def run_ipopt(cp, prob, objective, starts, args):
     if args.hessian == "lbfgs":
         opts["ipopt"]["hessian_approximation"] = "limited-memory"
     t0 = time.perf_counter()
-    solver, lbx, ubx, lbg, ubg = cp.solver(objective, *prob.bounds, opts)
+    solver, lbx, ubx, lbg, ubg = cp.solver(objective, *box(prob, args), opts)
     setup = time.perf_counter() - t0
     results = []
     for i, x0 in enumerate(starts):
@@ -1005,6 +1017,8 @@ def main(argv=None):
                          "hull of θ, θ', θ'' per segment (holds everywhere)")
     ap.add_argument("--clearance", type=float, default=None,
                     help="fbswarm's clearance (m) in its problems; default fbswarm's (0.05); --side uses 0")
+    ap.add_argument("--box", choices=("local", "swarm"), default="local",
+                    help="IPOPT's box on x: fbswarm's local stage's (default) or its swarm's")
     ap.add_argument("--side", action="store_true",
                     help="the default task, peak: IPOPT free N, spline M = 8, 16, family K = 4 beside fb.plan")
     ap.add_argument("--json", metavar="FILE")

@@ -33,7 +33,7 @@ use crate::nlp::{self, Eval, Nlp};
 use crate::problem::{CartesianFamily, Problem, Task};
 use crate::quat;
 use crate::sensitivity::{rollout_sensitivity_with, Sensitivity};
-use crate::trajectory::{spline, Shape, Trajectory, RATE_MAXIMA};
+use crate::trajectory::{spline, Shape, Trajectory};
 
 /// A plan is feasible when no rate peak exceeds its limit by more than this (relative).
 pub const RATE_TOLERANCE: f64 = 1e-9;
@@ -158,9 +158,9 @@ pub struct Outputs {
     pub ee_attitude_error: Option<(Vector3<f64>, DMatrix<f64>)>,
     pub velocity_peaks: (Vec<f64>, DMatrix<f64>),
     pub acceleration_peaks: (Vec<f64>, DMatrix<f64>),
-    /// The [`RATE_MAXIMA`] largest local maxima of |θ̇_i| and of |θ̈_i| per joint (n ·
-    /// RATE_MAXIMA rows, joint by joint, largest first; [`Trajectory::rate_maxima`]), whose
-    /// first are the peaks: the rate limits' rows.
+    /// The largest local maxima of |θ̇_i| and of |θ̈_i| per joint (n · R rows, joint by joint,
+    /// largest first, R = [`Shape::rate_maxima`]; [`Trajectory::rate_maxima`]), whose first
+    /// are the peaks: the rate limits' rows.
     pub velocity_maxima: (Vec<f64>, DMatrix<f64>),
     pub acceleration_maxima: (Vec<f64>, DMatrix<f64>),
     /// With nodes: the base attitude at every step's end k = 1..=steps and its right
@@ -227,21 +227,21 @@ impl Problem {
         let (vmax, amax) = traj.rate_maxima();
         let mut grad = vec![0.0; 1 + traj.k];
         [(false, vmax), (true, amax)].map(|(acc, maxima)| {
-            let rows = maxima.len() * RATE_MAXIMA;
-            let mut jac = DMatrix::zeros(rows, self.dim());
+            let per = traj.shape.rate_maxima();
+            let mut jac = DMatrix::zeros(maxima.len() * per, self.dim());
             for (i, m) in maxima.iter().enumerate() {
                 for (h, p) in m.iter().enumerate() {
                     traj.peak_gradient(i, p, acc, &mut grad);
                     for (c, d) in grad.iter().enumerate() {
                         if let Some(j) = self.x_index(i, c) {
-                            jac[(i * RATE_MAXIMA + h, j)] = *d;
+                            jac[(i * per + h, j)] = *d;
                         }
                     }
                 }
             }
             let values: Vec<f64> = maxima.iter().flatten().map(|p| p.value).collect();
             // The peak of each joint: its first maximum.
-            let first: Vec<usize> = (0..maxima.len()).map(|i| i * RATE_MAXIMA).collect();
+            let first: Vec<usize> = (0..maxima.len()).map(|i| i * per).collect();
             let peaks = (
                 first.iter().map(|&r| values[r]).collect(),
                 jac.select_rows(first.iter()),

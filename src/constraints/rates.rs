@@ -2,7 +2,7 @@
 //! limit.
 //!
 //! - NLP: 1 − |θ̇_i(t_h)| / θ̇max_i ≥ 0 and likewise for θ̈, at each of the
-//!   [`RATE_MAXIMA`] largest local maxima t_h of the closed-form trajectory's rate
+//!   largest local maxima t_h (as many per joint as [`Shape::rate_maxima`]) of the closed-form trajectory's rate
 //!   ([`Trajectory::rate_maxima`], exact; the first is the peak), whose derivatives follow by
 //!   the envelope theorem; left out of NLPs that plan the path at any speed. One row per hump
 //!   keeps the rows smooth where a plan meets a limit at several humps of one joint (the
@@ -18,7 +18,9 @@ use crate::local::Feasibility;
 use crate::problem::Problem;
 use crate::robot::Robot;
 use crate::rollout::Summary;
-use crate::trajectory::{Peak, RATE_MAXIMA};
+use crate::trajectory::Peak;
+#[cfg(doc)]
+use crate::trajectory::Shape;
 
 pub struct Rates;
 
@@ -54,8 +56,9 @@ impl Block for Rates {
             (&at.out.velocity_maxima, &vmax),
             (&at.out.acceleration_maxima, &amax),
         ] {
+            let per = values.len() / limits.len().max(1);
             for (row, val) in values.iter().enumerate() {
-                let l = limits[row / RATE_MAXIMA];
+                let l = limits[row / per];
                 if l.is_finite() {
                     ineq.push([1.0 - val / l], at.wide(&(jac.rows(row, 1) / -l)));
                 }

@@ -29,7 +29,7 @@ mod tests;
 
 use paper::sweep_per_beta;
 use peaks::Point;
-pub use peaks::{Peak, RATE_MAXIMA};
+pub use peaks::{Peak, MAX_RATE_MAXIMA};
 pub use sine::shape_extrema;
 use sine::shapes;
 
@@ -85,6 +85,21 @@ impl Shape {
         match self {
             Shape::Monomial => None,
             Shape::Spline { segments } => Some(*segments),
+        }
+    }
+
+    /// How many local maxima of each joint's |θ̇| and |θ̈| the rate limits hold as NLP rows
+    /// ([`Trajectory::rate_maxima`]): a limit met at several humps is a kink of the peak
+    /// alone. The monomials keep 2 (measured: 3 helped the default task but not 30 targets).
+    /// A spline's rate can hump once a segment, and its plans meet the limits at more humps
+    /// than 2 rows follow (on the default task, 2 rows left M = 8 at 13.5° where 8 reach
+    /// 11.7°), so it keeps one per segment, at most [`MAX_RATE_MAXIMA`].
+    pub fn rate_maxima(&self) -> usize {
+        match self {
+            Shape::Monomial => 2,
+            Shape::Spline { segments } => {
+                (*segments).clamp(2, MAX_RATE_MAXIMA)
+            }
         }
     }
 }

@@ -77,14 +77,15 @@ struct Bracket {
     bound: f64,
 }
 
-/// Most local maxima of |θ̇_i| (and of |θ̈_i|) per joint that [`Trajectory::rate_maxima`] keeps.
-pub const RATE_MAXIMA: usize = 2;
+/// Most local maxima of |θ̇_i| (and of |θ̈_i|) per joint that a search keeps
+/// ([`super::Shape::rate_maxima`] says how many [`Trajectory::rate_maxima`] gives).
+pub const MAX_RATE_MAXIMA: usize = 32;
 
 /// One peak search in progress: the largest `keep` of the ends and the roots refined so far
 /// (largest first; unfilled places hold |x| = 0 at τ = 0), the largest |x| at the grid points
 /// (a lower bound on the peak), and the brackets still to refine.
 struct Search {
-    peaks: [Peak; RATE_MAXIMA],
+    peaks: [Peak; MAX_RATE_MAXIMA],
     keep: usize,
     floor: f64,
     brackets: [Bracket; MAX_BRACKETS],
@@ -93,11 +94,11 @@ struct Search {
 
 impl Search {
     fn new(tau: f64, x: f64, keep: usize) -> Search {
-        let mut peaks = [Peak::at(0.0, 0.0); RATE_MAXIMA];
+        let mut peaks = [Peak::at(0.0, 0.0); MAX_RATE_MAXIMA];
         peaks[0] = Peak::at(tau, x);
         Search {
             peaks,
-            keep: keep.clamp(1, RATE_MAXIMA),
+            keep: keep.clamp(1, MAX_RATE_MAXIMA),
             floor: x.abs(),
             brackets: [Bracket::default(); MAX_BRACKETS],
             len: 0,
@@ -193,15 +194,15 @@ impl Trajectory {
         self.joint_maxima(i, 1).map(|m| m[0])
     }
 
-    /// [`Self::joint_peaks`] keeping the `keep` (at most [`RATE_MAXIMA`]) largest local maxima
+    /// [`Self::joint_peaks`] keeping the `keep` (at most [`MAX_RATE_MAXIMA`]) largest local maxima
     /// of |θ'_i| and of |θ''_i| (the ends included), largest first; places left over hold 0
     /// at τ = 0. With more than one kept, no root is pruned by the grid's largest value, only
     /// by the last kept.
-    pub(super) fn joint_maxima(&self, i: usize, keep: usize) -> [[Peak; RATE_MAXIMA]; 2] {
+    pub(super) fn joint_maxima(&self, i: usize, keep: usize) -> [[Peak; MAX_RATE_MAXIMA]; 2] {
         let c = &self.coeffs[i * self.k..(i + 1) * self.k];
         if self.du[i] == 0.0 && c.iter().all(|&c| c == 0.0) {
             // At rest: θ' and θ'' vanish everywhere (and so would the f searched).
-            return [[Peak::at(0.0, 0.0); RATE_MAXIMA]; 2];
+            return [[Peak::at(0.0, 0.0); MAX_RATE_MAXIMA]; 2];
         }
         // Splines: uniform cells, the knots among their ends (u_i is one quintic per segment).
         let segments = self.shape.segments();
@@ -393,24 +394,29 @@ impl Trajectory {
         (v, a)
     }
 
-    /// The [`RATE_MAXIMA`] largest local maxima of |θ̇_i| and of |θ̈_i| per joint over
-    /// [0, t_f] (the ends included), largest first, each exact like [`Self::rate_peaks`]
-    /// (whose peak is the first); places left over hold 0 at t = 0. A limit held at several
-    /// humps of one joint's rate is smooth only as one constraint per hump.
-    pub fn rate_maxima(&self) -> (Vec<[Peak; RATE_MAXIMA]>, Vec<[Peak; RATE_MAXIMA]>) {
+    /// The largest local maxima of |θ̇_i| and of |θ̈_i| per joint over [0, t_f] (the ends
+    /// included), as many as its shape holds as rows ([`super::Shape::rate_maxima`]), largest
+    /// first, each exact like [`Self::rate_peaks`] (whose peak is the first); places left over
+    /// hold 0 at t = 0. A limit held at several humps of one joint's rate is smooth only as
+    /// one constraint per hump.
+    pub fn rate_maxima(&self) -> (Vec<Vec<Peak>>, Vec<Vec<Peak>>) {
         let n = self.dof();
         let inv = 1.0 / self.tf;
-        let scaled = |m: [Peak; RATE_MAXIMA], s: f64| {
-            m.map(|p| Peak {
-                value: p.value * s,
-                t: p.t * self.tf,
-                sign: p.sign,
-            })
+        let keep = self.shape.rate_maxima();
+        let scaled = |m: &[Peak], s: f64| -> Vec<Peak> {
+            m[..keep]
+                .iter()
+                .map(|p| Peak {
+                    value: p.value * s,
+                    t: p.t * self.tf,
+                    sign: p.sign,
+                })
+                .collect()
         };
         (0..n)
             .map(|i| {
-                let [v, a] = self.joint_maxima(i, RATE_MAXIMA);
-                (scaled(v, inv), scaled(a, inv * inv))
+                let [v, a] = self.joint_maxima(i, keep);
+                (scaled(&v, inv), scaled(&a, inv * inv))
             })
             .unzip()
     }

@@ -648,14 +648,22 @@ fn dense_maxima(
 
 #[test]
 fn rate_maxima_match_dense_sampling_and_begin_with_the_peak() {
-    use super::RATE_MAXIMA;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(14);
     for (r, robot) in robots().iter().enumerate() {
-        for k in [2, 4] {
-            let case = Case::random(robot, &mut rng, false, k);
-            let traj = case.build(robot);
+        // The monomials (K = 2, 4) keep 2 maxima; splines of M segments keep M.
+        for (k, segments) in [(2, None), (4, None), (7, Some(8)), (15, Some(16))] {
+            let case = Case::random_scaled(robot, &mut rng, false, k, 2.0, 0.3);
+            let traj = match segments {
+                None => case.build(robot),
+                Some(m) => {
+                    Trajectory::spline(robot, &case.theta0, &case.p, &case.c, m, case.tf).unwrap()
+                }
+            };
+            let keep = segments.unwrap_or(2);
+            assert_eq!(traj.shape.rate_maxima(), keep);
             let (pv, pa) = traj.rate_peaks();
             let (mv, ma) = traj.rate_maxima();
+            assert!(mv.iter().chain(&ma).all(|m| m.len() == keep));
             for i in 0..traj.dof() {
                 // The first is the peak (to rounding: the searches refine other brackets).
                 for (m, p) in [(mv[i][0], pv[i]), (ma[i][0], pa[i])] {
@@ -666,7 +674,7 @@ fn rate_maxima_match_dense_sampling_and_begin_with_the_peak() {
                     assert!((m.t - p.t).abs() <= 1e-9 * traj.tf && m.sign == p.sign);
                 }
                 for (order, found) in [(1, &mv[i]), (2, &ma[i])] {
-                    let dense = dense_maxima(&traj, i, order, 200_000, RATE_MAXIMA);
+                    let dense = dense_maxima(&traj, i, order, 200_000, keep);
                     for (h, p) in found.iter().enumerate() {
                         let what = format!("robot {r} K {k} joint {i} order {order} max {h}");
                         match dense.get(h) {
