@@ -297,3 +297,60 @@ def test_the_animation_frame_is_readable_and_shows_path_triad_and_cursor(hybrid_
         assert sc.cursor.get_visible() and sc.cursor.get_color() != "k" and sc.cursor.get_zorder() > 2.5
     finally:
         plt.close(sc.fig)
+
+
+needs_fork = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no os.fork here")
+
+
+@needs_fork
+def test_the_figure_drawn_beside_is_written_and_its_error_raised_here(tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    done = []
+    plotting._beside(lambda: (tmp_path / "child").write_text(str(os.getpid())), [lambda: done.append(1)])
+    assert done == [1]
+    assert int((tmp_path / "child").read_text()) != os.getpid()  # drawn by another process
+
+    def broken() -> None:
+        raise ValueError("panel 3 has no data")
+
+    with pytest.raises(RuntimeError, match="ValueError: panel 3 has no data"):
+        plotting._beside(broken, [])
+
+
+@needs_fork
+def test_an_error_here_kills_the_figure_drawn_beside(tmp_path, monkeypatch):
+    import os
+    import time
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    pid_file = tmp_path / "pid"
+
+    def slow() -> None:
+        pid_file.write_text(str(os.getpid()))
+        time.sleep(120)
+        (tmp_path / "late").write_text("drawn")
+
+    def failing() -> None:
+        for _ in range(3000):  # until the child has started
+            if pid_file.exists() and pid_file.read_text():
+                break
+            time.sleep(0.01)
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        plotting._beside(slow, [failing])
+    pid = int(pid_file.read_text())
+    with pytest.raises(ProcessLookupError):  # killed and reaped, not left running
+        os.kill(pid, 0)
+    assert not (tmp_path / "late").exists()
+
+
+def test_without_a_second_core_the_figures_are_drawn_in_turn(monkeypatch):
+    import os
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    order = []
+    plotting._beside(lambda: order.append(("first", os.getpid())), [lambda: order.append(("rest", os.getpid()))])
+    assert order == [("first", os.getpid()), ("rest", os.getpid())]

@@ -53,6 +53,20 @@ def _plotly_or_exit() -> None:
 LATER_STEP_FAILED = 5
 
 
+def _import_meanwhile(module: str) -> None:
+    """Imports ``module`` on a background thread: the planner runs with the GIL released, so
+    matplotlib's import (about half a second) overlaps the search instead of following it. An
+    import error is left to the later import in the main thread, which raises it there."""
+    import importlib
+    import threading
+
+    def load() -> None:
+        with contextlib.suppress(Exception):
+            importlib.import_module(module)
+
+    threading.Thread(target=load, name=f"import {module}", daemon=True).start()
+
+
 def _later_step_failed(what: str, exc: BaseException) -> None:
     """The one line of a step after the save that failed: what was not written, and why."""
     text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -110,6 +124,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
              *(["validate.json"] + (["validate_fastest.json"] if fastest else []) if args.validate else []),
              *(["report.html"] + (["report_fastest.html"] if fastest else []) if report else [])]
     out = prepare_folder(args.out or cfg.out_dir, names)
+    if cfg.plots:
+        _import_meanwhile("fbswarm.plotting")
     # From the moment the search ends, Ctrl-C is held until the plan is in place: the retiming
     # and the save's start (its summary) run before it is, and a Ctrl-C there must not lose it.
     hold = output.Hold()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
@@ -169,23 +170,71 @@ def draw_convergence(res: PlanResult) -> Any:
 
 
 def plan_figures(res: PlanResult, out: Path) -> list[Path]:
-    """joints.png, base_attitude.png, base_position.png, convergence.png."""
-    r = res.rollout
-    title = plan_title(res)
-    paths = [save_png(draw_joints(res), out / "joints.png", tight=False)]
-
+    """joints.png, base_attitude.png, base_position.png, convergence.png; where the machine
+    has a second core and ``os.fork``, joints.png (the many panels, about half the drawing) is
+    drawn in a child process meanwhile (``_beside``)."""
     from fbswarm import _core
 
+    r = res.rollout
+    title = plan_title(res)
     straight = _core.rollout(res.problem.robot, res.problem.trajectory(res.problem.straight()),
                              steps=len(r.t) - 1)
-    paths.append(attitude_figure([(res.method.upper(), r)], out / "base_attitude.png", title,
-                                 baseline=straight))
-    paths.append(position_figure([(res.method.upper(), r)], out / "base_position.png", title))
+    run = [(res.method.upper(), r)]
+    rest = {out / "base_attitude.png": lambda path: attitude_figure(run, path, title, baseline=straight),
+            out / "base_position.png": lambda path: position_figure(run, path, title)}
+    if "best" in res.result.history:  # a multi-start local solve has no swarm to show
+        rest[out / "convergence.png"] = lambda path: save_png(draw_convergence(res), path)
+    joints = out / "joints.png"
+    _beside(lambda: save_png(draw_joints(res), joints, tight=False),
+            [lambda p=p, f=f: f(p) for p, f in rest.items()])
+    return [joints, *rest]
 
-    if "best" not in res.result.history:  # a multi-start local solve: no swarm to show
-        return paths
-    paths.append(save_png(draw_convergence(res), out / "convergence.png"))
-    return paths
+
+def _beside(first: Any, rest: Sequence[Any]) -> None:
+    """Runs ``first()`` in a forked child while this process runs ``rest`` (matplotlib holds
+    the GIL, so threads would not overlap), then waits for it; without a second core or
+    ``os.fork``, one after the other. Whatever ends this process's part early (an error, a
+    Ctrl-C) kills the child and waits for it first; the child ignores Ctrl-C and reports its
+    own error, which is raised here."""
+    import os
+    import signal
+
+    if not hasattr(os, "fork") or (os.cpu_count() or 1) < 2:
+        first()
+        for job in rest:
+            job()
+        return
+    import traceback
+
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: draw, report, and leave without running the parent's exit code
+        code = 1
+        try:
+            os.close(read)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            first()
+            code = 0
+        except BaseException:
+            with contextlib.suppress(Exception):
+                os.write(write, traceback.format_exc()[-2000:].encode())
+        finally:
+            os._exit(code)
+    os.close(write)
+    try:
+        for job in rest:
+            job()
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+        raise
+    finally:
+        with os.fdopen(read, "rb") as fh:
+            report = fh.read().decode(errors="replace").strip()
+        _, status = os.waitpid(pid, 0)
+    if status != 0:
+        raise RuntimeError("the figure drawn beside the others failed"
+                           + (f": {report.splitlines()[-1]}" if report else f" (status {status})"))
 
 
 def _legend_below(fig: Any, handles: list[Any], labels: list[str], ncol: int) -> None:
