@@ -97,9 +97,7 @@ impl Shape {
     pub fn rate_maxima(&self) -> usize {
         match self {
             Shape::Monomial => 2,
-            Shape::Spline { segments } => {
-                (*segments).clamp(2, MAX_RATE_MAXIMA)
-            }
+            Shape::Spline { segments } => (*segments).clamp(2, MAX_RATE_MAXIMA),
         }
     }
 }
