@@ -205,9 +205,14 @@ def _beside(first: Any, rest: Sequence[Any]) -> None:
             job()
         return
     import traceback
+    import warnings
 
     read, write = os.pipe()
-    pid = os.fork()
+    with warnings.catch_warnings():
+        # Python 3.12+ warns of fork() beside threads (the planner's idle pool): the child uses
+        # nothing of theirs, it only draws with matplotlib and numpy and leaves by os._exit.
+        warnings.filterwarnings("ignore", r"This process .* is multi-threaded", DeprecationWarning)
+        pid = os.fork()
     if pid == 0:  # the child: draw, report, and leave without running the parent's exit code
         code = 1
         try:
