@@ -187,6 +187,17 @@ fn bench(c: &mut Criterion) {
     g.bench_function("magnus6 default steps, jacobian of 21 parameters", |b| {
         b.iter(|| rollout_sensitivity(&robot, black_box(&shaped), DEFAULT_STEPS).unwrap())
     });
+    // The spline family, 8 segments (56 parameters): its exact rate maxima (the peak search)
+    // and its rollout's Jacobian.
+    let c8: Vec<f64> = (0..7 * 7).map(|j| 0.3 * (0.7 * j as f64).sin()).collect();
+    let spline = Trajectory::spline(&robot, &THETA0, &THETAF, &c8, 8, 30.0).unwrap();
+    g.bench_function("spline M=8, rate maxima", |b| {
+        b.iter(|| black_box(&spline).rate_maxima())
+    });
+    g.bench_function(
+        "spline M=8, magnus6 default steps, jacobian of 56 parameters",
+        |b| b.iter(|| rollout_sensitivity(&robot, black_box(&spline), DEFAULT_STEPS).unwrap()),
+    );
     g.finish();
 }
 

@@ -24,6 +24,7 @@
 use super::{Shape, Trajectory};
 use crate::error::{Error, Result};
 use crate::robot::Robot;
+use std::sync::OnceLock;
 
 /// The degree of the B-splines.
 pub const DEGREE: usize = 5;
@@ -73,15 +74,101 @@ pub fn terms(m: usize) -> usize {
 
 /// The B-splines of degree 5 nonzero at τ and their τ-derivatives of order 0..=`orders`
 /// (at most 4): returns the index of the first (in the full basis of M + 5) and
-/// `d[o][r]`, the o-th derivative of basis function first + r, r = 0..=5.
-///
-/// Values by the Cox–de Boor recurrence N_{i,p} = ω_{i,p} N_{i,p−1} + (1 − ω_{i+1,p})
-/// N_{i+1,p−1}, ω_{i,p} = (τ − t_i)/(t_{i+p} − t_i), for p = 1..5 over the span's functions;
-/// derivatives from N'_{i,p} = p (N_{i,p−1}/(t_{i+p} − t_i) − N_{i+1,p−1}/(t_{i+p+1} − t_{i+1})),
-/// applied o times down the degrees (a term with a zero knot gap is zero).
+/// `d[o][r]`, the o-th derivative of basis function first + r, r = 0..=5, from the span's
+/// polynomials ([`tables`], built once per M by [`recurrence`]; the recurrence itself at
+/// τ = 0 and 1).
 #[inline]
 pub(super) fn basis(m: usize, tau: f64, orders: usize) -> (usize, [[f64; DEGREE + 1]; 5]) {
     let s = span(m, tau);
+    if tau == 0.0 || tau == 1.0 {
+        // At the ends the recurrence gives the kept functions' zeros exactly (rest to rest).
+        return (s - DEGREE, recurrence(m, s, tau, orders));
+    }
+    let poly = &tables(m)[s - DEGREE];
+    let x = (tau - knot(m, s)) * m as f64;
+    let mut out = [[0.0; DEGREE + 1]; 5];
+    let orders = orders.min(4);
+    // d^o/dτ^o of Σ_p a_p x^p is M^o Σ_{p≥o} a_p p!/(p−o)! x^(p−o), each by Horner's scheme.
+    let mut scale = 1.0;
+    for (o, slot) in out.iter_mut().enumerate().take(orders + 1) {
+        for (r, a) in poly.iter().enumerate() {
+            let mut v = 0.0;
+            for p in (o..=DEGREE).rev() {
+                v = v * x + a[p] * FALLING[o][p];
+            }
+            slot[r] = v * scale;
+        }
+        scale *= m as f64;
+    }
+    (s - DEGREE, out)
+}
+
+/// FALLING[o][p] = p!/(p−o)! (0 for p < o): the factor of x^(p−o) in the o-th derivative of x^p.
+const FALLING: [[f64; DEGREE + 1]; 5] = {
+    let mut f = [[0.0; DEGREE + 1]; 5];
+    let mut o = 0;
+    while o < 5 {
+        let mut p = o;
+        while p <= DEGREE {
+            let mut v = 1.0;
+            let mut q = 0;
+            while q < o {
+                v *= (p - q) as f64;
+                q += 1;
+            }
+            f[o][p] = v;
+            p += 1;
+        }
+        o += 1;
+    }
+    f
+};
+
+/// The six B-splines nonzero on one knot span as quintics in x = (τ − t_s)·M ∈ [0, 1]:
+/// `poly[r][p]` is the coefficient of x^p of basis function (span − 5 + r).
+type SpanPolynomials = [[f64; DEGREE + 1]; DEGREE + 1];
+
+/// The span polynomials of M segments, built once per M from [`recurrence`]: what
+/// [`basis`] evaluates (a Horner scheme per function instead of the recurrence's divisions by
+/// knot gaps at every τ).
+fn tables(m: usize) -> &'static [SpanPolynomials] {
+    static TABLES: [OnceLock<Vec<SpanPolynomials>>; MAX_SEGMENTS + 1] =
+        [const { OnceLock::new() }; MAX_SEGMENTS + 1];
+    TABLES[m].get_or_init(|| {
+        (DEGREE..DEGREE + m)
+            .map(|s| span_polynomials(m, s))
+            .collect()
+    })
+}
+
+/// The Taylor coefficients of span s's basis functions at its left knot, in x: orders 0 to 4
+/// from the recurrence there, the fifth from the fourth derivative's change across the span
+/// (it is linear there).
+fn span_polynomials(m: usize, s: usize) -> SpanPolynomials {
+    let (a, b) = (knot(m, s), knot(m, s + 1));
+    let h = b - a;
+    let left = recurrence(m, s, a, 4);
+    let right = recurrence(m, s, b, 4);
+    let mut poly = [[0.0; DEGREE + 1]; DEGREE + 1];
+    for (r, row) in poly.iter_mut().enumerate() {
+        let mut hp = 1.0; // h^p / p!
+        for (p, c) in row.iter_mut().enumerate().take(5) {
+            *c = left[p][r] * hp;
+            hp *= h / (p + 1) as f64;
+        }
+        row[5] = (right[4][r] - left[4][r]) / h * hp;
+    }
+    poly
+}
+
+/// [`basis`] on the knot span s by the Cox–de Boor recurrence, at any τ (the span's
+/// polynomials continued outside it): the reference the span polynomials are built from.
+///
+/// Values by N_{i,p} = ω_{i,p} N_{i,p−1} + (1 − ω_{i+1,p}) N_{i+1,p−1},
+/// ω_{i,p} = (τ − t_i)/(t_{i+p} − t_i), for p = 1..5 over the span's functions; derivatives
+/// from N'_{i,p} = p (N_{i,p−1}/(t_{i+p} − t_i) − N_{i+1,p−1}/(t_{i+p+1} − t_{i+1})), applied
+/// o times down the degrees (a term with a zero knot gap is zero).
+pub(super) fn recurrence(m: usize, s: usize, tau: f64, orders: usize) -> [[f64; DEGREE + 1]; 5] {
     // v[p][r]: degree p, function s − p + r (r = 0..=p).
     let mut v = [[0.0; DEGREE + 1]; DEGREE + 1];
     v[0][0] = 1.0;
@@ -132,7 +219,7 @@ pub(super) fn basis(m: usize, tau: f64, orders: usize) -> (usize, [[f64; DEGREE 
         w = next;
         *slot = w[DEGREE];
     }
-    (s - DEGREE, out)
+    out
 }
 
 /// The shape coefficient (0..M−1) of full basis function `g`, if it is one of the kept.

@@ -582,6 +582,35 @@ fn gram_condition(k: usize, values: &dyn Fn(f64, &mut [f64])) -> f64 {
     e.max() / e.min()
 }
 
+/// The span polynomials the basis is evaluated from agree with the Cox–de Boor recurrence
+/// at random points of every span, every order, for several M (to rounding, relative to the
+/// order's scale M^o).
+#[test]
+fn the_spline_span_polynomials_match_the_recurrence() {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(31);
+    for m in [2, 3, 5, 8, 16, 64] {
+        for _ in 0..2000 {
+            let tau: f64 = if rng.random_range(0..50) == 0 {
+                rng.random_range(0..=m) as f64 / m as f64 // on a knot, or an end
+            } else {
+                rng.random_range(0.0..1.0)
+            };
+            let (first, fast) = spline::basis(m, tau, 4);
+            let slow = spline::recurrence(m, first + spline::DEGREE, tau, 4);
+            for o in 0..5 {
+                let scale = (m as f64).powi(o as i32);
+                for r in 0..=spline::DEGREE {
+                    let d = (fast[o][r] - slow[o][r]).abs();
+                    assert!(
+                        d <= 1e-12 * scale,
+                        "M {m} tau {tau} order {o} function {r}: {d:e}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// The B-splines stay well conditioned as their number grows (their Gram matrix's condition
 /// number stays near 100 up to K = 16), where the monomial shape terms become nearly
 /// dependent (2.9e12 at K = 16): what lets a rich spline family be searched at all.
