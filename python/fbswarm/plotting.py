@@ -180,14 +180,14 @@ def plan_figures(res: PlanResult, out: Path) -> list[Path]:
     straight = _core.rollout(res.problem.robot, res.problem.trajectory(res.problem.straight()),
                              steps=len(r.t) - 1)
     run = [(res.method.upper(), r)]
-    rest = {out / "base_attitude.png": lambda path: attitude_figure(run, path, title, baseline=straight),
-            out / "base_position.png": lambda path: position_figure(run, path, title)}
+    joints, attitude, position, convergence = (
+        out / name for name in ("joints.png", "base_attitude.png", "base_position.png", "convergence.png"))
+    rest = [(attitude, lambda: attitude_figure(run, attitude, title, baseline=straight)),
+            (position, lambda: position_figure(run, position, title))]
     if "best" in res.result.history:  # a multi-start local solve has no swarm to show
-        rest[out / "convergence.png"] = lambda path: save_png(draw_convergence(res), path)
-    joints = out / "joints.png"
-    _beside(lambda: save_png(draw_joints(res), joints, tight=False),
-            [lambda p=p, f=f: f(p) for p, f in rest.items()])
-    return [joints, *rest]
+        rest.append((convergence, lambda: save_png(draw_convergence(res), convergence)))
+    _beside(lambda: save_png(draw_joints(res), joints, tight=False), [draw for _, draw in rest])
+    return [joints, *(path for path, _ in rest)]
 
 
 def _beside(first: Any, rest: Sequence[Any]) -> None:

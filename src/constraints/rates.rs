@@ -1,9 +1,9 @@
 //! The joint-rate limits: |θ̇_i| ≤ θ̇max_i and |θ̈_i| ≤ θ̈max_i over the motion, for every finite
 //! limit.
 //!
-//! - NLP: 1 − |θ̇_i(t_h)| / θ̇max_i ≥ 0 and likewise for θ̈, at each of the
-//!   largest local maxima t_h (as many per joint as [`Shape::rate_maxima`]) of the closed-form trajectory's rate
-//!   ([`Trajectory::rate_maxima`], exact; the first is the peak), whose derivatives follow by
+//! - NLP: 1 − |θ̇_i(t_h)| / θ̇max_i ≥ 0 and likewise for θ̈, at each of the largest local
+//!   maxima t_h (as many per joint as [`Shape::rate_maxima`]) of the closed-form trajectory's
+//!   rate ([`Trajectory::rate_maxima`], exact; the first is the peak), whose derivatives follow by
 //!   the envelope theorem; left out of NLPs that plan the path at any speed. One row per hump
 //!   keeps the rows smooth where a plan meets a limit at several humps of one joint (the
 //!   default task's plans do), where the peak alone has a kink.
