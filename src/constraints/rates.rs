@@ -20,7 +20,7 @@ use crate::robot::Robot;
 use crate::rollout::Summary;
 use crate::trajectory::Peak;
 #[cfg(doc)]
-use crate::trajectory::Shape;
+use crate::trajectory::{Shape, Trajectory};
 
 pub struct Rates;
 
