@@ -18,9 +18,11 @@
 //! - Subproblem: the QP min ½dᵀBd + ∇fᵀd over the linearised constraints and the step box
 //!   lo − x ≤ d ≤ hi − x, in elastic form (each linearised constraint gets a nonnegative slack
 //!   with an L1 penalty ρ), so an inconsistent linearisation still gives a step that reduces
-//!   the violation. The interior-point solver `clarabel` solves it; its answer is then polished
-//!   by solving the KKT system of its active set exactly, so that constraints converge to
-//!   round-off rather than to the interior-point tolerance.
+//!   the violation. Inequality rows that no step in the step box can violate are left out of
+//!   it (redundant there: the same solution, their multipliers zero), which on the planning
+//!   problems drops about half of the rows. The interior-point solver `clarabel` solves it;
+//!   its answer is then polished by solving the KKT system of its active set exactly, so
+//!   that constraints converge to round-off rather than to the interior-point tolerance.
 //! - Globalisation: backtracking line search on the L1 merit f + ν‖violation‖₁, with one
 //!   second-order correction when a full step is rejected (against the Maratos effect), and
 //!   a step bound |d_j| ≤ Δ that a cut-back step sets and good full steps widen. The penalty
@@ -324,7 +326,6 @@ impl Qp<'_> {
     fn solve(&self, rho: f64, warm: Option<&ActiveSet>) -> Option<Step> {
         let n = self.n();
         let me = self.ce.len();
-        let mi = self.ci.len();
         let finite_b = all_finite(self.b.as_slice()) && all_finite(self.g.as_slice());
         if !finite_b || !rho.is_finite() {
             return None;
@@ -336,6 +337,11 @@ impl Qp<'_> {
         }
         let up: Vec<usize> = (0..n).filter(|&j| self.dhi[j].is_finite()).collect();
         let dn: Vec<usize> = (0..n).filter(|&j| self.dlo[j].is_finite()).collect();
+        // Only the inequality rows that some step in the box can violate: the others are
+        // redundant there, and leaving them out changes neither the solution nor its
+        // multipliers (theirs are zero).
+        let rows = self.can_bind();
+        let mi = rows.len();
         let nv = n + 2 * me + mi;
         // Rows: [eq (me) | ineq (mi) | upper (up) | lower (dn) | v ≥ 0, w ≥ 0, t ≥ 0].
         let r_ineq = me;
@@ -389,10 +395,10 @@ impl Qp<'_> {
                     av.push(v);
                 }
             }
-            for i in 0..mi {
+            for (k, &i) in rows.iter().enumerate() {
                 let v = self.ai[(i, j)];
                 if v != 0.0 {
-                    ar.push(r_ineq + i);
+                    ar.push(r_ineq + k);
                     av.push(-v);
                 }
             }
@@ -425,7 +431,7 @@ impl Qp<'_> {
         let a = CscMatrix::new(m, nv, ac, ar, av);
         let mut bvec = Vec::with_capacity(m);
         bvec.extend(self.ce.iter().map(|c| -c));
-        bvec.extend_from_slice(self.ci);
+        bvec.extend(rows.iter().map(|&i| self.ci[i]));
         bvec.extend(up.iter().map(|&j| self.dhi[j]));
         bvec.extend(dn.iter().map(|&j| -self.dlo[j]));
         bvec.resize(m, 0.0);
@@ -469,7 +475,10 @@ impl Qp<'_> {
         );
         let d = DVector::from_column_slice(&sol.x[..n]);
         let lam_e: Vec<f64> = sol.z[..me].iter().map(|z| -z).collect();
-        let lam_i: Vec<f64> = sol.z[r_ineq..r_up].iter().map(|z| z.max(0.0)).collect();
+        let mut lam_i = vec![0.0; self.ci.len()];
+        for (k, &i) in rows.iter().enumerate() {
+            lam_i[i] = sol.z[r_ineq + k].max(0.0);
+        }
 
         // Active set: inequality rows whose slack is below their multiplier. Polish only when
         // every elastic slack sits at zero (a consistent linearisation).
@@ -477,7 +486,10 @@ impl Qp<'_> {
         let elastic_zero = (r_el..m).all(active);
         if elastic_zero {
             let set = ActiveSet {
-                ineq: (0..mi).filter(|&i| active(r_ineq + i)).collect(),
+                ineq: (0..mi)
+                    .filter(|&k| active(r_ineq + k))
+                    .map(|k| rows[k])
+                    .collect(),
                 upper: up.iter().copied().filter(|&j| active(up_row[j])).collect(),
                 lower: dn.iter().copied().filter(|&j| active(dn_row[j])).collect(),
             };
@@ -498,17 +510,37 @@ impl Qp<'_> {
         })
     }
 
-    /// No constraints and no finite bounds: d = −B⁻¹g.
+    /// The inequality rows that a step in the box dlo ≤ d ≤ dhi can make negative: those
+    /// with ci + min over the box of A_i d < 0 (or not finite).
+    fn can_bind(&self) -> Vec<usize> {
+        (0..self.ci.len())
+            .filter(|&i| {
+                let least = (0..self.n()).fold(self.ci[i], |sum, j| {
+                    let a = self.ai[(i, j)];
+                    match a.partial_cmp(&0.0) {
+                        Some(std::cmp::Ordering::Greater) => sum + a * self.dlo[j],
+                        Some(std::cmp::Ordering::Less) => sum + a * self.dhi[j],
+                        _ => sum,
+                    }
+                });
+                !(least >= 0.0)
+            })
+            .collect()
+    }
+
+    /// No equality constraints, no finite bounds and no inequality row that can bind:
+    /// d = −B⁻¹g.
     fn solve_unconstrained(&self) -> Option<Step> {
         let d = self.b.clone().cholesky()?.solve(&-self.g);
         if !all_finite(d.as_slice()) {
             return None;
         }
+        let lin_viol = self.lin_viol(&d);
         Some(Step {
             d,
-            lam_e: Vec::new(),
-            lam_i: Vec::new(),
-            lin_viol: 0.0,
+            lam_e: vec![0.0; self.ce.len()],
+            lam_i: vec![0.0; self.ci.len()],
+            lin_viol,
             active: Some(ActiveSet::default()),
         })
     }
@@ -1466,6 +1498,72 @@ mod tests {
     }
 
     // ----- tests -----
+
+    /// The QP min ½‖d‖² − 3(d₁ + d₂) over the box |d_j| ≤ 1 and the rows `rows`
+    /// (c, a) meaning c + a·d ≥ 0.
+    fn box_qp_solve(rows: &[(f64, [f64; 2])]) -> (Vec<usize>, Step) {
+        let b = DMatrix::<f64>::identity(2, 2);
+        let g = DVector::from_column_slice(&[-3.0, -3.0]);
+        let ae = DMatrix::<f64>::zeros(0, 2);
+        let flat: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
+        let ai = DMatrix::from_row_slice(rows.len(), 2, &flat);
+        let ci: Vec<f64> = rows.iter().map(|r| r.0).collect();
+        let (dlo, dhi) = ([-1.0, -1.0], [1.0, 1.0]);
+        let qp = Qp {
+            b: &b,
+            g: &g,
+            ae: &ae,
+            ai: &ai,
+            ce: &[],
+            ci: &ci,
+            dlo: &dlo,
+            dhi: &dhi,
+        };
+        (qp.can_bind(), qp.solve(1e6, None).expect("the QP solves"))
+    }
+
+    #[test]
+    fn rows_that_cannot_bind_in_the_box_change_no_step() {
+        // 1.999 − d₁ − d₂ ≥ 0 binds only near the corner (1, 1), where the unconstrained
+        // minimiser would go; 2.5 − d₁ − d₂ ≥ 0 and 10 + d₁ ≥ 0 hold on the whole box.
+        let corner = (1.999, [-1.0, -1.0]);
+        let (kept, alone) = box_qp_solve(&[corner]);
+        assert_eq!(kept, vec![0]);
+        let (kept, with) = box_qp_solve(&[(2.5, [-1.0, -1.0]), corner, (10.0, [1.0, 0.0])]);
+        assert_eq!(kept, vec![1], "only the corner row can bind");
+        for s in [&alone, &with] {
+            assert!(
+                (s.d[0] - 0.9995).abs() < 1e-9 && (s.d[1] - 0.9995).abs() < 1e-9,
+                "{}",
+                s.d
+            );
+        }
+        assert_eq!(with.lam_i.len(), 3);
+        assert_eq!((with.lam_i[0], with.lam_i[2]), (0.0, 0.0));
+        assert!((with.lam_i[1] - alone.lam_i[0]).abs() < 1e-9);
+        assert!((alone.lam_i[0] - 2.0005).abs() < 1e-9, "{:?}", alone.lam_i);
+    }
+
+    #[test]
+    fn only_rows_that_cannot_bind_leave_an_unconstrained_step() {
+        // min ½‖x − (1, 2)‖² with no box and one inequality that always holds (1 ≥ 0).
+        let nlp = Fun {
+            lo: vec![f64::NEG_INFINITY; 2],
+            hi: vec![f64::INFINITY; 2],
+            f: |x: &[f64]| {
+                Ok(ev(
+                    2,
+                    vec![(x[0] - 1.0, vec![1.0, 0.0]), (x[1] - 2.0, vec![0.0, 1.0])],
+                    vec![],
+                    vec![(1.0, vec![0.0, 0.0])],
+                ))
+            },
+        };
+        let s = solve(&nlp, &[5.0, -3.0], &opts());
+        assert_eq!(s.status, Status::Converged);
+        assert!(dist(&s.x, &[1.0, 2.0]) < 1e-9, "{:?}", s.x);
+        assert_eq!(s.lambda_i, vec![0.0]);
+    }
 
     #[test]
     fn sphere_plane_projection() {

@@ -31,15 +31,15 @@ def test_each_point_of_the_front_is_the_plan_at_its_duration(tmp_path):
     assert "retimed_duration_s" in text[0].split(",")
 
 
-#: A case built to tempt the front to rise: with this small search the fresh plan at 35 s
-#: (25.2 deg) is worse than the one at 30 s (23.0 deg), both feasible.
+#: A case built to tempt the front to rise: with this small search the fresh plan at 32 s
+#: (23.2 deg) is worse than the one at 30 s (17.9 deg), both feasible.
 TEMPTING = {"scenario": {"problem": "joint", "shape_terms": 3, "objective": "peak"},
-            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 2, "seed": 3}}
+            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 2, "seed": 8}}
 
 
 @pytest.mark.slow
 def test_the_front_never_rises_with_tf_where_a_fresh_search_would(tmp_path):
-    res = fb.front(TEMPTING, tf=(30.0, 35.0), points=2, workers=0, out=tmp_path, progress=False)
+    res = fb.front(TEMPTING, tf=(30.0, 32.0), points=2, workers=0, out=tmp_path, progress=False)
     fresh = [json.loads((tmp_path / "items" / f"{r['key']}.json").read_text()) for r in res.rows]
     # The temptation: each duration's own search, the longer one in a worse basin.
     assert all(f["feasible"] for f in fresh)
@@ -49,15 +49,15 @@ def test_the_front_never_rises_with_tf_where_a_fresh_search_would(tmp_path):
     assert all(r["feasible"] for r in res.rows)
     assert res.rows[1]["peak_rotation_deg"] <= res.rows[0]["peak_rotation_deg"] * (1 + 1e-12)
     assert res.rows[1]["path_from_tf_s"] == 30.0 and res.rows[0]["path_from_tf_s"] is None
-    # The warm plan is a plan of the 35 s problem: it reproduces from its record.
+    # The warm plan is a plan of the 32 s problem: it reproduces from its record.
     rec = json.loads((tmp_path / res.rows[1]["record"]).read_text())
     prob = fb.PlanningProblem.from_config(config.from_dict(rec["config"]))
-    assert prob.tf == 35.0 and prob.feasibility(rec["x"])["feasible"]
+    assert prob.tf == 32.0 and prob.feasibility(rec["x"])["feasible"]
     assert "warm start" in rec["message"]
-    # The report of the front shows that plan at 35 s, not the fresh search's.
+    # The report of the front shows that plan at 32 s, not the fresh search's.
     from fbswarm import report
 
-    shown = report._front_point(tmp_path, 35.0)
+    shown = report._front_point(tmp_path, 32.0)
     assert shown.summary["x"] == rec["x"]
 
 
