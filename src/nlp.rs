@@ -1565,6 +1565,49 @@ mod tests {
         assert_eq!(s.lambda_i, vec![0.0]);
     }
 
+    /// min max_k ‖x − p_k‖² over the circle ‖x‖ = ½ in epigraph form (min ½z², z ≥ each
+    /// distance²), p = (±1, 0): the distances² are 5/4 ∓ 2x₁ on the circle, so the minima are
+    /// x = (0, ±½), z = 5/4, where both rows bind.
+    fn circle_minimax() -> Fun<impl Fn(&[f64]) -> Result<Eval, String>> {
+        Fun {
+            lo: vec![-2.0, -2.0, 0.0],
+            hi: vec![2.0, 2.0, 10.0],
+            f: |v: &[f64]| {
+                let (x, y, z) = (v[0], v[1], v[2]);
+                let far = |px: f64, py: f64| {
+                    let d = (x - px).powi(2) + (y - py).powi(2);
+                    (z - d, vec![-2.0 * (x - px), -2.0 * (y - py), 1.0])
+                };
+                Ok(ev(
+                    3,
+                    vec![(z, vec![0.0, 0.0, 1.0])],
+                    vec![(x * x + y * y - 0.25, vec![2.0 * x, 2.0 * y, 0.0])],
+                    vec![far(1.0, 0.0), far(-1.0, 0.0)],
+                ))
+            },
+        }
+    }
+
+    #[test]
+    fn a_minimax_on_a_curved_constraint_converges_quickly() {
+        let nlp = circle_minimax();
+        for start in [
+            [0.4, -0.3, 3.0],
+            [-0.3, -0.4, 3.0],
+            [0.1, 0.45, 1.5],
+            [1.5, 1.5, 0.0],
+        ] {
+            let o = Options {
+                hessian: Hessian::Structured,
+                ..opts()
+            };
+            let s = solve(&nlp, &start, &o);
+            assert_eq!(s.status, Status::Converged, "from {start:?}");
+            let err = dist(&[s.x[0], s.x[1].abs(), s.x[2]], &[0.0, 0.5, 1.25]);
+            assert!(err < 1e-7, "from {start:?}: {:?}", s.x);
+        }
+    }
+
     #[test]
     fn sphere_plane_projection() {
         let p = sphere_plane();
