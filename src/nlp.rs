@@ -20,7 +20,7 @@
 //!   with an L1 penalty ρ), so an inconsistent linearisation still gives a step that reduces
 //!   the violation. Inequality rows that no step in the step box can violate are left out of
 //!   it (redundant there: the same solution, their multipliers zero), which on the planning
-//!   problems drops about half of the rows. The interior-point solver `clarabel` solves it;
+//!   problems drops half of the rows or more. The interior-point solver `clarabel` solves it;
 //!   its answer is then polished by solving the KKT system of its active set exactly, so
 //!   that constraints converge to round-off rather than to the interior-point tolerance.
 //! - Globalisation: backtracking line search on the L1 merit f + ν‖violation‖₁, with one
