@@ -20,7 +20,7 @@
 //!   with an L1 penalty ρ), so an inconsistent linearisation still gives a step that reduces
 //!   the violation. Inequality rows that no step in the step box can violate are left out of
 //!   it (redundant there: the same solution, their multipliers zero), which on the planning
-//!   problems drops half of the rows or more. The interior-point solver `clarabel` solves it;
+//!   problems drops 43–72% of the rows. The interior-point solver `clarabel` solves it;
 //!   its answer is then polished by solving the KKT system of its active set exactly, so
 //!   that constraints converge to round-off rather than to the interior-point tolerance.
 //! - Globalisation: backtracking line search on the L1 merit f + ν‖violation‖₁, with one
@@ -1603,6 +1603,11 @@ mod tests {
             };
             let s = solve(&nlp, &start, &o);
             assert_eq!(s.status, Status::Converged, "from {start:?}");
+            assert!(
+                s.iterations <= 20,
+                "from {start:?}: {} iterations",
+                s.iterations
+            );
             let err = dist(&[s.x[0], s.x[1].abs(), s.x[2]], &[0.0, 0.5, 1.25]);
             assert!(err < 1e-7, "from {start:?}: {:?}", s.x);
         }
