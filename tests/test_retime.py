@@ -293,7 +293,9 @@ def test_any_grid_gives_a_law_no_longer_than_the_uniform_one(grid, seed, k):
     coeffs = rng.uniform(-0.4, 0.4, (7, k)) if k else None
     path = fb.JointTrajectory(robot, THETA0, thetaf, coeffs, tf=30.0)
     rt = fb.retime(path, grid=grid)
-    assert rt.duration <= rt.tf_min * (1 + 1e-12), (grid, rt.duration, rt.tf_min, rt.law)
+    # Where the uniform law wins, its duration is t_f,min computed another way: equal to
+    # round-off (seen 1.4e-12 relative), so the bound allows 1e-10.
+    assert rt.duration <= rt.tf_min * (1 + 1e-10), (grid, rt.duration, rt.tf_min, rt.law)
     assert rt.max_excess <= 1e-9
 
 
