@@ -26,10 +26,14 @@ What is reported
 
 ``--family spline --segments M`` plans every target in the spline family instead (the joint
 family's plans lifted into it, see docs/guide/planning.md), ``--clearance`` sets the clearance.
+``--least-final`` (with ``--clearance 0``) also solves, for every default-robot plan that fell
+back (no path found holds the final rotation: ``objective_case == "relaxed"``), the same task's
+``final`` objective by IPOPT in the same family, size and box from 6 of fbswarm's multistart
+points, and sets its best beside the fallback's least final rotation.
 
 Usage: python benches/targets.py [--n 50] [--panda 20] [--objective peak|final] [--ipopt 10]
-       [--spread 1.2] [--family joint|spline] [--segments M] [--clearance C] [--json FILE]
-       [--quick]
+       [--spread 1.2] [--family joint|spline] [--segments M] [--clearance C] [--least-final]
+       [--json FILE] [--quick]
 """
 from __future__ import annotations
 
@@ -75,7 +79,16 @@ def plan_one(base: dict, thf, pos, quat, mode: str, seed: int):
     return {"mode": mode, "feasible": bool(res.feasible), "final_deg": math.degrees(res.final_rotation),
             "peak_deg": math.degrees(res.peak_rotation), "time_s": float(res.result.elapsed),
             "setup_s": setup, "finals": int(len(prob.finals)), "x": [float(v) for v in res.x],
-            "case": res.objective_case}
+            "case": res.objective_case, "least_final_deg": least_found(res),
+            "shape_terms": prob.shape_terms}
+
+
+def least_found(res):
+    """The least final rotation the fallback found (degrees), None unless it fell back: the
+    plan's relaxed bound less its slack (``planning.RELAX_REL``, ``RELAX_ABS``)."""
+    if res.objective_case != "relaxed":
+        return None
+    return (res.relaxed_final_rotation - fb.planning.RELAX_ABS) / (1.0 + fb.planning.RELAX_REL)
 
 
 def summarize(rows, label):
@@ -147,6 +160,46 @@ def ipopt_subset(tlist, theta0, count, report):
     report["ipopt"] = {"rows": rows, "worse": worse}
 
 
+def least_final_check(base, tlist, report, starts=6):
+    """For every default-robot plan that fell back (no path found holds the final rotation),
+    IPOPT's least final rotation for the same task, family, size and box (objective
+    ``final``, exact Hessian, from ``starts`` of fbswarm's multistart points), beside the
+    fallback's least; a ratio above 1.05 is printed as ABOVE."""
+    sys.path.insert(0, str(HERE))
+    import ipopt_compare as ic  # noqa: E402  (casadi: the [bench] extra)
+
+    arm = ic.Arm(fb.Robot.default().to_dict())
+    args = argparse.Namespace(max_iter=500, tol=1e-10, hessian="exact")
+    rows = []
+    for r in report["rows"]:
+        if r["robot"] != "default" or r["least_final_deg"] is None:
+            continue
+        thf, pos, quat = tlist[r["target"]]
+        kw = {**base, "target": (pos, quat), "objective": "final"}
+        if base.get("segments") is None:
+            kw["shape_terms"] = r["shape_terms"]  # the plan's K (``final`` alone defaults to 2)
+        if r["mode"] == "theta":
+            kw["thetaf"] = list(thf)
+        prob = fb.PlanningProblem(**kw)
+        m = prob.segments
+        basis = ic.spline_basis(m) if m is not None else None
+        cp = ic.CasadiProblem(arm, base["theta0"], prob.target, prob.shape_terms, 32, 150, basis=basis)
+        res, _ = ic.run_ipopt(cp, prob, "final", prob.core.multistart_starts(starts, 1), args)
+        judged = [ic.judge(prob, x["x"], 400) for x in res]
+        feas = [j["final_deg"] for j in judged if j["feas"]]
+        best = min(feas) if feas else math.inf
+        ratio = r["least_final_deg"] / best if math.isfinite(best) and best > 0 else None
+        rows.append({"target": r["target"], "mode": r["mode"], "fbswarm_deg": r["least_final_deg"],
+                     "ipopt_best_deg": best, "ratio": ratio, "ipopt_s": sum(x["secs"] for x in res)})
+        print(f"  [least final {r['target']:2d} {r['mode']:5s}] fallback {r['least_final_deg']:.6g} deg, "
+              f"IPOPT best of {starts} {best:.6g} deg ({rows[-1]['ipopt_s']:.1f} s): "
+              + ("IPOPT held no start's constraints" if ratio is None
+                 else f"ratio {ratio:.4f}{'  ABOVE' if ratio > 1.05 else ''}"), flush=True)
+    above = sum(x["ratio"] is not None and x["ratio"] > 1.05 for x in rows)
+    print(f"least final: the fallback above 1.05x IPOPT's best on {above} of {len(rows)} plans that fell back")
+    report["least_final"] = {"rows": rows, "above": above}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=50, help="default-robot targets")
@@ -161,11 +214,16 @@ def main(argv=None):
     ap.add_argument("--segments", type=int, default=None, help="the spline family's segments M")
     ap.add_argument("--clearance", type=float, default=None,
                     help="the clearance held (m); default: the problem's (0.05 m on the default robot)")
+    ap.add_argument("--least-final", action="store_true",
+                    help="IPOPT's least final rotation beside the fallback's, on every default-robot plan "
+                         "that fell back (needs --clearance 0: IPOPT's model has no geometry)")
     ap.add_argument("--quick", action="store_true", help="5 + 2 targets, no IPOPT")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args(argv)
     if args.quick:
         args.n, args.panda, args.ipopt = 5, 2, 0
+    if args.least_final and args.clearance != 0:
+        ap.error("--least-final needs --clearance 0 (IPOPT's model has no geometry)")
     modes = args.modes.split(",")
     report = {"args": vars(args), "rows": [], "summary": {}}
     cfg = fbconfig.default()
@@ -185,6 +243,8 @@ def main(argv=None):
                   modes, report)
     if args.ipopt:
         ipopt_subset(tl, theta0, args.ipopt, report)
+    if args.least_final:
+        least_final_check(base, tl, report)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
 
