@@ -522,6 +522,7 @@ def test_a_closed_pipe_is_exit_141_without_a_message(tmp_path):
 
 _R = fb.Robot.default()
 _TH = [0, 0.5, 0, 1.0, 0, 0.5, 0]
+_JOINT = fb.PlanningProblem("joint")
 
 
 @pytest.mark.parametrize("make, loc", [
@@ -551,6 +552,9 @@ _TH = [0, 0.5, 0, 1.0, 0, 0.5, 0]
     (lambda: fb.Robot.load(5), ("path",)),
     (lambda: fb.PlanningProblem("joint").core("x"), ("x",)),
     (lambda: fb.PlanningProblem("joint").core.refine("x"), ("starts",)),
+    (lambda: _JOINT.core.refine_beside([_JOINT.straight()], 5, [_JOINT.straight()], 3), ("other",)),
+    (lambda: _JOINT.core.refine_beside([_JOINT.straight()], _JOINT.core, [[0.0] * 3], 3), ("other_starts", 0)),
+    (lambda: _JOINT.core.refine_beside([_JOINT.straight()], _JOINT.core, [], 3), ("other_starts",)),
     (lambda: fb.PlanningProblem("joint").core.multistart_starts(2, "x"), ("seed",)),
     (lambda: fb.PlanningProblem("joint").core.with_objective(5), ("objective",)),
     (lambda: fb.lambda_schedule(1.0, 10, 0.5, kind=5), ("kind",)),

@@ -175,6 +175,21 @@ def test_refining_never_returns_worse_than_a_feasible_start():
             assert r["attitude_error"] <= problem.terms(start)["attitude_error"]
 
 
+def test_two_local_stages_side_by_side_give_what_each_gives_alone():
+    """``refine_beside`` runs two races at once on the shared threads; each solve is
+    deterministic, so each race's results are those of its own ``refine`` call."""
+    a = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
+    b = fb.PlanningProblem("joint", tf=12.0, shape_terms=2, objective="peak")
+    sa, sb = a.core.multistart_starts(4, 3), b.core.multistart_starts(3, 4)
+    (ra, ba), (rb, bb) = a.core.refine_beside(sa, b.core, sb, 2, 5)
+    for (got, best), (alone, best_alone) in (((ra, ba), a.core.refine(sa, 2, 5)),
+                                             ((rb, bb), b.core.refine(sb, 2, 5))):
+        assert best == best_alone and len(got) == len(alone)
+        for g, w in zip(got, alone):
+            np.testing.assert_array_equal(g["x"], w["x"])
+            assert (g["value"], g["iterations"]) == (w["value"], w["iterations"])
+
+
 def test_refine_false_is_the_pure_swarm_and_reproduces_the_previous_swarm_results():
     """Values recorded from the swarm-only planner before the local stage existed (to rounding:
     the general joint model composes the chain in another order)."""

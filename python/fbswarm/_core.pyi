@@ -397,6 +397,14 @@ class Problem:
         rates: bool = True,
         restore: bool = False,
     ) -> tuple[list[dict[str, Any]], int]: ...
+    def refine_beside(
+        self,
+        starts: Sequence[Sequence[float]],
+        other: Problem,
+        other_starts: Sequence[Sequence[float]],
+        finalists: int,
+        scout_iter: int = 15,
+    ) -> tuple[tuple[list[dict[str, Any]], int], tuple[list[dict[str, Any]], int]]: ...
     def least_final(
         self, given: Sequence[Sequence[float]], seed: int
     ) -> tuple[list[dict[str, Any]], int]: ...

@@ -1102,15 +1102,20 @@ def plan(
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
         t0 = time.perf_counter()
         try:
-            local, best, used = _local_stage(prob, res, starts)
+            points, used = _local_starts(prob, res, starts)
             # A spline problem of a path objective also searches the joint family, whose best
             # plans, fitted by the splines, join the local results (_monomial_counterpart).
             coarse = _monomial_counterpart(prob)
-            if coarse is not None:
+            if coarse is None:
+                local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
+            else:
                 cres = minimize(coarse.core.objective, coarse.bounds, method=method, popsize=popsize,
                                 maxiter=maxiter, seed=res.seed, options=opts or None,
                                 init=init or cfg.init, boundary=cfg.boundary)
-                clocal, _, _ = _local_stage(coarse, cres, starts)
+                cpoints, _ = _local_starts(coarse, cres, starts)
+                # Both local stages at once: each fills the cores the other leaves idle.
+                (local, best), (clocal, _) = prob.core.refine_beside(points, coarse.core, cpoints,
+                                                                      FINALISTS, SCOUT_ITER)
                 chosen = _best_distinct(clocal, FINALISTS)
                 lifted, _ = prob.core.refine([prob.core.lift_monomials(clocal[i]["x"], coarse.shape_terms)
                                               for i in chosen], restore=True)
@@ -1149,20 +1154,19 @@ def replanned(prob: PlanningProblem, x: Any, record: Mapping[str, Any], cfg: _co
     return _recorded(prob, str(record["method"]), res, None, [], None, cfg)
 
 
-def _local_stage(prob: PlanningProblem, res: OptimizeResult,
-                 starts: int) -> tuple[list[dict[str, Any]], int, dict[str, int]]:
-    """The hybrid plan's local stage after the swarm ``res``: short solves from up to half the
+def _local_starts(prob: PlanningProblem, res: OptimizeResult,
+                  starts: int) -> tuple[list[list[float]], dict[str, int]]:
+    """The starts of the hybrid plan's local stage after the swarm ``res``: up to half the
     ``starts`` distinct swarm points, the straight path, straight paths to other final
-    configurations and uniform draws (from the swarm's seed), then the ``FINALISTS`` most
-    promising to the end. Returns the local results, the best's index and the starts' counts."""
+    configurations and uniform draws (from the swarm's seed). The stage solves each shortly,
+    then the ``FINALISTS`` most promising to the end. Returns the starts and their counts."""
     points = prob.core.distinct_starts(res["pbest"], res["fpbest"], max(1, starts // 2))
     draws = starts - len(points)
     finals = len(prob.core.final_starts(max(0, min(_core.FINAL_STARTS, draws - 2)))) if draws else 0
     points += prob.core.multistart_starts(draws, int(res.seed)) if draws else []
-    local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
     used = {"swarm": len(points) - draws, "straight": 1 if draws else 0, "finals": finals,
             "uniform": max(draws - 1 - finals, 0)}
-    return local, best, used
+    return points, used
 
 
 #: Shape terms of the joint-family search that a spline problem of a path objective adds

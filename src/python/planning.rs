@@ -693,6 +693,80 @@ impl PyProblem {
         Ok((dicts, best))
     }
 
+    /// ``refine``'s two-round race (``finalists`` of the starts, ``scout_iter`` iterations for
+    /// the others) of this problem from ``starts`` and of ``other`` from ``other_starts`` at
+    /// once, in parallel with the GIL released: each race's solves fill the cores the other's
+    /// leave idle. The same results as two ``refine`` calls: one ``(dicts, best)`` pair each.
+    #[pyo3(signature = (starts, other, other_starts, finalists, scout_iter=None),
+        text_signature = "(self, starts, other, other_starts, finalists, scout_iter=15)")]
+    #[allow(clippy::type_complexity)]
+    fn refine_beside<'py>(
+        &self,
+        py: Python<'py>,
+        starts: super::Arg<Vec<Vec<f64>>>,
+        other: &Bound<'py, PyAny>,
+        other_starts: super::Arg<Vec<Vec<f64>>>,
+        finalists: &Bound<'py, PyAny>,
+        scout_iter: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<(
+        (Vec<Bound<'py, PyDict>>, usize),
+        (Vec<Bound<'py, PyDict>>, usize),
+    )> {
+        let other: PyRef<'py, PyProblem> = other
+            .extract()
+            .map_err(|_| to_py_err(Error::invalid("other", "expected an fbswarm._core.Problem")))?;
+        let finalists = super::usize_arg("finalists", finalists, 0, usize::MAX)?;
+        let scout_iter = match scout_iter {
+            None => 15,
+            Some(s) => super::usize_arg("scout_iter", s, 0, 1_000_000)?,
+        };
+        let jobs = [
+            ("starts", &self.inner, starts.get("starts")?),
+            (
+                "other_starts",
+                &other.inner,
+                other_starts.get("other_starts")?,
+            ),
+        ];
+        for (name, problem, list) in &jobs {
+            if list.is_empty() {
+                return Err(to_py_err(Error::invalid(*name, "needs at least one start")));
+            }
+            let dim = problem.dim();
+            if let Some(i) = list.iter().position(|s| s.len() != dim) {
+                return Err(to_py_err(Error::invalid(
+                    format!("{name}[{i}]"),
+                    format!("needs {dim} values, got {}", list[i].len()),
+                )));
+            }
+        }
+        let mut options = crate::nlp::Options::default();
+        let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        options.cancel = Some(cancel.clone());
+        let pool = super::pool()?;
+        let [(_, a, sa), (_, b, sb)] = &jobs;
+        let (ra, rb) = super::detached_interruptible(py, &cancel, || {
+            pool.install(|| {
+                rayon::join(
+                    || a.refine_race(sa, scout_iter, finalists, &options, true),
+                    || b.refine_race(sb, scout_iter, finalists, &options, true),
+                )
+            })
+        })?;
+        let pair = |results: Vec<crate::local::LocalResult>, robot| -> PyResult<_> {
+            let best = crate::local::best_index(&results).unwrap_or(0);
+            let dicts = results
+                .into_iter()
+                .map(|r| local_dict(py, r, robot))
+                .collect::<PyResult<Vec<_>>>()?;
+            Ok((dicts, best))
+        };
+        Ok((
+            pair(ra.map_err(to_py_err)?, &self.inner.robot)?,
+            pair(rb.map_err(to_py_err)?, &other.inner.robot)?,
+        ))
+    }
+
     /// The least final rotation found for this problem's task, limits and box: a race of
     /// ``final`` solves from ``given`` (plans that do the task, a search's starts and ends),
     /// the straight paths to every final configuration of a cartesian target, the straight
