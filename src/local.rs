@@ -678,6 +678,44 @@ impl Problem {
         Ok(results)
     }
 
+    /// This problem's [`Self::refine_race`] from `starts` beside `other`'s from
+    /// `other_starts`, at once: each race's solves fill the cores the other's leave idle.
+    /// With `lift` (this a spline problem, `other` of the joint family with `lift` shape
+    /// terms), the `finalists` best distinct plans of `other`'s race ([`best_distinct`]) are
+    /// then fitted by the splines ([`Problem::lift_monomials`]), restored and refined here
+    /// ([`Self::refine_all_restored`]) while this problem's own race may still run. The same
+    /// results as the calls one after the other: (own, other's, lifted).
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    pub fn race_beside(
+        &self,
+        starts: &[Vec<f64>],
+        other: &Problem,
+        other_starts: &[Vec<f64>],
+        scout_iter: usize,
+        finalists: usize,
+        options: &nlp::Options,
+        lift: Option<usize>,
+    ) -> Result<(Vec<LocalResult>, Vec<LocalResult>, Vec<LocalResult>)> {
+        let (own, theirs) = rayon::join(
+            || self.refine_race(starts, scout_iter, finalists, options, true),
+            || -> Result<(Vec<LocalResult>, Vec<LocalResult>)> {
+                let theirs =
+                    other.refine_race(other_starts, scout_iter, finalists, options, true)?;
+                let Some(k) = lift else {
+                    return Ok((theirs, Vec::new()));
+                };
+                let fits = best_distinct(&theirs, finalists)
+                    .into_iter()
+                    .map(|i| self.lift_monomials(&theirs[i].x, k))
+                    .collect::<Result<Vec<_>>>()?;
+                let lifted = self.refine_all_restored(&fits, options, true)?;
+                Ok((theirs, lifted))
+            },
+        );
+        let (theirs, lifted) = theirs?;
+        Ok((own?, theirs, lifted))
+    }
+
     /// [`Self::refine_race`] of a problem that holds a clearance: the race of the same problem
     /// without it first, then the `finalists` best of its plans solved again with the
     /// clearance, each judged by this problem. Measured on the default task, solves that
@@ -935,6 +973,27 @@ fn best_of(results: &[LocalResult], count: usize) -> Vec<usize> {
     order.sort_by(|&a, &b| compare(&results[a], &results[b]).then(a.cmp(&b)));
     order.truncate(count);
     order
+}
+
+/// The indices of up to `count` results, best first ([`compare`], the first of equals first),
+/// each farther than 1e-6 in some coordinate from those taken before it.
+pub fn best_distinct(results: &[LocalResult], count: usize) -> Vec<usize> {
+    let mut taken: Vec<usize> = Vec::new();
+    for i in best_of(results, results.len()) {
+        if taken.len() == count {
+            break;
+        }
+        let x = &results[i].x;
+        let apart = |j: &usize| {
+            x.iter()
+                .zip(&results[*j].x)
+                .any(|(a, b)| (a - b).abs() > 1e-6)
+        };
+        if taken.iter().all(apart) {
+            taken.push(i);
+        }
+    }
+    taken
 }
 
 /// Puts the solves `again` from the results at `order` in their places, keeping each place's

@@ -555,6 +555,8 @@ _JOINT = fb.PlanningProblem("joint")
     (lambda: _JOINT.core.refine_beside([_JOINT.straight()], 5, [_JOINT.straight()], 3), ("other",)),
     (lambda: _JOINT.core.refine_beside([_JOINT.straight()], _JOINT.core, [[0.0] * 3], 3), ("other_starts", 0)),
     (lambda: _JOINT.core.refine_beside([_JOINT.straight()], _JOINT.core, [], 3), ("other_starts",)),
+    (lambda: _JOINT.core.refine_beside([_JOINT.straight()], _JOINT.core, [_JOINT.straight()], 3, lift=2),
+     ("lift",)),
     (lambda: fb.PlanningProblem("joint").core.multistart_starts(2, "x"), ("seed",)),
     (lambda: fb.PlanningProblem("joint").core.with_objective(5), ("objective",)),
     (lambda: fb.lambda_schedule(1.0, 10, 0.5, kind=5), ("kind",)),

@@ -176,18 +176,27 @@ def test_refining_never_returns_worse_than_a_feasible_start():
 
 
 def test_two_local_stages_side_by_side_give_what_each_gives_alone():
-    """``refine_beside`` runs two races at once on the shared threads; each solve is
-    deterministic, so each race's results are those of its own ``refine`` call."""
-    a = fb.PlanningProblem("joint", tf=10.0, shape_terms=1)
-    b = fb.PlanningProblem("joint", tf=12.0, shape_terms=2, objective="peak")
-    sa, sb = a.core.multistart_starts(4, 3), b.core.multistart_starts(3, 4)
-    (ra, ba), (rb, bb) = a.core.refine_beside(sa, b.core, sb, 2, 5)
-    for (got, best), (alone, best_alone) in (((ra, ba), a.core.refine(sa, 2, 5)),
-                                             ((rb, bb), b.core.refine(sb, 2, 5))):
+    """``refine_beside`` runs two races at once on the shared threads, then solves the other
+    race's best distinct plans fitted by the splines; each solve is deterministic, so every
+    result is that of the calls one after the other."""
+    a = fb.PlanningProblem("joint", tf=10.0, family="spline", segments=4, objective="peak")
+    b = fb.PlanningProblem("joint", tf=10.0, shape_terms=2, objective="peak")
+    sa, sb = a.core.multistart_starts(3, 3), b.core.multistart_starts(3, 4)
+    (ra, ba), (rb, bb), lifted = a.core.refine_beside(sa, b.core, sb, 2, 4, lift=2)
+    for (got, best), (alone, best_alone) in (((ra, ba), a.core.refine(sa, 2, 4)),
+                                             ((rb, bb), b.core.refine(sb, 2, 4))):
         assert best == best_alone and len(got) == len(alone)
         for g, w in zip(got, alone):
             np.testing.assert_array_equal(g["x"], w["x"])
             assert (g["value"], g["iterations"]) == (w["value"], w["iterations"])
+    chosen = fb.planning._best_distinct(rb, 2)
+    alone, _ = a.core.refine([a.core.lift_monomials(rb[i]["x"], 2) for i in chosen], restore=True)
+    assert len(lifted) == len(alone) == 2
+    for g, w in zip(lifted, alone):
+        np.testing.assert_array_equal(g["x"], w["x"])
+        assert g["evaluations"] == w["evaluations"]
+    (_, _), (_, _), none = a.core.refine_beside(sa, b.core, sb, 2, 4)
+    assert none == []
 
 
 def test_refine_false_is_the_pure_swarm_and_reproduces_the_previous_swarm_results():

@@ -404,7 +404,8 @@ class Problem:
         other_starts: Sequence[Sequence[float]],
         finalists: int,
         scout_iter: int = 15,
-    ) -> tuple[tuple[list[dict[str, Any]], int], tuple[list[dict[str, Any]], int]]: ...
+        lift: int | None = None,
+    ) -> tuple[tuple[list[dict[str, Any]], int], tuple[list[dict[str, Any]], int], list[dict[str, Any]]]: ...
     def least_final(
         self, given: Sequence[Sequence[float]], seed: int
     ) -> tuple[list[dict[str, Any]], int]: ...

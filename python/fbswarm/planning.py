@@ -1113,12 +1113,10 @@ def plan(
                                 maxiter=maxiter, seed=res.seed, options=opts or None,
                                 init=init or cfg.init, boundary=cfg.boundary)
                 cpoints, _ = _local_starts(coarse, cres, starts)
-                # Both local stages at once: each fills the cores the other leaves idle.
-                (local, best), (clocal, _) = prob.core.refine_beside(points, coarse.core, cpoints,
-                                                                      FINALISTS, SCOUT_ITER)
-                chosen = _best_distinct(clocal, FINALISTS)
-                lifted, _ = prob.core.refine([prob.core.lift_monomials(clocal[i]["x"], coarse.shape_terms)
-                                              for i in chosen], restore=True)
+                # Both local stages at once, each filling the cores the other leaves idle; the
+                # joint family's best distinct plans, fitted by the splines, restored and solved.
+                (local, best), (clocal, _), lifted = prob.core.refine_beside(
+                    points, coarse.core, cpoints, FINALISTS, SCOUT_ITER, lift=coarse.shape_terms)
                 res["coarse_nfev"] = int(cres.nfev) + sum(int(r["evaluations"]) for r in clocal)
                 res["nfev"] = int(res.nfev) + res["coarse_nfev"]
                 local = local + lifted

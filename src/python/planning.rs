@@ -696,10 +696,15 @@ impl PyProblem {
     /// ``refine``'s two-round race (``finalists`` of the starts, ``scout_iter`` iterations for
     /// the others) of this problem from ``starts`` and of ``other`` from ``other_starts`` at
     /// once, in parallel with the GIL released: each race's solves fill the cores the other's
-    /// leave idle. The same results as two ``refine`` calls: one ``(dicts, best)`` pair each.
-    #[pyo3(signature = (starts, other, other_starts, finalists, scout_iter=None),
-        text_signature = "(self, starts, other, other_starts, finalists, scout_iter=15)")]
-    #[allow(clippy::type_complexity)]
+    /// leave idle. With ``lift`` (this a spline problem, ``other`` of the joint family with
+    /// ``lift`` shape terms), the ``finalists`` best distinct plans of ``other``'s race are then
+    /// fitted by the splines (``lift_monomials``) and solved here as ``refine(...,
+    /// restore=True)`` solves them, beside this problem's own race. The same results as those
+    /// calls one after the other: ``(dicts, best)`` of each race and the lifted plans' dicts
+    /// (empty without ``lift``).
+    #[pyo3(signature = (starts, other, other_starts, finalists, scout_iter=None, lift=None),
+        text_signature = "(self, starts, other, other_starts, finalists, scout_iter=15, lift=None)")]
+    #[allow(clippy::type_complexity, clippy::too_many_arguments)]
     fn refine_beside<'py>(
         &self,
         py: Python<'py>,
@@ -708,9 +713,11 @@ impl PyProblem {
         other_starts: super::Arg<Vec<Vec<f64>>>,
         finalists: &Bound<'py, PyAny>,
         scout_iter: Option<&Bound<'py, PyAny>>,
+        lift: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(
         (Vec<Bound<'py, PyDict>>, usize),
         (Vec<Bound<'py, PyDict>>, usize),
+        Vec<Bound<'py, PyDict>>,
     )> {
         let other: PyRef<'py, PyProblem> = other
             .extract()
@@ -720,6 +727,23 @@ impl PyProblem {
             None => 15,
             Some(s) => super::usize_arg("scout_iter", s, 0, 1_000_000)?,
         };
+        let lift = lift
+            .map(|k| super::usize_arg("lift", k, 0, MAX_SHAPE_TERMS))
+            .transpose()?;
+        if let Some(k) = lift {
+            if !matches!(self.inner.shape, Shape::Spline { .. }) {
+                return Err(to_py_err(Error::invalid(
+                    "lift",
+                    "only a spline problem takes the joint family's plans",
+                )));
+            }
+            if other.inner.shape != Shape::Monomial || other.inner.shape_terms() != k {
+                return Err(to_py_err(Error::invalid(
+                    "lift",
+                    format!("`other` must be of the joint family with {k} shape terms"),
+                )));
+            }
+        }
         let jobs = [
             ("starts", &self.inner, starts.get("starts")?),
             (
@@ -745,25 +769,24 @@ impl PyProblem {
         options.cancel = Some(cancel.clone());
         let pool = super::pool()?;
         let [(_, a, sa), (_, b, sb)] = &jobs;
-        let (ra, rb) = super::detached_interruptible(py, &cancel, || {
-            pool.install(|| {
-                rayon::join(
-                    || a.refine_race(sa, scout_iter, finalists, &options, true),
-                    || b.refine_race(sb, scout_iter, finalists, &options, true),
-                )
-            })
-        })?;
-        let pair = |results: Vec<crate::local::LocalResult>, robot| -> PyResult<_> {
-            let best = crate::local::best_index(&results).unwrap_or(0);
-            let dicts = results
+        let (own, theirs, lifted) = super::detached_interruptible(py, &cancel, || {
+            pool.install(|| a.race_beside(sa, b, sb, scout_iter, finalists, &options, lift))
+        })?
+        .map_err(to_py_err)?;
+        let dicts = |results: Vec<crate::local::LocalResult>, robot| {
+            results
                 .into_iter()
                 .map(|r| local_dict(py, r, robot))
-                .collect::<PyResult<Vec<_>>>()?;
-            Ok((dicts, best))
+                .collect::<PyResult<Vec<_>>>()
         };
+        let (best_own, best_theirs) = (
+            crate::local::best_index(&own).unwrap_or(0),
+            crate::local::best_index(&theirs).unwrap_or(0),
+        );
         Ok((
-            pair(ra.map_err(to_py_err)?, &self.inner.robot)?,
-            pair(rb.map_err(to_py_err)?, &other.inner.robot)?,
+            (dicts(own, &self.inner.robot)?, best_own),
+            (dicts(theirs, &other.inner.robot)?, best_theirs),
+            dicts(lifted, &self.inner.robot)?,
         ))
     }
 
