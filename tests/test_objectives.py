@@ -1,5 +1,7 @@
 """The whole-motion objectives (peak, integral), the rotation limits and nested families."""
 
+import types
+
 import numpy as np
 import pytest
 
@@ -129,6 +131,46 @@ def test_an_unreachable_final_rotation_falls_back_to_the_least_one_and_says_so()
     assert np.degrees(res.final_rotation) <= res.relaxed_final_rotation + 1e-6
     assert "NOT held" in res.text() and "least found" in res.text()
     assert res.summary()["objective_case"] == "relaxed"
+
+
+class _FallbackCore:
+    """A problem's core whose least-final search returns one path of final rotation
+    ``phi`` (degrees) and whose refine returns ``refined`` (feasible or not)."""
+
+    def __init__(self, phi, feasible):
+        self.least = {"x": np.array([1.0]), "attitude_error": np.sin(np.radians(phi) / 2),
+                      "feasibility": {"feasible": True}, "evaluations": 3}
+        self.refined = {"x": np.array([2.0]), "feasibility": {"feasible": feasible}, "evaluations": 5}
+        self.bounds = []
+
+    def least_final(self, given, seed):
+        return [self.least], 0
+
+    def refine(self, starts):
+        assert len(starts) == 1 and starts[0] is self.least["x"]
+        return [self.refined], 0
+
+    def with_objective(self, final_rotation):
+        self.bounds.append(final_rotation)
+        return self
+
+
+@pytest.mark.parametrize("phi, feasible, case", [(1e-9, True, "held"), (1e-9, False, "relaxed"),
+                                                 (0.5, True, "relaxed")])
+def test_a_fallback_whose_search_finds_the_final_held_plans_it_held(phi, feasible, case):
+    """When the least-final search finds a path within the final rotation asked, the plan is
+    the path objective's solve from it with that limit, not a limit relaxed to the least
+    found (which would be tighter than asked); if that solve is not feasible, the fallback
+    goes on as before."""
+    prob = types.SimpleNamespace(core=_FallbackCore(phi, feasible), final_rotation=1e-4, max_rotation=None)
+    done = [{"x": np.array([0.0]), "start": np.array([0.0])}]
+    x, least, spent, bound = planning._relaxed(prob, done, done, seed=1)
+    if case == "held":
+        assert bound is None and least is None and x[0] == 2.0 and spent == 3 + 5
+        assert prob.core.bounds == []
+    else:
+        assert bound == pytest.approx(phi * (1 + planning.RELAX_REL) + planning.RELAX_ABS)
+        assert prob.core.bounds == [bound]
 
 
 #: A pose-only target that K = 2 cannot reach holding the final rotation (the default robot's

@@ -1293,7 +1293,9 @@ def _relaxed(prob: PlanningProblem, doing: list[dict[str, Any]], local: list[dic
     (``Problem.least_final``: ``final`` solves from the paths that do the task, the local
     stage's starts and ends, the straight paths to every final configuration of the target,
     and uniform draws from ``seed``), then the least path measure that keeps the final
-    rotation within that value (slack RELAX_REL, RELAX_ABS)."""
+    rotation within that value (slack RELAX_REL, RELAX_ABS). When the value found is within
+    the final rotation asked, the plan is the path objective's solve from that path with the
+    limit asked, if it is feasible (then the final rotation is held, not relaxed)."""
     given = [r["x"] for r in doing] + [r["x"] for r in local] + [r["start"] for r in local]
     first, b = prob.core.least_final(given, seed)
     spent = sum(int(r["evaluations"]) for r in first)
@@ -1301,6 +1303,14 @@ def _relaxed(prob: PlanningProblem, doing: list[dict[str, Any]], local: list[dic
     if not least["feasibility"]["feasible"]:
         least = min(doing, key=lambda r: r["attitude_error"])
     phi = float(np.degrees(2.0 * np.arcsin(min(1.0, float(least["attitude_error"])))))
+    if least["feasibility"]["feasible"] and phi <= prob.final_rotation:
+        # The search found a path that holds the final rotation after all: the plan is the
+        # path objective's solve from it with the final rotation held as asked (relaxed to
+        # the least found, it would be held tighter than asked), when that solve is feasible.
+        held, bh = prob.core.refine([least["x"]])
+        spent += sum(int(r["evaluations"]) for r in held)
+        if held[bh]["feasibility"]["feasible"]:
+            return np.asarray(held[bh]["x"]), None, spent, None
     bound = phi * (1.0 + RELAX_REL) + RELAX_ABS
     if prob.max_rotation is not None and bound > prob.max_rotation:
         # The least final rotation found already exceeds the bound on the rotation over the
