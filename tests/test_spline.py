@@ -129,10 +129,28 @@ def test_a_path_objective_spline_plan_starts_from_the_joint_familys_plans_lifted
     assert plan.feasible
     # The plan is of the spline problem and at least as good as its straight path.
     assert plan.x.shape == (prob.dim,)
-    assert plan.peak_rotation <= np.degrees(prob.terms(prob.straight())["peak_rotation_rad"]) + 1e-9
+    assert prob.terms(plan.x)["peak_rotation_rad"] <= prob.terms(prob.straight())["peak_rotation_rad"] + 1e-12
     # The final objective and an explicit box search the family itself.
     final = fb.plan(fb.PlanningProblem("joint", family="spline", segments=4, clearance=0), seed=2, maxiter=5)
     assert "lifted" not in final.result["starts"]
+
+
+@pytest.mark.slow
+def test_a_spline_plan_of_many_segments_refines_the_plans_of_half_as_many():
+    """M = 16 is searched on 8 segments, whose best plans, lifted exactly, are solved on 16: the
+    plan is never worse than the plan of 8 segments from the same search."""
+    kw = dict(family="spline", objective="peak", clearance=0)
+    p8, p16 = (fb.PlanningProblem("joint", segments=m, **kw) for m in (8, 16))
+    a, b = (fb.plan(p, seed=2, maxiter=20) for p in (p8, p16))
+    assert "levels" not in a.result["starts"] and b.result["starts"]["levels"] == [8, 16]
+    assert "on 8 segments, then the best 3 lifted and solved on 16" in b.result.message
+    assert a.feasible and b.feasible and b.x.shape == (p16.dim,)
+    assert p16.terms(b.x)["peak_rotation_rad"] <= p8.terms(a.x)["peak_rotation_rad"] + 1e-12
+    # The swarm ran on 8 segments; its best, lifted, is the same path of 16.
+    assert b.result.swarm_fun == pytest.approx(a.result.swarm_fun, rel=1e-9)
+    # A plan without the local stage searches the segments asked.
+    c = fb.plan(p16, seed=2, maxiter=2, popsize=6, refine=False)
+    assert c.x.shape == (p16.dim,) and "levels" not in c.result.get("starts", {})
 
 
 def test_lifting_a_monomial_plan_and_restoring_refuse_bad_input_by_name():

@@ -1085,8 +1085,11 @@ def plan(
             bar.set_postfix_str(f"best {r.fun:.3e}")
             return callback(r) if callback is not None else None
 
+    # A spline problem of many segments is searched on fewer, then refined level by level.
+    levels = _nested_levels(prob) if refine else [prob]
+    sprob = levels[-1]
     try:
-        res = minimize(prob.core.objective, prob.bounds, method=method, popsize=popsize,
+        res = minimize(sprob.core.objective, sprob.bounds, method=method, popsize=popsize,
                        maxiter=maxiter, seed=seed, options=opts or None, callback=hook,
                        init=init or cfg.init, boundary=cfg.boundary)
     except FbswarmError as exc:
@@ -1096,18 +1099,21 @@ def plan(
     finally:
         if bar is not None:
             bar.close()
+    if sprob is not prob and np.all(np.isfinite(res.x)):
+        res["x"] = _lifted_through(levels, res.x)
+        res["fun"] = float(prob(res.x))
     res["swarm_fun"] = float(res.fun)
     local: list[dict[str, Any]] = []
     least = relaxed = None
     if refine and np.all(np.isfinite(res.x)) and res.reason != "interrupted":
         t0 = time.perf_counter()
         try:
-            points, used = _local_starts(prob, res, starts)
+            points, used = _local_starts(sprob, res, starts)
             # A spline problem of a path objective also searches the joint family, whose best
             # plans, fitted by the splines, join the local results (_monomial_counterpart).
-            coarse = _monomial_counterpart(prob)
+            coarse = _monomial_counterpart(sprob)
             if coarse is None:
-                local, best = prob.core.refine(points, FINALISTS, SCOUT_ITER)
+                local, best = sprob.core.refine(points, FINALISTS, SCOUT_ITER)
             else:
                 cres = minimize(coarse.core.objective, coarse.bounds, method=method, popsize=popsize,
                                 maxiter=maxiter, seed=res.seed, options=opts or None,
@@ -1115,13 +1121,21 @@ def plan(
                 cpoints, _ = _local_starts(coarse, cres, starts)
                 # Both local stages at once, each filling the cores the other leaves idle; the
                 # joint family's best distinct plans, fitted by the splines, restored and solved.
-                (local, best), (clocal, _), lifted = prob.core.refine_beside(
+                (local, best), (clocal, _), lifted = sprob.core.refine_beside(
                     points, coarse.core, cpoints, FINALISTS, SCOUT_ITER, lift=coarse.shape_terms)
                 res["coarse_nfev"] = int(cres.nfev) + sum(int(r["evaluations"]) for r in clocal)
                 res["nfev"] = int(res.nfev) + res["coarse_nfev"]
                 local = local + lifted
                 best = _best_distinct(local, 1)[0]
                 used["lifted"] = len(lifted)
+            # Level by level to the problem's segments: the best distinct plans of the coarser
+            # level, lifted exactly (knot insertion), solved on the finer.
+            for fine, rough in zip(levels[-2::-1], levels[:0:-1]):
+                res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local)
+                local, best = _solved_again(fine, [fine.core.lift(local[i]["x"], rough.shape_terms)
+                                                   for i in _best_distinct(local, FINALISTS)])
+            if sprob is not prob:
+                used["levels"] = [p.segments for p in levels[::-1]]
             x, least, spent, relaxed = _plan_point(prob, local, best, int(res.seed))
         except KeyboardInterrupt:
             # Ctrl-C in the local stage keeps the finished search: the swarm's best.
@@ -1189,6 +1203,69 @@ def _monomial_counterpart(prob: PlanningProblem) -> PlanningProblem | None:
                                   "shape_terms": LIFT_FROM_TERMS})
 
 
+#: A spline problem of a path objective (in its default box) with at least twice this many
+#: segments, an even number, is searched on half its segments (recursively), and the coarser
+#: level's best distinct plans, lifted exactly, are solved on the finer (``_nested_levels``).
+NESTED_BASE = 8
+
+
+def _nested_levels(prob: PlanningProblem) -> list[PlanningProblem]:
+    """The problems a hybrid plan of ``prob`` searches, finest (``prob``) first: for a spline
+    problem of a path objective in its default box with M ≥ 2 ``NESTED_BASE`` segments, M
+    even, ``prob`` then the levels of its half (the whole search runs on the coarsest, whose
+    ``FINALISTS`` best distinct plans are lifted and solved on each finer level in turn; a plan
+    is never worse than the coarser level's: the lift is exact, and a solve never ends worse
+    than a feasible start); else ``[prob]``."""
+    m = prob.segments
+    if (m is None or m % 2 or m // 2 < NESTED_BASE or prob.objective == "final"
+            or prob._args.get("bounds") is not None):
+        return [prob]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its notes are the finer problem's, issued once
+        half = PlanningProblem(**{**prob._args, "segments": m // 2})
+    return [prob] + _nested_levels(half)
+
+
+#: Restarts at most of a nested level's solves (``_solved_again``), and the least relative fall
+#: of the best plan's objective value that makes another worth it.
+NESTED_RESTARTS, NESTED_RESTART_GAIN = 3, 1e-3
+
+
+def _solved_again(prob: PlanningProblem, starts: list[np.ndarray]) -> tuple[list[dict[str, Any]], int]:
+    """Full solves of ``prob`` from ``starts``, each started again from where it ended (a fresh
+    penalty, damping and curvature estimate) while that lowers the best feasible plan's value
+    by more than ``NESTED_RESTART_GAIN`` (relative), at most ``NESTED_RESTARTS`` times; the
+    solves stop short of the finer level's optimum (``stalled``: the penalty and damping
+    they built up hold the steps back), and a restart goes on (measured on the default task
+    at M = 16 without the clearance: 11.18°, then 10.86° and 10.63°). A solve never ends
+    worse than a feasible start, so neither does a restart. The evaluations of every round
+    are counted in the results'."""
+    local, best = prob.core.refine(starts)
+    for _ in range(NESTED_RESTARTS):
+        if not local[best]["feasibility"]["feasible"]:
+            break
+        again, b = prob.core.refine([r["x"] for r in local])
+        for r, before in zip(again, local):
+            r["start"] = before["start"]
+            r["evaluations"] = int(r["evaluations"]) + int(before["evaluations"])
+            r["iterations"] = int(r["iterations"]) + int(before["iterations"])
+        gain = float(local[best]["value"]) - float(again[b]["value"])
+        local, best = again, b
+        if gain <= NESTED_RESTART_GAIN * abs(float(local[best]["value"])):
+            break
+    return local, best
+
+
+def _lifted_through(levels: list[PlanningProblem], x: Any) -> np.ndarray:
+    """``x`` of the coarsest of ``levels`` as the same trajectory of the finest."""
+    x = np.asarray(x, dtype=float)
+    for fine, rough in zip(levels[-2::-1], levels[:0:-1]):
+        x = fine.core.lift(x, rough.shape_terms)
+    return x
+
+
 def _best_distinct(local: list[dict[str, Any]], count_: int) -> list[int]:
     """Indices of up to ``count_`` local results, best first, that differ from those taken
     (some coordinate by more than 1e-6). The order is the core's (``local::compare``, which
@@ -1229,7 +1306,12 @@ def starts_text(starts: Mapping[str, int]) -> str:
                      + f" (K = {LIFT_FROM_TERMS}) fitted by the splines")
     if not parts:
         return "no starts"
-    return parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    text = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    levels = starts.get("levels")
+    if levels:
+        text += (f" on {levels[0]} segments, then the best {FINALISTS} lifted and solved on "
+                 + ", then ".join(str(m) for m in levels[1:]))
+    return text
 
 
 def _recorded(prob: PlanningProblem, method: str, res: OptimizeResult, hold: output.Hold | None,
