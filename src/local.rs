@@ -413,27 +413,44 @@ impl Problem {
     /// between them (the dense check) is solved again from where it ended with the dips as
     /// extra nodes, up to [`CLEARANCE_ROUNDS`] times; when that re-solve dips too, the nearest
     /// point to the plan that keeps the clearance at the dips ([`Self::restore`]) is tried as
-    /// well; the best is kept each time.
+    /// well; the best is kept each time. A full solve (more than [`CLEARANCE_REFINE_ITER`]
+    /// iterations) whose plan keeps the clearance but that reached a better point which keeps
+    /// everything else and dips (a point the dense check alone rejects) goes on from that
+    /// point the same way: measured on 10 default-robot targets (`benches/targets.py --n 10
+    /// --panda 0 --ipopt 0`), 15 of the 17 feasible plans peak lower (by up to 3.05°), none
+    /// higher, and the spline plan of 16 segments of the default task 12.13° against 13.94°.
     pub fn refine(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
-        let mut result = self.refine_once(x0, options, rates)?;
+        let (mut result, dipping) = self.refine_once(x0, options, rates)?;
         let Some(limit) = &self.clearance else {
             return Ok(result);
         };
+        // A short solve (a scout) is judged as it ends; a full one goes on from a better
+        // point that only dips.
+        let mut dipping = dipping.filter(|_| options.max_iter > CLEARANCE_REFINE_ITER);
         let mut p = self.clone();
         // A re-solve starts next to the plan: a short budget.
         let mut short = options.clone();
         short.max_iter = options.max_iter.min(CLEARANCE_REFINE_ITER);
         short.max_eval = options.max_eval.min(3 * CLEARANCE_REFINE_ITER);
         for _ in 0..CLEARANCE_ROUNDS {
-            if result.feasibility.clearance <= CLEARANCE_TOLERANCE
-                || options
-                    .cancel
-                    .as_ref()
-                    .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+            if options
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
             {
                 break;
             }
-            let traj = self.trajectory(&result.x)?;
+            // The plan if it dips, else the better point the solve reached that keeps every
+            // constraint but the clearance between the nodes.
+            let probe = if result.feasibility.clearance > CLEARANCE_TOLERANCE {
+                result.x.clone()
+            } else {
+                match dipping.take() {
+                    Some((x, value)) if value < result.value => x,
+                    _ => break,
+                }
+            };
+            let traj = self.trajectory(&probe)?;
             let dips = clearance::dips(&self.robot, &traj, limit.nodes, limit.margin);
             if dips.is_empty() {
                 break;
@@ -441,15 +458,16 @@ impl Problem {
             if let Some(c) = p.clearance.as_mut() {
                 c.extra.extend(dips);
             }
-            let mut again = p.refine_once(&result.x, &short, rates)?;
+            let (mut again, next) = p.refine_once(&probe, &short, rates)?;
+            dipping = next;
             let mut spent = (
                 result.iterations + again.iterations,
                 result.evaluations + again.evaluations,
             );
             if again.feasibility.clearance > CLEARANCE_TOLERANCE {
-                // The re-solve moved on and dips elsewhere: the nearest point to the plan
+                // The re-solve moved on and dips elsewhere: the nearest point to the probe
                 // that keeps the clearance at the dips moves the path the least.
-                let (x, used) = p.restore_with(&result.x, &short, rates)?;
+                let (x, used) = p.restore_with(&probe, &short, rates)?;
                 spent.1 += used;
                 let near = p.local_result(result.start.clone(), x, again.status)?;
                 if compare(&near, &again).is_lt() {
@@ -461,6 +479,9 @@ impl Problem {
                     start: result.start,
                     ..again
                 };
+            } else if dipping.is_none() && self.dips_only(&again.feasibility) {
+                // Still dipping, elsewhere: the next round adds those dips too.
+                dipping = Some((again.x.clone(), again.value));
             }
             (result.iterations, result.evaluations) = spent;
         }
@@ -502,8 +523,29 @@ impl Problem {
             .collect()
     }
 
-    /// One local solve of [`Self::refine`], at the problem's own nodes.
-    fn refine_once(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
+    /// Whether a point judged `f` keeps every constraint but the clearance, which it misses
+    /// (between the NLP's nodes: the nodes' rows hold at a point the solver returns).
+    fn dips_only(&self, f: &Feasibility) -> bool {
+        self.clearance.is_some()
+            && f.clearance > CLEARANCE_TOLERANCE
+            && Feasibility {
+                clearance: 0.0,
+                ..*f
+            }
+            .feasible()
+    }
+
+    /// One local solve of [`Self::refine`], at the problem's own nodes. With a clearance
+    /// held, also the best point it reached that keeps every constraint but the clearance
+    /// between the nodes (the dense check's dips), with its objective measure, when that is
+    /// below the result's: a better plan, once its dips become nodes.
+    #[allow(clippy::type_complexity)]
+    fn refine_once(
+        &self,
+        x0: &[f64],
+        options: &nlp::Options,
+        rates: bool,
+    ) -> Result<(LocalResult, Option<(Vec<f64>, f64)>)> {
         let start = self.clipped(x0);
         let nlp = ProblemNlp(self, rates, options.cancel.as_deref());
         let sol = nlp::solve(&nlp, &self.nlp_start(&start)?, &self.solve_options(options));
@@ -513,6 +555,9 @@ impl Problem {
         let mut result = self.local_result(start, x, sol.status)?;
         result.iterations = sol.iterations;
         result.evaluations = sol.evaluations;
+        let mut dipping = self
+            .dips_only(&result.feasibility)
+            .then(|| (result.x.clone(), result.value));
         // A path objective's solve that stopped short of feasibility (its iterates creep
         // along curved constraints) ends on a nearly feasible point: restore feasibility by
         // the nearest point on the constraints, and keep it if it is better.
@@ -525,6 +570,10 @@ impl Problem {
             x.truncate(self.dim());
             let r = self.local_result(result.start.clone(), x, sol.status)?;
             result.evaluations += proj.evaluations;
+            if self.dips_only(&r.feasibility) && dipping.as_ref().is_none_or(|(_, v)| r.value < *v)
+            {
+                dipping = Some((r.x.clone(), r.value));
+            }
             if compare(&r, &result).is_lt() {
                 result = LocalResult {
                     iterations: result.iterations,
@@ -547,7 +596,8 @@ impl Problem {
                 };
             }
         }
-        Ok(result)
+        let dipping = dipping.filter(|(_, v)| !result.feasibility.feasible() || *v < result.value);
+        Ok((result, dipping))
     }
 
     /// The solver settings for this problem's objective: the path objectives (a minimax, a

@@ -2,12 +2,15 @@
 facts a plan signs off on (nesting, rest to rest, joint limits) through the bindings."""
 
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import fbswarm as fb
-from fbswarm import _core
+from fbswarm import _core, config
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def test_a_spline_problem_has_m_minus_1_terms_per_joint_and_says_so():
@@ -151,6 +154,23 @@ def test_a_spline_plan_of_many_segments_refines_the_plans_of_half_as_many():
     # A plan without the local stage searches the segments asked.
     c = fb.plan(p16, seed=2, maxiter=2, popsize=6, refine=False)
     assert c.x.shape == (p16.dim,) and "levels" not in c.result.get("starts", {})
+
+
+@pytest.mark.slow
+def test_a_solve_goes_on_from_a_better_point_that_only_dips_below_the_clearance():
+    """The default task's plan of 8 segments (clearance 0.05 m), lifted to 16: the solve on 16
+    reaches lower peaks that keep every row at the nodes but dip between them; with the dips
+    as nodes it goes on from there, where it once returned its start unchanged (13.82° then,
+    12.27° measured now)."""
+    cfg = config.load(EXAMPLES / "spline.toml")
+    args = fb.PlanningProblem.from_config(cfg)._args
+    p8, p16 = (fb.PlanningProblem(**{**args, "segments": m}) for m in (8, 16))
+    a = fb.plan(p8, seed=1, maxiter=20, starts=4)
+    assert a.feasible and a.clearance["distance"] >= 0.05 - 1e-6
+    start = p16.core.lift(a.x, p8.shape_terms)
+    (r,), _ = p16.core.refine([start])
+    assert r["feasibility"]["feasible"] and r["feasibility"]["clearance_m"] == 0.0
+    assert r["value"] < 0.99 * p16.terms(start)["peak_rotation_rad"]
 
 
 def test_lifting_a_monomial_plan_and_restoring_refuse_bad_input_by_name():
