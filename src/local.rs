@@ -414,19 +414,20 @@ impl Problem {
     /// extra nodes, up to [`CLEARANCE_ROUNDS`] times; when that re-solve dips too, the nearest
     /// point to the plan that keeps the clearance at the dips ([`Self::restore`]) is tried as
     /// well; the best is kept each time. A full solve (more than [`CLEARANCE_REFINE_ITER`]
-    /// iterations) whose plan keeps the clearance but that reached a better point which keeps
-    /// everything else and dips (a point the dense check alone rejects) goes on from that
-    /// point the same way: measured on 10 default-robot targets (`benches/targets.py --n 10
-    /// --panda 0 --ipopt 0`), 15 of the 17 feasible plans peak lower (by up to 3.05°), none
-    /// higher, and the spline plan of 16 segments of the default task 12.13° against 13.94°.
+    /// iterations, with the rate limits) whose plan is feasible but that reached a better
+    /// point which keeps everything else and dips (a point the dense check alone rejects)
+    /// goes on from that point the same way, and from the next such point its re-solve
+    /// reaches: on the default task the spline plan of 16 segments then peaks at 12.13°
+    /// against 13.94° (docs/guide/planning.md measures the target sets).
     pub fn refine(&self, x0: &[f64], options: &nlp::Options, rates: bool) -> Result<LocalResult> {
         let (mut result, dipping) = self.refine_once(x0, options, rates)?;
         let Some(limit) = &self.clearance else {
             return Ok(result);
         };
-        // A short solve (a scout) is judged as it ends; a full one goes on from a better
-        // point that only dips.
-        let mut dipping = dipping.filter(|_| options.max_iter > CLEARANCE_REFINE_ITER);
+        // A short solve (a scout) is judged as it ends, and so is a solve without the rate
+        // limits (a path for a longer duration); a full one goes on from a better point that
+        // only dips.
+        let mut dipping = dipping.filter(|_| rates && options.max_iter > CLEARANCE_REFINE_ITER);
         let mut p = self.clone();
         // A re-solve starts next to the plan: a short budget.
         let mut short = options.clone();
@@ -444,6 +445,9 @@ impl Problem {
             // constraint but the clearance between the nodes.
             let probe = if result.feasibility.clearance > CLEARANCE_TOLERANCE {
                 result.x.clone()
+            } else if !result.feasibility.feasible() {
+                // An infeasible plan is not worth the rounds: its point is elsewhere.
+                break;
             } else {
                 match dipping.take() {
                     Some((x, value)) if value < result.value => x,

@@ -656,18 +656,7 @@ impl PyProblem {
                 "solves every start to the end: give no finalists with it",
             )));
         }
-        if starts.is_empty() {
-            return Err(to_py_err(Error::invalid(
-                "starts",
-                "needs at least one start",
-            )));
-        }
-        if let Some(i) = starts.iter().position(|s| s.len() != dim) {
-            return Err(to_py_err(Error::invalid(
-                format!("starts[{i}]"),
-                format!("needs {dim} values, got {}", starts[i].len()),
-            )));
-        }
+        points_of("starts", &starts, dim, true)?;
         let mut options = crate::nlp::Options::default();
         if let Some(m) = max_iter {
             options.max_iter = m;
@@ -753,16 +742,7 @@ impl PyProblem {
             ),
         ];
         for (name, problem, list) in &jobs {
-            if list.is_empty() {
-                return Err(to_py_err(Error::invalid(*name, "needs at least one start")));
-            }
-            let dim = problem.dim();
-            if let Some(i) = list.iter().position(|s| s.len() != dim) {
-                return Err(to_py_err(Error::invalid(
-                    format!("{name}[{i}]"),
-                    format!("needs {dim} values, got {}", list[i].len()),
-                )));
-            }
+            points_of(name, list, problem.dim(), true)?;
         }
         let mut options = crate::nlp::Options::default();
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -803,13 +783,7 @@ impl PyProblem {
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
         let given = given.get("given")?;
         let seed = super::int_arg("seed", seed, 0, u64::MAX as i128)? as u64;
-        let dim = self.inner.dim();
-        if let Some(i) = given.iter().position(|s| s.len() != dim) {
-            return Err(to_py_err(Error::invalid(
-                format!("given[{i}]"),
-                format!("needs {dim} values, got {}", given[i].len()),
-            )));
-        }
+        points_of("given", &given, self.inner.dim(), false)?;
         let mut options = crate::nlp::Options::default();
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         options.cancel = Some(cancel.clone());
@@ -933,6 +907,21 @@ impl PyProblem {
 }
 
 /// A (column-major) nalgebra matrix as a numpy array of the same shape.
+/// Refuses, at the argument `name`, points that are not `dim` long, and with `nonempty` an
+/// empty list.
+fn points_of(name: &str, points: &[Vec<f64>], dim: usize, nonempty: bool) -> PyResult<()> {
+    if nonempty && points.is_empty() {
+        return Err(to_py_err(Error::invalid(name, "needs at least one start")));
+    }
+    match points.iter().position(|s| s.len() != dim) {
+        Some(i) => Err(to_py_err(Error::invalid(
+            format!("{name}[{i}]"),
+            format!("needs {dim} values, got {}", points[i].len()),
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// A local result as Python sees it (the dicts of ``Problem.refine``).
 fn local_dict<'py>(
     py: Python<'py>,
