@@ -48,7 +48,10 @@ def test_the_front_never_rises_with_tf_where_a_fresh_search_would(tmp_path):
     # (a path carried as it is turns the base alike up to the rounding of its rollout).
     assert all(r["feasible"] for r in res.rows)
     assert res.rows[1]["peak_rotation_deg"] <= res.rows[0]["peak_rotation_deg"] * (1 + 1e-12)
-    assert res.rows[1]["path_from_tf_s"] == 30.0 and res.rows[0]["path_from_tf_s"] is None
+    assert res.rows[1]["path_from_tf_s"] == 30.0
+    # The shorter duration keeps its own plan, or a better one from the longer's path.
+    assert res.rows[0]["path_from_tf_s"] in (None, 32.0)
+    assert res.rows[0]["peak_rotation_deg"] <= np.degrees(fresh[0]["base_peak_rotation_rad"]) * (1 + 1e-12)
     # The warm plan is a plan of the 32 s problem: it reproduces from its record.
     rec = json.loads((tmp_path / res.rows[1]["record"]).read_text())
     prob = fb.PlanningProblem.from_config(config.from_dict(rec["config"]))
