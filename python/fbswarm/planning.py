@@ -1130,7 +1130,7 @@ def plan(
                 used["lifted"] = len(lifted)
             # Level by level to the problem's segments: the best distinct plans of the coarser
             # level, lifted exactly (knot insertion), solved on the finer.
-            for fine, rough in zip(levels[-2::-1], levels[:0:-1]):
+            for fine, rough in _coarse_to_fine(levels):
                 res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local)
                 local, best = _solved_again(fine, [fine.core.lift(local[i]["x"], rough.shape_terms)
                                                    for i in _best_distinct(local, FINALISTS)])
@@ -1258,10 +1258,16 @@ def _solved_again(prob: PlanningProblem, starts: list[np.ndarray]) -> tuple[list
     return local, best
 
 
+def _coarse_to_fine(levels: list[PlanningProblem]) -> list[tuple[PlanningProblem, PlanningProblem]]:
+    """The steps up ``levels`` (finest first, as ``_nested_levels`` gives them) from the
+    coarsest: (finer, coarser) pairs."""
+    return list(zip(levels[-2::-1], levels[:0:-1]))
+
+
 def _lifted_through(levels: list[PlanningProblem], x: Any) -> np.ndarray:
     """``x`` of the coarsest of ``levels`` as the same trajectory of the finest."""
     x = np.asarray(x, dtype=float)
-    for fine, rough in zip(levels[-2::-1], levels[:0:-1]):
+    for fine, rough in _coarse_to_fine(levels):
         x = fine.core.lift(x, rough.shape_terms)
     return x
 
@@ -1270,7 +1276,9 @@ def _best_distinct(local: list[dict[str, Any]], count_: int) -> list[int]:
     """Indices of up to ``count_`` local results, best first, that differ from those taken
     (some coordinate by more than 1e-6). The order is the core's (``local::compare``, which
     also gives ``refine``'s best): feasible first, then the least objective value
-    (``value``), else the least violation, the first of equals."""
+    (``value``), else the least violation, the first of equals. The core's own
+    ``local::best_distinct`` is the same rule, for the joint family's plans that
+    ``refine_beside`` lifts inside the core (a test holds the two to the same picks)."""
     def key(i: int) -> tuple[int, float]:
         r = local[i]
         feasible = r["feasibility"]["feasible"]
