@@ -605,13 +605,16 @@ impl Problem {
     }
 
     /// The solver settings for this problem's objective: the path objectives (a minimax, a
-    /// large-residual sum) use the structured quasi-Newton Hessian, which measured fewer
-    /// iterations on them, and stop once z or the sum stops falling (relative 1e-7 over 10
-    /// iterations): their slow tail changes the plan by less than 1e-5 degrees.
+    /// large-residual sum) use the kept quasi-Newton estimate ([`nlp::Hessian::Kept`]: their
+    /// curvature is in the active rows and stays; the sized estimate, sized down after
+    /// nearly every step, stalled: on the default task's spline plan lifted from M = 8 to 16,
+    /// 11.18° after 42 iterations where the kept one goes on to 10.59° in 200 and 10.18° in
+    /// 1500), and stop once z or the sum stops falling (relative 1e-7 over 10 iterations):
+    /// their slow tail changes the plan by less than 1e-5 degrees.
     pub fn solve_options(&self, options: &nlp::Options) -> nlp::Options {
         let mut o = options.clone();
         if self.disturbance.objective != BaseObjective::Final {
-            o.hessian = nlp::Hessian::Structured;
+            o.hessian = nlp::Hessian::Kept;
             o.acceptable = Some((10, 1e-7));
             let d = nlp::Options::default();
             if (o.max_iter, o.max_eval) == (d.max_iter, d.max_eval) {

@@ -74,6 +74,14 @@ pub enum Hessian {
     /// update. Fast on small problems whose optimum has a large residual or strongly curved
     /// active constraints; can crawl on zero-residual problems with many flat directions.
     Structured,
+    /// B = J_rᵀJ_r + S + μI with S the damped-BFGS estimate of [`Hessian::Structured`], but
+    /// started at a scaled identity (yᵀy/sᵀy, at the first step, after Shanno and Phua) and
+    /// never sized down: for problems whose curvature beyond J_rᵀJ_r stays at the optimum (a
+    /// minimax's active constraints, a large residual), where sizing S down after every step
+    /// that curves less than S predicts throws away what the earlier steps learnt and the
+    /// solve crawls (measured on the path objectives with 100+ variables). Slow where that
+    /// curvature vanishes (zero-residual problems), which the sizing is for.
+    Kept,
     /// The default: Gauss–Newton for the next iteration after a step that halved the merit
     /// function (the zero-residual regime), J_rᵀJ_r + S after slower steps; S is updated
     /// throughout. Of the three, the fewest evaluations and no failures on the tests.
@@ -809,7 +817,7 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         let mut b = match opts.hessian {
             Hessian::GaussNewton => jtj,
             Hessian::Hybrid if use_gn => jtj,
-            Hessian::Structured | Hessian::Hybrid => jtj + &s_mat,
+            Hessian::Structured | Hessian::Kept | Hessian::Hybrid => jtj + &s_mat,
         };
         let scale = (0..n).fold(0.0_f64, |m, j| m.max(b[(j, j)])).max(1e-8);
         let mu = mu_fac * scale;
@@ -1056,7 +1064,8 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
         warm.clone_from(&step.active);
         blind = 0;
         if opts.hessian != Hessian::GaussNewton {
-            update_structured(&mut s_mat, &cur, &next, &step.lam_e, &step.lam_i);
+            let sized = opts.hessian != Hessian::Kept;
+            update_structured(&mut s_mat, &cur, &next, &step.lam_e, &step.lam_i, sized);
             // A step that halved the merit function is the zero-residual regime, where the
             // Gauss–Newton term alone is the better model (after Fletcher and Xu).
             use_gn = next.merit(nu) <= 0.5 * phi0;
@@ -1096,9 +1105,17 @@ pub fn solve(nlp: &dyn Nlp, x0: &[f64], opts: &Options) -> Solution {
 /// Damped BFGS update of S (the curvature J_rᵀJ_r misses), kept positive semidefinite:
 /// with s = x⁺ − x and y# = (J_r⁺ − J_r)ᵀr⁺ − (A_e⁺ − A_e)ᵀλ_e − (A_i⁺ − A_i)ᵀλ_i (which
 /// vanishes with the residuals and multipliers), S is first sized down by
-/// min(1, |sᵀy#| / sᵀSs), then y# is damped towards Ss (Powell) so that sᵀy# ≥ 0.2 sᵀSs,
-/// and S ← S − SssᵀS / sᵀSs + y#y#ᵀ / sᵀy#.
-fn update_structured(s_mat: &mut DMatrix<f64>, cur: &Point, next: &Point, le: &[f64], li: &[f64]) {
+/// min(1, |sᵀy#| / sᵀSs) when `sized`, then y# is damped towards Ss (Powell) so that
+/// sᵀy# ≥ 0.2 sᵀSs, and S ← S − SssᵀS / sᵀSs + y#y#ᵀ / sᵀy#. A zero S becomes y#y#ᵀ / sᵀy#
+/// when `sized`, and (y#ᵀy# / sᵀy#) I before the update when not ([`Hessian::Kept`]).
+fn update_structured(
+    s_mat: &mut DMatrix<f64>,
+    cur: &Point,
+    next: &Point,
+    le: &[f64],
+    li: &[f64],
+    sized: bool,
+) {
     let n = cur.x.len();
     let s = DVector::from_iterator(n, (0..n).map(|j| next.x[j] - cur.x[j]));
     let r1 = DVector::from_column_slice(&next.ev.r);
@@ -1110,9 +1127,17 @@ fn update_structured(s_mat: &mut DMatrix<f64>, cur: &Point, next: &Point, le: &[
         return;
     }
     let sy = s.dot(&y);
+    if !sized && s_mat.amax() == 0.0 {
+        if sy <= 1e-12 * y.norm() * ss {
+            return;
+        }
+        s_mat.fill_diagonal(y.dot(&y) / sy);
+    }
     let sss = s.dot(&(&*s_mat * &s));
     if sss > 0.0 {
-        *s_mat *= (sy.abs() / sss).min(1.0);
+        if sized {
+            *s_mat *= (sy.abs() / sss).min(1.0);
+        }
         let s_s = &*s_mat * &s;
         let sss = s.dot(&s_s);
         if sss <= 0.0 {
@@ -1613,6 +1638,91 @@ mod tests {
         }
     }
 
+    /// min z over (x, z) ∈ R^n × R subject to z ≥ ½‖x − c_k‖² + ½ sin(x·e_k) for m points c_k:
+    /// a smallest enclosing ball, bent: its curvature is all in the active rows (the
+    /// objective's is one number), as in the path objectives' minimax.
+    fn bent_ball(n: usize, m: usize) -> Fun<impl Fn(&[f64]) -> Result<Eval, String>> {
+        let c: Vec<Vec<f64>> = (0..m)
+            .map(|k| {
+                (0..n)
+                    .map(|j| (1.3 * k as f64 + 2.1 * j as f64 + 0.7 * (k * j) as f64).sin())
+                    .collect()
+            })
+            .collect();
+        let e: Vec<Vec<f64>> = (0..m)
+            .map(|k| {
+                (0..n)
+                    .map(|j| (0.9 * k as f64 - 1.7 * j as f64).cos() / n as f64)
+                    .collect()
+            })
+            .collect();
+        let mut lo = vec![-3.0; n + 1];
+        let mut hi = vec![3.0; n + 1];
+        lo[n] = 0.0;
+        hi[n] = 100.0;
+        Fun {
+            lo,
+            hi,
+            f: move |v: &[f64]| {
+                let (x, z) = (&v[..n], v[n]);
+                let rows = (0..m)
+                    .map(|k| {
+                        let t: f64 = (0..n).map(|j| x[j] * e[k][j]).sum();
+                        let d: f64 = (0..n).map(|j| (x[j] - c[k][j]).powi(2)).sum();
+                        let mut g: Vec<f64> = (0..n)
+                            .map(|j| -(x[j] - c[k][j]) - 0.5 * t.cos() * e[k][j])
+                            .collect();
+                        g.push(1.0);
+                        (z - 0.5 * d - 0.5 * t.sin(), g)
+                    })
+                    .collect();
+                let mut gz = vec![0.0; n + 1];
+                gz[n] = 1.0;
+                Ok(ev(n + 1, vec![(z, gz)], vec![], rows))
+            },
+        }
+    }
+
+    #[test]
+    fn a_minimax_whose_curvature_is_in_its_rows_converges_with_the_kept_estimate() {
+        // The sized estimate (Structured) shrinks S whenever a step curves less than S
+        // predicts, here after nearly every step: on these it ends at max_eval or stalled
+        // short of the KKT test, in 115–305 iterations; the kept one converges in ≤ 22
+        // (and on n = 100, m = 200: 12 iterations, the sized one stalled after 156).
+        for (n, m) in [(10, 30), (30, 60), (60, 120)] {
+            let p = bent_ball(n, m);
+            let mut x0 = vec![0.0; n + 1];
+            x0[n] = 100.0;
+            let run = |h| {
+                let o = Options {
+                    hessian: h,
+                    max_iter: 400,
+                    max_eval: 1200,
+                    ..opts()
+                };
+                solve(&p, &x0, &o)
+            };
+            let (kept, sized) = (run(Hessian::Kept), run(Hessian::Structured));
+            assert_eq!(kept.status, Status::Converged, "n {n}: {kept:?}");
+            assert!(
+                kept.iterations <= 40,
+                "n {n}: {} iterations",
+                kept.iterations
+            );
+            assert!(
+                kept.f <= sized.f * (1.0 + 1e-9),
+                "n {n}: {} against {}",
+                kept.f,
+                sized.f
+            );
+            check_feasible(&kept, 1e-10);
+            assert!(
+                kept.lambda_i.iter().any(|&l| l > 1e-9),
+                "n {n}: no active row"
+            );
+        }
+    }
+
     #[test]
     fn sphere_plane_projection() {
         let p = sphere_plane();
@@ -1909,7 +2019,12 @@ mod tests {
     #[test]
     fn every_hessian_reaches_the_same_optima() {
         let h = std::f64::consts::FRAC_1_SQRT_2;
-        for hessian in [Hessian::GaussNewton, Hessian::Structured, Hessian::Hybrid] {
+        for hessian in [
+            Hessian::GaussNewton,
+            Hessian::Structured,
+            Hessian::Kept,
+            Hessian::Hybrid,
+        ] {
             let o = Options { hessian, ..opts() };
             let s = solve(&hs071(), &[1.0, 5.0, 5.0, 1.0], &o);
             assert_eq!(s.status, Status::Converged, "{hessian:?} {s:?}");
@@ -2015,7 +2130,12 @@ mod tests {
     #[ignore]
     fn survey_hessians() {
         for (name, p, x0) in survey_problems() {
-            for h in [Hessian::GaussNewton, Hessian::Structured, Hessian::Hybrid] {
+            for h in [
+                Hessian::GaussNewton,
+                Hessian::Structured,
+                Hessian::Kept,
+                Hessian::Hybrid,
+            ] {
                 let o = Options {
                     hessian: h,
                     ..opts()

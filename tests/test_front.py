@@ -32,9 +32,9 @@ def test_each_point_of_the_front_is_the_plan_at_its_duration(tmp_path):
 
 
 #: A case built to tempt the front to rise: with this small search the fresh plan at 32 s
-#: (23.2 deg) is worse than the one at 30 s (17.9 deg), both feasible.
+#: (20.8 deg) is worse than the one at 30 s (18.2 deg), both feasible.
 TEMPTING = {"scenario": {"problem": "joint", "shape_terms": 3, "objective": "peak"},
-            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 2, "seed": 8}}
+            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 2, "seed": 1}}
 
 
 @pytest.mark.slow

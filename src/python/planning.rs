@@ -622,7 +622,9 @@ impl PyProblem {
     /// leaves the rate limits out: paths that reach the task at any speed, whose ``tf_min``
     /// says how long they need. ``restore=True`` first moves each start to the nearest point
     /// that meets the constraints (for starts near a good plan, such as a fit of another
-    /// family's), and solves every start to the end.
+    /// family's), and solves every start to the end. ``max_iter`` caps each solve's SQP
+    /// iterations (and its evaluations at three times that; by default 200 for the path
+    /// objectives, 100 for ``final``).
     #[pyo3(signature = (starts, finalists=None, scout_iter=None, max_iter=None, rates=super::Arg::of(true), restore=super::Arg::of(false)),
         text_signature = "(self, starts, finalists=None, scout_iter=15, max_iter=None, rates=True, restore=False)")]
     fn refine<'py>(
@@ -660,6 +662,7 @@ impl PyProblem {
         let mut options = crate::nlp::Options::default();
         if let Some(m) = max_iter {
             options.max_iter = m;
+            options.max_eval = options.max_eval.max(3 * m);
         }
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         options.cancel = Some(cancel.clone());
