@@ -15,6 +15,8 @@ use crate::error::{Error, Key, Loc, Result};
 /// Steps of a rollout at most, and local-solve starts at most.
 pub const MAX_STEPS: usize = crate::problem::MAX_STEPS;
 pub const MAX_STARTS: usize = 1000;
+/// SQP iterations at most of each full local solve (`[optimizer] local_iter`).
+pub const MAX_LOCAL_ITER: usize = 100_000;
 
 /// A finite real number; a bool is not one.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -266,6 +268,8 @@ pub struct Optimizer {
     pub refine: Option<Flag>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub starts: Option<Count>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub local_iter: Option<Count>,
     /// The method's parameters, checked by the swarm when the run is built.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub options: Option<serde_json::Map<String, serde_json::Value>>,
@@ -471,6 +475,13 @@ impl PlanConfig {
                 (1..=MAX_STARTS as u64).contains(&s),
                 &["optimizer", "starts"],
                 || format!("must be from 1 to {MAX_STARTS}, got {s}"),
+            )?;
+        }
+        if let Some(Count(m)) = op.local_iter {
+            check(
+                (1..=MAX_LOCAL_ITER as u64).contains(&m),
+                &["optimizer", "local_iter"],
+                || format!("must be from 1 to {MAX_LOCAL_ITER}, got {m}"),
             )?;
         }
         if let Some(dir) = &self.output.dir {

@@ -233,9 +233,33 @@ def test_config_takes_family_refine_and_starts():
     assert res.problem.family == "paper" and res.local == []
     for data, field in (({"scenario": {"family": "splines"}}, "scenario.family"),
                         ({"optimizer": {"refine": "yes"}}, "optimizer.refine"),
-                        ({"optimizer": {"starts": 0}}, "optimizer.starts")):
+                        ({"optimizer": {"starts": 0}}, "optimizer.starts"),
+                        ({"optimizer": {"local_iter": 0}}, "optimizer.local_iter"),
+                        ({"optimizer": {"local_iter": 2.5}}, "optimizer.local_iter"),
+                        ({"optimizer": {"local_iter": 10**6}}, "optimizer.local_iter")):
         with pytest.raises(ValueError, match=field):
             config.from_dict(data)
+
+
+def test_local_iter_caps_each_local_solve_from_the_config_or_the_call():
+    # Without the clearance (whose rounds add short solves), a result's iterations are those
+    # of at most three solves (a scout, the final objective's race, the path objective's),
+    # each within the cap.
+    data = {"scenario": {"problem": "joint", "shape_terms": 2, "objective": "peak", "clearance": 0.0},
+            "optimizer": {"popsize": 6, "maxiter": 3, "starts": 4, "local_iter": 4}}
+    capped = fb.plan(config.from_dict(data))
+    assert capped.config.local_iter == 4 and config.to_dict(capped.config)["optimizer"]["local_iter"] == 4
+    assert all(int(r["iterations"]) <= 3 * 4 for r in capped.local)
+    free = fb.plan(config.from_dict(data), local_iter=300)
+    assert max(int(r["iterations"]) for r in free.local) > 3 * 4
+    assert free.peak_rotation < capped.peak_rotation
+    prob = capped.problem
+    (r,), _ = prob.core.refine([prob.straight()], max_iter=3)
+    assert r["iterations"] == 3 and r["status"] == "max_iter"
+    for bad in (0, True, 2.5, "4", 10**6):
+        with pytest.raises(fb.FbswarmError) as info:
+            fb.plan(prob, local_iter=bad, refine=True)
+        assert info.value.loc == ("local_iter",)
 
 
 def test_ctrl_c_in_the_local_stage_keeps_the_swarms_best():

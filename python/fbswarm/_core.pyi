@@ -18,6 +18,7 @@ __all__ = [
     "DEFAULT_SHAPE_TERMS",
     "DEFAULT_STEPS",
     "FINAL_STARTS",
+    "MAX_LOCAL_ITER",
     "FbswarmError",
     "IK_TOLERANCE",
     "JointTrajectory",
@@ -303,6 +304,7 @@ TORQUE_TOLERANCE: float
 DEFAULT_CLEARANCE: float
 IK_TOLERANCE: float
 FINAL_STARTS: int
+MAX_LOCAL_ITER: int
 
 @final
 class Problem:
@@ -405,6 +407,7 @@ class Problem:
         finalists: int,
         scout_iter: int = 15,
         lift: int | None = None,
+        max_iter: int | None = None,
     ) -> tuple[tuple[list[dict[str, Any]], int], tuple[list[dict[str, Any]], int], list[dict[str, Any]]]: ...
     def least_final(
         self, given: Sequence[Sequence[float]], seed: int

@@ -14,6 +14,7 @@ A config has four tables, all optional::
     [scenario.target]       #   position, quat or rotation (3×3) (cartesian; default: the pose thetaf reaches
     [scenario.weights]      #   with the base held fixed); attitude, position, velocity, ...
     [optimizer]             # method, popsize, maxiter, seed, init, boundary, refine, starts,
+                            #   local_iter (SQP iterations of each full local solve),
                             #   options = {...}
     [output]                # dir, plots, fastest (also save the retimed, fastest motion),
                             #   report (also write report.html)
@@ -69,7 +70,7 @@ _SCHEMA = {
         "target", "weights", "objective", "final_rotation", "max_rotation", "clearance",
     },
     "optimizer": {"method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts",
-                  "options"},
+                  "local_iter", "options"},
     "output": {"dir", "plots", "fastest", "report"},
 }
 
@@ -107,6 +108,7 @@ class Config:
     boundary: str = "clip"
     refine: bool = True
     starts: int | None = None
+    local_iter: int | None = None  # SQP iterations of each full local solve; None: the solver's
     options: dict[str, Any] = field(default_factory=dict)
     out_dir: str = "out/run"
     plots: bool = True
@@ -231,7 +233,8 @@ def from_dict(data: dict[str, Any], source: str = "", base_dir: Path | None = No
             # A pose-only target: the final angles follow from it (inverse kinematics).
             cfg.thetaf = None
     op = checked["optimizer"]
-    for key in ("method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts", "options"):
+    for key in ("method", "popsize", "maxiter", "seed", "init", "boundary", "refine", "starts", "local_iter",
+                "options"):
         if key in op:
             setattr(cfg, key, op[key])
     out = checked["output"]
@@ -323,6 +326,8 @@ def to_dict(cfg: Config) -> dict[str, Any]:
     }
     if cfg.starts is not None:
         optimizer["starts"] = cfg.starts
+    if cfg.local_iter is not None:
+        optimizer["local_iter"] = cfg.local_iter
     if cfg.seed is not None:
         optimizer["seed"] = cfg.seed
     if cfg.options:

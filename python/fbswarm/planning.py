@@ -989,6 +989,7 @@ def plan(
     record_steps: int | None = None,
     refine: bool | None = None,
     starts: int | None = None,
+    local_iter: int | None = None,
     hold: output.Hold | None = None,
 ) -> PlanResult:
     """Plans a motion and returns the best feasible plan found.
@@ -1009,6 +1010,10 @@ def plan(
     straight path and uniform draws (its ``result.reason`` is ``"local"``). When no plan is
     feasible, the plan is the path that does the task in the shortest duration, if one was
     found (see ``PlanResult.least_violation``).
+
+    ``local_iter`` caps the SQP iterations of each full local solve (default 200 for the path
+    objectives, 100 for ``final``): more lets the solves of a rich family go on towards their
+    optimum, at their cost (``[optimizer] local_iter``).
 
     ``progress`` shows a progress bar; ``record_steps`` sets the steps of the recorded rollout
     (default: 200, or the problem's if more). ``result.swarm_fun`` keeps the swarm's own best.
@@ -1053,6 +1058,12 @@ def plan(
         starts = cfg.starts if cfg.starts is not None else STARTS
     if isinstance(starts, bool) or not isinstance(starts, int) or not 1 <= starts <= MAX_STARTS:
         raise FbswarmError("starts", f"must be an integer from 1 to {MAX_STARTS}, got {starts!r}")
+    if local_iter is None:
+        local_iter = cfg.local_iter
+    if local_iter is not None and (isinstance(local_iter, bool) or not isinstance(local_iter, int)
+                                   or not 1 <= local_iter <= _core.MAX_LOCAL_ITER):
+        raise FbswarmError("local_iter", f"must be an integer from 1 to {_core.MAX_LOCAL_ITER}, "
+                                         f"got {local_iter!r}")
     if options is not None and not isinstance(options, Mapping):
         raise FbswarmError("options", f"expected a dict of optimizer options, got {type(options).__name__}")
     opts = dict(cfg.options if options is None else options)
@@ -1063,7 +1074,8 @@ def plan(
         t0 = time.perf_counter()
         if seed is None:
             seed = int(np.random.SeedSequence().entropy % 2**63)
-        local, best = prob.core.refine(prob.core.multistart_starts(starts, seed), FINALISTS, SCOUT_ITER)
+        local, best = prob.core.refine(prob.core.multistart_starts(starts, seed), FINALISTS, SCOUT_ITER,
+                                       max_iter=local_iter)
         x, least, spent, relaxed = _plan_point(prob, local, best, seed)
         res = OptimizeResult(
             x=x, fun=float(prob(x)), nit=0, nfev=sum(int(r["evaluations"]) for r in local) + spent,
@@ -1113,7 +1125,7 @@ def plan(
             # plans, fitted by the splines, join the local results (_monomial_counterpart).
             coarse = _monomial_counterpart(sprob)
             if coarse is None:
-                local, best = sprob.core.refine(points, FINALISTS, SCOUT_ITER)
+                local, best = sprob.core.refine(points, FINALISTS, SCOUT_ITER, max_iter=local_iter)
             else:
                 cres = minimize(coarse.core.objective, coarse.bounds, method=method, popsize=popsize,
                                 maxiter=maxiter, seed=res.seed, options=opts or None,
@@ -1122,7 +1134,8 @@ def plan(
                 # Both local stages at once, each filling the cores the other leaves idle; the
                 # joint family's best distinct plans, fitted by the splines, restored and solved.
                 (local, best), (clocal, _), lifted = sprob.core.refine_beside(
-                    points, coarse.core, cpoints, FINALISTS, SCOUT_ITER, lift=coarse.shape_terms)
+                    points, coarse.core, cpoints, FINALISTS, SCOUT_ITER, lift=coarse.shape_terms,
+                    max_iter=local_iter)
                 res["coarse_nfev"] = int(cres.nfev) + sum(int(r["evaluations"]) for r in clocal)
                 res["nfev"] = int(res.nfev) + res["coarse_nfev"]
                 local = local + lifted
@@ -1133,7 +1146,7 @@ def plan(
             for fine, rough in _coarse_to_fine(levels):
                 res["nfev"] = int(res.nfev) + sum(int(r["evaluations"]) for r in local)
                 local, best = _solved_again(fine, [fine.core.lift(local[i]["x"], rough.shape_terms)
-                                                   for i in _best_distinct(local, FINALISTS)])
+                                                   for i in _best_distinct(local, FINALISTS)], local_iter)
             if sprob is not prob:
                 used["levels"] = [p.segments for p in levels[::-1]]
             x, least, spent, relaxed = _plan_point(prob, local, best, int(res.seed))
@@ -1233,20 +1246,21 @@ def _nested_levels(prob: PlanningProblem) -> list[PlanningProblem]:
 NESTED_RESTARTS, NESTED_RESTART_GAIN = 3, 1e-3
 
 
-def _solved_again(prob: PlanningProblem, starts: list[np.ndarray]) -> tuple[list[dict[str, Any]], int]:
+def _solved_again(prob: PlanningProblem, starts: list[np.ndarray],
+                  local_iter: int | None = None) -> tuple[list[dict[str, Any]], int]:
     """Full solves of ``prob`` from ``starts``, each started again from where it ended (a fresh
     penalty, damping and curvature estimate) while that lowers the best feasible plan's value
     by more than ``NESTED_RESTART_GAIN`` (relative), at most ``NESTED_RESTARTS`` times; the
-    solves stop short of the finer level's optimum (``stalled``: the penalty and damping
-    they built up hold the steps back), and a restart goes on (measured on the default task
-    at M = 16 without the clearance: 11.18°, then 10.86° and 10.63°). A solve never ends
+    solves stop short of the finer level's optimum (at their iteration limit, or ``stalled``
+    where the penalty and damping they built up hold the steps back), and a restart goes on
+    with a fresh estimate. A solve never ends
     worse than a feasible start, so neither does a restart. The evaluations of every round
-    are counted in the results'."""
-    local, best = prob.core.refine(starts)
+    are counted in the results'. ``local_iter``: each solve's SQP iterations at most."""
+    local, best = prob.core.refine(starts, max_iter=local_iter)
     for _ in range(NESTED_RESTARTS):
         if not local[best]["feasibility"]["feasible"]:
             break
-        again, b = prob.core.refine([r["x"] for r in local])
+        again, b = prob.core.refine([r["x"] for r in local], max_iter=local_iter)
         for r, before in zip(again, local):
             r["start"] = before["start"]
             r["evaluations"] = int(r["evaluations"]) + int(before["evaluations"])

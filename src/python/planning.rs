@@ -639,18 +639,10 @@ impl PyProblem {
     ) -> PyResult<(Vec<Bound<'py, PyDict>>, usize)> {
         let (starts, rates) = (starts.get("starts")?, rates.get("rates")?);
         let restore = restore.get("restore")?;
-        // Iterations at most per solve.
-        const MAX_ITER: usize = 1_000_000;
         let finalists = finalists
             .map(|k| super::usize_arg("finalists", k, 0, usize::MAX))
             .transpose()?;
-        let scout_iter = match scout_iter {
-            None => 15,
-            Some(s) => super::usize_arg("scout_iter", s, 0, MAX_ITER)?,
-        };
-        let max_iter = max_iter
-            .map(|m| super::usize_arg("max_iter", m, 0, MAX_ITER))
-            .transpose()?;
+        let scout_iter = scout_iter_of(scout_iter)?;
         let dim = self.inner.dim();
         if restore && finalists.is_some() {
             return Err(to_py_err(Error::invalid(
@@ -659,11 +651,7 @@ impl PyProblem {
             )));
         }
         points_of("starts", &starts, dim, true)?;
-        let mut options = crate::nlp::Options::default();
-        if let Some(m) = max_iter {
-            options.max_iter = m;
-            options.max_eval = options.max_eval.max(3 * m);
-        }
+        let mut options = solve_budget(max_iter)?;
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         options.cancel = Some(cancel.clone());
         let pool = super::pool()?;
@@ -693,9 +681,9 @@ impl PyProblem {
     /// fitted by the splines (``lift_monomials``) and solved here as ``refine(...,
     /// restore=True)`` solves them, beside this problem's own race. The same results as those
     /// calls one after the other: ``(dicts, best)`` of each race and the lifted plans' dicts
-    /// (empty without ``lift``).
-    #[pyo3(signature = (starts, other, other_starts, finalists, scout_iter=None, lift=None),
-        text_signature = "(self, starts, other, other_starts, finalists, scout_iter=15, lift=None)")]
+    /// (empty without ``lift``). ``max_iter`` as in ``refine``, for both.
+    #[pyo3(signature = (starts, other, other_starts, finalists, scout_iter=None, lift=None, max_iter=None),
+        text_signature = "(self, starts, other, other_starts, finalists, scout_iter=15, lift=None, max_iter=None)")]
     #[allow(clippy::type_complexity, clippy::too_many_arguments)]
     fn refine_beside<'py>(
         &self,
@@ -706,6 +694,7 @@ impl PyProblem {
         finalists: &Bound<'py, PyAny>,
         scout_iter: Option<&Bound<'py, PyAny>>,
         lift: Option<&Bound<'py, PyAny>>,
+        max_iter: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(
         (Vec<Bound<'py, PyDict>>, usize),
         (Vec<Bound<'py, PyDict>>, usize),
@@ -715,10 +704,7 @@ impl PyProblem {
             .extract()
             .map_err(|_| to_py_err(Error::invalid("other", "expected an fbswarm._core.Problem")))?;
         let finalists = super::usize_arg("finalists", finalists, 0, usize::MAX)?;
-        let scout_iter = match scout_iter {
-            None => 15,
-            Some(s) => super::usize_arg("scout_iter", s, 0, 1_000_000)?,
-        };
+        let scout_iter = scout_iter_of(scout_iter)?;
         let lift = lift
             .map(|k| super::usize_arg("lift", k, 0, MAX_SHAPE_TERMS))
             .transpose()?;
@@ -747,7 +733,7 @@ impl PyProblem {
         for (name, problem, list) in &jobs {
             points_of(name, list, problem.dim(), true)?;
         }
-        let mut options = crate::nlp::Options::default();
+        let mut options = solve_budget(max_iter)?;
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         options.cancel = Some(cancel.clone());
         let pool = super::pool()?;
@@ -907,6 +893,26 @@ impl PyProblem {
             self.inner.steps
         )
     }
+}
+
+/// A race's scout iterations (`scout_iter`, default 15).
+fn scout_iter_of(scout_iter: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    match scout_iter {
+        None => Ok(15),
+        Some(s) => super::usize_arg("scout_iter", s, 0, crate::config::MAX_LOCAL_ITER),
+    }
+}
+
+/// The local solves' settings with `max_iter` SQP iterations at most (and three times as many
+/// evaluations) when given; the solver's defaults otherwise.
+fn solve_budget(max_iter: Option<&Bound<'_, PyAny>>) -> PyResult<crate::nlp::Options> {
+    let mut options = crate::nlp::Options::default();
+    if let Some(m) = max_iter {
+        let m = super::usize_arg("max_iter", m, 0, crate::config::MAX_LOCAL_ITER)?;
+        options.max_iter = m;
+        options.max_eval = options.max_eval.max(3 * m);
+    }
+    Ok(options)
 }
 
 /// A (column-major) nalgebra matrix as a numpy array of the same shape.
@@ -1149,6 +1155,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_front_pass, m)?)?;
     m.add("IK_TOLERANCE", crate::ik::IK_TOLERANCE)?;
     m.add("FINAL_STARTS", crate::problem::FINAL_STARTS)?;
+    m.add("MAX_LOCAL_ITER", crate::config::MAX_LOCAL_ITER)?;
     // Feasibility tolerances: rate peaks (relative), end-effector position (m), attitude (rad).
     m.add("DEFAULT_SHAPE_TERMS", DEFAULT_SHAPE_TERMS)?;
     m.add("PATH_SHAPE_TERMS", crate::problem::PATH_SHAPE_TERMS)?;
