@@ -271,6 +271,24 @@ def test_every_run_mode_saves_its_plan(tiny, tmp_path, mode, capsys):
         assert (out / "plan.gif").exists()
 
 
+def test_run_local_iter_is_recorded_and_checked(tiny, tmp_path, capsys):
+    import fbswarm as fb
+    from fbswarm import cli, config
+
+    out = tmp_path / "o"
+    assert cli.main(["run", str(tiny), "--quiet", "--out", str(out), "--local-iter", "3"]) in (0, 3)
+    result = json.loads((out / "result.json").read_text())
+    assert result["config"]["optimizer"]["local_iter"] == 3
+    # The recorded config plans the same again.
+    again = fb.plan(config.from_dict(result["config"]))
+    assert again.x.tolist() == result["x"]
+    capsys.readouterr()
+    assert cli.main(["run", str(tiny), "--quiet", "--out", str(tmp_path / "p"), "--local-iter", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "local_iter" in err[0], err
+    assert not (tmp_path / "p" / "result.json").exists()
+
+
 def test_run_method_local_ends_with_its_reason(tiny, tmp_path):
     import fbswarm as fb
 

@@ -132,7 +132,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     failed = False
     try:
         res = planning.plan(cfg, method=args.method, seed=args.seed, progress=not args.quiet,
-                            refine=False if args.no_refine else None, hold=hold)
+                            refine=False if args.no_refine else None, local_iter=args.local_iter,
+                            hold=hold)
         interrupted = res.result.get("reason") == "interrupted" or bool(hold.held)
         # The same path under its minimum-time law, saved beside the plan.
         fast = None
@@ -367,6 +368,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-refine", action="store_true",
                      help="the pure swarm (the paper's method), no local refinement")
     run.add_argument("--seed", type=int, help="random seed (overrides the config)")
+    run.add_argument("--local-iter", type=int, metavar="N",
+                     help="SQP iterations of each full local solve (overrides the config)")
     run.add_argument("--out", help="output folder (overrides the config; default out/run)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--animate", action="store_true", help="also write OUT/plan.gif, an animation of the plan")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -1060,6 +1061,9 @@ def plan(
         raise FbswarmError("starts", f"must be an integer from 1 to {MAX_STARTS}, got {starts!r}")
     if local_iter is None:
         local_iter = cfg.local_iter
+    elif recorded is not None:
+        # Recorded with the plan's config, which then reproduces it.
+        recorded = dataclasses.replace(recorded, local_iter=local_iter)
     if local_iter is not None and (isinstance(local_iter, bool) or not isinstance(local_iter, int)
                                    or not 1 <= local_iter <= _core.MAX_LOCAL_ITER):
         raise FbswarmError("local_iter", f"must be an integer from 1 to {_core.MAX_LOCAL_ITER}, "
