@@ -20,9 +20,11 @@ What is reported
     which includes the inverse kinematics, is timed apart).
     With ``--ipopt M`` (default 10; 0 skips it) the first M default-robot targets are also solved
     by CasADi + IPOPT (``benches/ipopt_compare.py``'s model, exact Hessian) from 6 of fbswarm's
-    multistart points each, objective ``final`` at K = 2 (IPOPT's peak NLP at K = 4 takes
-    minutes per target); fbswarm's ``final`` plans of the same targets are set beside it, and
-    the count of targets where fbswarm is worse than IPOPT's best by more than 1e-6° is printed.
+    multistart points each, objective ``final`` at K = 2; fbswarm's ``final`` plans of the same
+    targets are set beside it, and the count of targets where fbswarm is worse than IPOPT's
+    best by more than 1e-6° is printed. ``--ipopt-objective peak`` compares the peak objective
+    at K = 4 without the clearance instead (IPOPT's sampled rate limits shrunk by 1e-3; worse:
+    above 1.02 times IPOPT's best; a minute or more of IPOPT per target).
 
 ``--family spline --segments M`` plans every target in the spline family instead (the joint
 family's plans lifted into it, see docs/guide/planning.md), ``--clearance`` sets the clearance.
@@ -129,35 +131,45 @@ def run_robot(label, base, tlist, modes, report):
     report["summary"][label] = summarize(rows, label)
 
 
-def ipopt_subset(tlist, theta0, count, report):
+def ipopt_subset(tlist, theta0, count, report, objective="final"):
+    """IPOPT's best of 6 beside fbswarm's plan on the first ``count`` default-robot targets
+    (θf given): ``final`` at K = 2, or ``peak`` at K = 4 without the clearance (IPOPT's model
+    has no geometry), IPOPT's sampled rate limits shrunk by 1e-3 so that its plans pass
+    fbswarm's exact checks. fbswarm "worse" by more than 1e-6° (final) or 2% (peak)."""
     sys.path.insert(0, str(HERE))
     import ipopt_compare as ic  # noqa: E402  (casadi: the [bench] extra)
 
     arm = ic.Arm(fb.Robot.default().to_dict())
     args = argparse.Namespace(max_iter=500, tol=1e-10, hessian="exact")
+    peak = objective == "peak"
+    K, margin = (4, 1e-3) if peak else (2, 0.0)
+    key = "peak_deg" if peak else "final_deg"
     worse = 0
     rows = []
     for i, (thf, pos, quat) in enumerate(tlist[:count]):
         prob = fb.PlanningProblem("cartesian", theta0=list(theta0), thetaf=list(thf), target=(pos, quat),
-                                  shape_terms=2, tf=ic.TF, objective="final")
-        cp = ic.CasadiProblem(arm, theta0, prob.target, 2, 32, 150)
+                                  shape_terms=K, tf=ic.TF, objective=objective,
+                                  **({"clearance": 0.0} if peak else {}))
+        cp = ic.CasadiProblem(arm, theta0, prob.target, K, 32, 150, margin=margin)
         starts = prob.core.multistart_starts(6, 1)
-        res, _ = ic.run_ipopt(cp, prob, "final", starts, args)
+        res, _ = ic.run_ipopt(cp, prob, objective, starts, args)
         judged = [ic.judge(prob, r["x"], 400) for r in res]
-        feas = [j["final_deg"] for j in judged if j["feas"]]
+        feas = [j[key] for j in judged if j["feas"]]
         ip = min(feas) if feas else math.inf
         t0 = time.perf_counter()
         pr = fb.plan(prob, seed=i)
-        mine = math.degrees(pr.final_rotation) if pr.feasible else math.inf
-        bad = mine > ip + 1e-6
+        mine = (math.degrees(pr.peak_rotation if peak else pr.final_rotation) if pr.feasible else math.inf)
+        bad = mine > 1.02 * ip if peak else mine > ip + 1e-6
         worse += bad
         rows.append({"target": i, "ipopt_best_deg": ip, "fbswarm_deg": mine,
+                     "ratio": mine / ip if peak and math.isfinite(ip) and ip > 0 else None,
                      "ipopt_s": sum(r["secs"] for r in res), "fbswarm_s": float(pr.result.elapsed)})
+        ratio = f", ratio {rows[-1]['ratio']:.4f}" if rows[-1]["ratio"] is not None else ""
         print(f"  [ipopt {i:2d}] IPOPT best of 6 {ip:.3e} deg ({rows[-1]['ipopt_s']:.1f} s), fbswarm "
-              f"{mine:.3e} deg ({rows[-1]['fbswarm_s']:.2f} s, wall {time.perf_counter() - t0:.2f} s)"
+              f"{mine:.3e} deg ({rows[-1]['fbswarm_s']:.2f} s, wall {time.perf_counter() - t0:.2f} s){ratio}"
               f"{'  WORSE' if bad else ''}", flush=True)
-    print(f"ipopt subset: fbswarm worse than IPOPT's best of 6 on {worse} of {len(rows)} targets")
-    report["ipopt"] = {"rows": rows, "worse": worse}
+    print(f"ipopt subset ({objective}): fbswarm worse than IPOPT's best of 6 on {worse} of {len(rows)} targets")
+    report["ipopt"] = {"objective": objective, "rows": rows, "worse": worse}
 
 
 def least_final_check(base, tlist, report, starts=6):
@@ -206,6 +218,9 @@ def main(argv=None):
     ap.add_argument("--panda", type=int, default=20, help="Panda targets")
     ap.add_argument("--objective", choices=("peak", "final"), default=fbconfig.DEFAULT_OBJECTIVE)
     ap.add_argument("--ipopt", type=int, default=10, help="default-robot targets also solved by IPOPT")
+    ap.add_argument("--ipopt-objective", choices=("final", "peak"), default="final",
+                    help="the IPOPT subset's objective: final at K = 2, or peak at K = 4 without the "
+                         "clearance")
     ap.add_argument("--spread", type=float, default=1.2)
     ap.add_argument("--modes", default="theta,pose")
     ap.add_argument("--seed", type=int, default=2026)
@@ -242,7 +257,7 @@ def main(argv=None):
         run_robot("panda", pbase, targets(probe.robot, pc.theta0, args.panda, args.spread, args.seed + 1),
                   modes, report)
     if args.ipopt:
-        ipopt_subset(tl, theta0, args.ipopt, report)
+        ipopt_subset(tl, theta0, args.ipopt, report, args.ipopt_objective)
     if args.least_final:
         least_final_check(base, tl, report)
     if args.json:
