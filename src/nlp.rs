@@ -84,7 +84,8 @@ pub enum Hessian {
     Kept,
     /// The default: Gauss–Newton for the next iteration after a step that halved the merit
     /// function (the zero-residual regime), J_rᵀJ_r + S after slower steps; S is updated
-    /// throughout. Of the three, the fewest evaluations and no failures on the tests.
+    /// throughout. Fewer evaluations than GaussNewton or Structured on the tests, and no
+    /// failures.
     Hybrid,
 }
 
