@@ -617,7 +617,7 @@ impl Problem {
             o.hessian = nlp::Hessian::Kept;
             o.acceptable = Some((10, 1e-7));
             let d = nlp::Options::default();
-            if (o.max_iter, o.max_eval) == (d.max_iter, d.max_eval) {
+            if !o.budget_given && (o.max_iter, o.max_eval) == (d.max_iter, d.max_eval) {
                 o.max_iter = PATH_MAX_ITER;
                 o.max_eval = 3 * PATH_MAX_ITER;
             }

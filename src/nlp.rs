@@ -114,6 +114,9 @@ pub struct Options {
     /// Set from another thread (Ctrl-C) to end the solves early: every evaluation after it
     /// fails at once, so the line searches give up within their evaluation budget.
     pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// `max_iter` and `max_eval` were chosen by the caller: a problem's own default budget
+    /// (the path objectives' longer one, `Problem::solve_options`) does not replace them.
+    pub budget_given: bool,
 }
 
 impl Default for Options {
@@ -128,6 +131,7 @@ impl Default for Options {
             trace: false,
             acceptable: None,
             cancel: None,
+            budget_given: false,
         }
     }
 }

@@ -256,6 +256,12 @@ def test_local_iter_caps_each_local_solve_from_the_config_or_the_call():
     prob = capped.problem
     (r,), _ = prob.core.refine([prob.straight()], max_iter=3)
     assert r["iterations"] == 3 and r["status"] == "max_iter"
+    # A cap equal to the solver's own default is a cap too: the path objectives' longer
+    # default (200, which this solve runs to) does not replace it.
+    default = fb.PlanningProblem.from_config(config.default())
+    default = fb.PlanningProblem(**{**default._args, "clearance": 0.0})
+    (r,), _ = default.core.refine([default.straight()], max_iter=100)
+    assert r["iterations"] == 100 and r["status"] == "max_iter"
     for bad in (0, True, 2.5, "4", 10**6):
         with pytest.raises(fb.FbswarmError) as info:
             fb.plan(prob, local_iter=bad, refine=True)

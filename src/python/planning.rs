@@ -911,6 +911,7 @@ fn solve_budget(max_iter: Option<&Bound<'_, PyAny>>) -> PyResult<crate::nlp::Opt
         let m = super::usize_arg("max_iter", m, 0, crate::config::MAX_LOCAL_ITER)?;
         options.max_iter = m;
         options.max_eval = options.max_eval.max(3 * m);
+        options.budget_given = true;
     }
     Ok(options)
 }
