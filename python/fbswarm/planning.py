@@ -1059,15 +1059,16 @@ def plan(
         starts = cfg.starts if cfg.starts is not None else STARTS
     if isinstance(starts, bool) or not isinstance(starts, int) or not 1 <= starts <= MAX_STARTS:
         raise FbswarmError("starts", f"must be an integer from 1 to {MAX_STARTS}, got {starts!r}")
-    if local_iter is None:
-        local_iter = cfg.local_iter
-    elif recorded is not None:
-        # Recorded with the plan's config, which then reproduces it.
-        recorded = dataclasses.replace(recorded, local_iter=local_iter)
-    if local_iter is not None and (isinstance(local_iter, bool) or not isinstance(local_iter, int)
-                                   or not 1 <= local_iter <= _core.MAX_LOCAL_ITER):
-        raise FbswarmError("local_iter", f"must be an integer from 1 to {_core.MAX_LOCAL_ITER}, "
-                                         f"got {local_iter!r}")
+    if local_iter is not None:
+        if (isinstance(local_iter, bool) or not isinstance(local_iter, int)
+                or not 1 <= local_iter <= _core.MAX_LOCAL_ITER):
+            raise FbswarmError("local_iter", f"must be an integer from 1 to {_core.MAX_LOCAL_ITER}, "
+                                             f"got {local_iter!r}")
+        if recorded is not None:
+            # Recorded with the plan's config, which then reproduces it.
+            recorded = dataclasses.replace(recorded, local_iter=local_iter)
+    else:
+        local_iter = cfg.local_iter  # checked with the config
     if options is not None and not isinstance(options, Mapping):
         raise FbswarmError("options", f"expected a dict of optimizer options, got {type(options).__name__}")
     opts = dict(cfg.options if options is None else options)
